@@ -1,0 +1,1 @@
+"""shadeline's command line: a thin click group, one module per command."""

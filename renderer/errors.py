@@ -1,0 +1,53 @@
+"""The errors the library raises; the CLI turns each into one `error:` line and an exit code.
+
+Every error a user can cause is a `ShadelineError` with exit code 2 and a message that names
+the file (and, for scenes, the key path). `RenderError` (exit 1) is a failure that is not the
+input's fault.
+"""
+
+
+class ShadelineError(Exception):
+    """Base of every error the CLI reports without a traceback."""
+
+    exit_code = 2
+
+
+class SceneError(ShadelineError):
+    """A scene file that breaks the contract: names the file, the key path and what was expected."""
+
+    def __init__(self, file, key_path, message):
+        self.file = str(file)
+        self.key_path = key_path
+        self.message = message
+        where = f"{self.file}: {key_path}" if key_path else self.file
+        super().__init__(f"{where}: {message}")
+
+
+class MeshError(ShadelineError):
+    """A mesh file that is missing, unreadable, empty or holds non-finite coordinates."""
+
+    def __init__(self, file, message, key_path=None):
+        self.file = str(file)
+        self.key_path = key_path
+        self.message = message
+        where = f"{self.file} ({key_path})" if key_path else self.file
+        super().__init__(f"{where}: {message}")
+
+
+class OutputError(ShadelineError):
+    """An output path that cannot be written (missing folder, not writable, unknown format)."""
+
+    def __init__(self, path, message):
+        self.path = str(path)
+        self.message = message
+        super().__init__(f"{self.path}: {message}")
+
+
+class ResourceError(ShadelineError):
+    """A render whose buffers would not fit in the memory available; raised before allocating."""
+
+
+class RenderError(ShadelineError):
+    """The render failed for a reason that is not the input's fault."""
+
+    exit_code = 1

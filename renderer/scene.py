@@ -1,0 +1,141 @@
+"""Frozen scene objects: what the scene file means, validated, with every default filled in.
+
+These are the plain records between `scene_file.py` (which alone validates) and `pack.py`
+(which alone turns them into kernel arrays). Vectors are tuples of floats; directions are
+already unit length. Nothing here touches numpy or numba.
+"""
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Mapping, Optional
+
+Vec3 = tuple[float, float, float]
+
+SHADING_MODES = ("flat", "gouraud", "phong")
+HIGHLIGHTS = ("phong", "blinn")
+FRESNEL_MODELS = ("none", "schlick", "dielectric", "conductor")
+LIGHT_TYPES = ("directional", "point", "spot", "area")
+PRIMITIVES = ("sphere", "icosphere", "cube", "plane", "cylinder", "torus")
+NORMAL_MODES = ("smooth", "faceted", "file")
+FOG_MODES = ("linear", "exp", "exp2")
+
+# Parameters of each primitive and their defaults (SCENE_FORMAT.md, "Primitive parameters").
+PRIMITIVE_PARAMS = {
+    "sphere": {"radius": 1.0, "segments": 32, "rings": 16},
+    "icosphere": {"radius": 1.0, "subdivisions": 3},
+    "cube": {"size": 2.0},
+    "plane": {"size": 2.0, "divisions": 1},
+    "cylinder": {"radius": 1.0, "height": 2.0, "segments": 32},
+    "torus": {"major_radius": 1.0, "minor_radius": 0.25, "segments": 48, "rings": 24},
+}
+
+
+@dataclass(frozen=True)
+class RenderSettings:
+    width: int = 640
+    height: int = 480
+    shading: str = "phong"
+    samples: int = 1
+    perspective_correct: bool = True
+    background: Vec3 = (0.0, 0.0, 0.0)
+    cull_backfaces: bool = True
+    exposure: float = 0.0
+
+
+@dataclass(frozen=True)
+class Camera:
+    position: Vec3 = (0.0, 0.0, 5.0)
+    look_at: Vec3 = (0.0, 0.0, 0.0)
+    up: Vec3 = (0.0, 1.0, 0.0)          # unit length, not parallel to the view direction
+    fov_y_degrees: float = 45.0
+    near: float = 0.1
+    far: float = 1000.0
+
+
+@dataclass(frozen=True)
+class Ambient:
+    color: Vec3 = (1.0, 1.0, 1.0)
+    intensity: float = 0.0
+
+
+@dataclass(frozen=True)
+class Material:
+    name: str = "default"
+    color: Vec3 = (0.8, 0.8, 0.8)
+    ambient: float = 1.0                # k_a
+    diffuse: float = 0.8                # k_d
+    specular: float = 0.0               # k_s
+    specular_color: Vec3 = (1.0, 1.0, 1.0)
+    shininess: float = 32.0             # n
+    highlight: str = "phong"            # "phong": (R.V)^n, "blinn": (N.H)^n
+    fresnel: str = "none"
+    ior: float = 1.5
+    k: float = 0.0
+    emission: Vec3 = (0.0, 0.0, 0.0)
+    opacity: float = 1.0
+
+
+@dataclass(frozen=True)
+class Light:
+    type: str                           # one of LIGHT_TYPES
+    key_path: str                       # "lights[2]", for messages
+    color: Vec3 = (1.0, 1.0, 1.0)
+    intensity: float = 1.0
+    shadows: bool = False
+    position: Optional[Vec3] = None     # point, spot, area (a corner)
+    direction: Optional[Vec3] = None    # directional, spot; unit length
+    attenuation: Vec3 = (1.0, 0.0, 0.0)  # (c, l, q): A = 1 / (c + l d + q d^2)
+    cutoff_degrees: float = 30.0        # spot
+    exponent: float = 0.0               # spot
+    edge1: Optional[Vec3] = None        # area
+    edge2: Optional[Vec3] = None        # area
+    samples: int = 16                   # area
+
+    @property
+    def radiance(self) -> Vec3:
+        """Il = intensity x color."""
+        return tuple(self.intensity * c for c in self.color)
+
+
+@dataclass(frozen=True)
+class SceneObject:
+    index: int                          # position in [[objects]]
+    name: str                           # "object N" unless named
+    key_path: str                       # "objects[3]", for messages
+    primitive: Optional[str] = None     # exactly one of primitive / mesh
+    mesh: Optional[Path] = None         # resolved against the scene file's folder
+    params: Mapping[str, float] = field(default_factory=lambda: MappingProxyType({}))
+    material: str = "default"
+    translate: Vec3 = (0.0, 0.0, 0.0)
+    rotate_degrees: Vec3 = (0.0, 0.0, 0.0)
+    scale: Vec3 = (1.0, 1.0, 1.0)
+    shading: Optional[str] = None       # None: the scene's [render].shading
+    normals: str = "smooth"
+    crease_angle_degrees: float = 60.0
+
+
+@dataclass(frozen=True)
+class Fog:
+    mode: str = "linear"
+    color: Vec3 = (0.5, 0.5, 0.5)
+    start: float = 0.0
+    end: float = 100.0
+    density: float = 0.05
+
+
+@dataclass(frozen=True)
+class Scene:
+    path: Path                          # the scene file ("<string>" for scenes made in code)
+    render: RenderSettings = RenderSettings()
+    camera: Camera = Camera()
+    ambient: Ambient = Ambient()
+    materials: Mapping[str, Material] = field(
+        default_factory=lambda: MappingProxyType({"default": Material()}))
+    lights: tuple[Light, ...] = ()
+    objects: tuple[SceneObject, ...] = ()
+    fog: Optional[Fog] = None
+    #: the effective tables after --set overrides (for image metadata and `explain`)
+    raw: Mapping = field(default_factory=lambda: MappingProxyType({}))
+
+    def shading_of(self, obj: SceneObject) -> str:
+        return obj.shading or self.render.shading
