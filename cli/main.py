@@ -1,2 +1,86 @@
-def main():
-    raise SystemExit("not yet")
+"""The `shadeline` click group: picks the kernel cache folder, then maps errors to exit codes.
+
+Library errors (`ShadelineError`) become one `error:` line and their exit code (2 for bad
+input, 1 for a failure that is not the input's fault); usage errors exit 2; anything else is
+an internal error, exit 1. `--debug` shows the traceback.
+"""
+import os
+import sys
+
+import click
+
+
+def _choose_cache_folder():
+    """Numba's on-disk kernel cache: $NUMBA_CACHE_DIR, else a per-user folder. Must run
+    before numba is imported."""
+    if "NUMBA_CACHE_DIR" not in os.environ:
+        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+        os.environ["NUMBA_CACHE_DIR"] = os.path.join(base, "shadeline", "numba")
+
+
+_choose_cache_folder()
+
+from renderer.errors import ShadelineError  # noqa: E402  (after the cache folder is chosen)
+
+from . import render as render_command  # noqa: E402
+from . import validate as validate_command  # noqa: E402
+
+
+class Group(click.Group):
+    """The group whose `main` maps every error to one `error:` line and an exit status, so
+    the console script, `python -m cli` and click's CliRunner all behave alike."""
+
+    def main(self, args=None, prog_name=None, standalone_mode=True, **extra):
+        args = sys.argv[1:] if args is None else list(args)
+        sys.exit(_run(lambda: super(Group, self).main(args, prog_name or "shadeline",
+                                                      standalone_mode=False, **extra),
+                      debug="--debug" in args))
+
+
+def _run(call, debug):
+    """Call `call`; return the exit status, printing one `error:` line for any failure."""
+    try:
+        status = call()           # with standalone_mode=False click returns Exit's code
+    except click.exceptions.Exit as e:
+        return e.exit_code
+    except click.exceptions.Abort:
+        click.echo("error: aborted", err=True)
+        return 1
+    except click.ClickException as e:
+        if debug:
+            raise
+        click.echo(f"error: {e.format_message()}", err=True)
+        return 2
+    except ShadelineError as e:
+        if debug:
+            raise
+        click.echo(f"error: {e}", err=True)
+        return e.exit_code
+    except KeyboardInterrupt:
+        click.echo("error: interrupted", err=True)
+        return 130
+    except Exception as e:  # a bug: say so in one line, exit 1
+        if debug:
+            raise
+        click.echo(f"error: internal error: {type(e).__name__}: {e} (run with --debug for a "
+                   "traceback)", err=True)
+        return 1
+    return status if isinstance(status, int) else 0
+
+
+@click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(package_name="shadeline", prog_name="shadeline")
+@click.option("--debug", is_flag=True, help="Show a traceback for every error.")
+@click.pass_context
+def cli(ctx, debug):
+    """shadeline: render scene files with the classic illumination and shading model."""
+    ctx.obj = {"debug": debug}
+
+
+cli.add_command(render_command.render)
+cli.add_command(validate_command.validate)
+
+
+def main(argv=None):
+    """Entry point of the console script and `python -m cli`."""
+    cli.main(args=argv, prog_name="shadeline")

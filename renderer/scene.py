@@ -139,3 +139,22 @@ class Scene:
 
     def shading_of(self, obj: SceneObject) -> str:
         return obj.shading or self.render.shading
+
+
+def effective_settings(scene: Scene) -> dict:
+    """Every setting of `scene`, defaults filled in, as plain JSON-able data (for image
+    headers and `--stats`)."""
+    from dataclasses import fields, is_dataclass
+
+    def plain(x):
+        if is_dataclass(x):
+            return {f.name: plain(getattr(x, f.name)) for f in fields(x) if f.name != "raw"}
+        if isinstance(x, Mapping):
+            return {str(k): plain(v) for k, v in x.items()}
+        if isinstance(x, (tuple, list)):
+            return [plain(v) for v in x]
+        if isinstance(x, Path):
+            return str(x)
+        return x
+
+    return plain(scene)

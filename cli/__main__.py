@@ -1,0 +1,4 @@
+"""`python -m cli` is `shadeline`."""
+from cli.main import main
+
+main()

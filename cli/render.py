@@ -1,0 +1,130 @@
+"""`shadeline render SCENE`: load, render, write; every option of CLI.md."""
+import json
+import os
+import sys
+import threading
+import time
+
+import click
+
+SHADING = click.Choice(["flat", "gouraud", "phong"])
+AOVS = click.Choice(["depth", "normal", "fragments"])
+
+
+class Progress:
+    """A one-line progress display on stderr, shown only for renders longer than ~1 s, only
+    on a terminal, and never with -q."""
+
+    DELAY = 1.0
+
+    def __init__(self, enabled):
+        self.enabled = enabled and sys.stderr.isatty()
+        self.stage = "starting"
+        self.started = time.perf_counter()
+        self.shown = False
+        self._done = threading.Event()
+        self._thread = None
+
+    def __call__(self, stage):
+        self.stage = stage
+
+    def __enter__(self):
+        if self.enabled:
+            self._thread = threading.Thread(target=self._run, daemon=True)
+            self._thread.start()
+        return self
+
+    def _run(self):
+        while not self._done.wait(0.2):
+            elapsed = time.perf_counter() - self.started
+            if elapsed >= self.DELAY:
+                sys.stderr.write(f"\rshadeline: {self.stage:<10} {elapsed:6.1f} s")
+                sys.stderr.flush()
+                self.shown = True
+
+    def __exit__(self, *exc):
+        self._done.set()
+        if self._thread is not None:
+            self._thread.join()
+        if self.shown:
+            sys.stderr.write("\r" + " " * 40 + "\r")
+            sys.stderr.flush()
+        return False
+
+
+def default_output(scene_path):
+    """The scene file's name with .png in place of .toml, in the current folder."""
+    stem = os.path.basename(scene_path)
+    if stem.endswith(".toml"):
+        stem = stem[:-5]
+    return stem + ".png"
+
+
+@click.command()
+@click.argument("scene", type=click.Path(dir_okay=False))
+@click.option("-o", "--output", type=click.Path(dir_okay=False),
+              help="Image to write; the extension picks the format. Default: SCENE's name .png.")
+@click.option("--bits", type=click.Choice(["8", "16"]), default="8", show_default=True,
+              help="Integer depth for PNG and TIFF.")
+@click.option("--half", is_flag=True, help="16-bit half floats in an EXR (default 32-bit).")
+@click.option("--width", type=click.IntRange(min=1), help="Override [render] width.")
+@click.option("--height", type=click.IntRange(min=1), help="Override [render] height.")
+@click.option("--shading", type=SHADING, help="Override the shading of every object.")
+@click.option("--samples", type=click.IntRange(min=1), help="Override [render] samples.")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+              help="Override any scene key by its dotted path (repeatable, in order).")
+@click.option("--aov", "aovs", multiple=True, type=AOVS,
+              help="Also write an extra channel set (repeatable).")
+@click.option("--stats", is_flag=True, help="Print a JSON object of statistics when done.")
+@click.option("--threads", type=click.IntRange(min=1), help="Worker threads (default: all).")
+@click.option("-q", "--quiet", is_flag=True, help="Nothing on stderr but errors.")
+def render(scene, output, bits, half, width, height, shading, samples, overrides, aovs, stats,
+           threads, quiet):
+    """Render one SCENE file to an image."""
+    import renderer
+    from renderer import jit, pipeline
+    from renderer.output import check_output_path
+    from renderer.scene import effective_settings
+    from renderer.scene_file import override_shading, refuse_unsupported
+
+    started = time.perf_counter()
+    # Load: the scene, then the command-line overrides, then what this version can render.
+    options = [f"render.{k}={v}" for k, v in
+               (("width", width), ("height", height), ("samples", samples)) if v is not None]
+    loaded = renderer.load_scene(scene, list(overrides) + options)
+    if shading:
+        loaded = override_shading(loaded, shading)
+    refuse_unsupported(loaded)
+    output = output or default_output(scene)
+    check_output_path(output, bits=int(bits), half=half)
+    aovs = tuple(dict.fromkeys(aovs))
+    pipeline.check_resources(loaded, aovs)
+    if threads:
+        jit.set_threads(threads)
+    parse_seconds = time.perf_counter() - started
+
+    # Render, then write atomically with the settings in the header.
+    with Progress(enabled=not quiet) as progress:
+        result = pipeline.render(loaded, aovs=aovs, progress=progress)
+        progress("write")
+        t = time.perf_counter()
+        metadata = {
+            "Software": f"shadeline {renderer.__version__}",
+            "shadeline:scene": os.path.abspath(scene),
+            "shadeline:settings": json.dumps(effective_settings(loaded), sort_keys=True),
+            "shadeline:render_seconds": round(time.perf_counter() - started, 6),
+        }
+        renderer.write_image(output, result.rgba, bits=int(bits), half=half,
+                             aovs=result.aovs, metadata=metadata)
+        write_seconds = time.perf_counter() - t
+
+    if stats:
+        s = dict(result.stats)
+        seconds = dict(s["seconds"])
+        seconds["load"] = seconds.get("load", 0.0) + parse_seconds
+        seconds["write"] = write_seconds
+        seconds["total"] = time.perf_counter() - started
+        s["seconds"] = {k: round(v, 6) for k, v in seconds.items()}
+        s["threads"] = jit.get_threads()
+        s["output"] = output
+        click.echo(json.dumps(s, indent=2))

@@ -1,0 +1,198 @@
+"""Image output through OpenImageIO: EXR/HDR linear, 8/16-bit formats sRGB-encoded, atomic writes.
+
+`check_output_path` runs before rendering so a bad path fails fast; `write_image` writes every
+file to a hidden temporary beside its final name and renames them all only once all are written.
+OpenImageIO is imported inside the functions to keep start-up fast.
+"""
+import os
+import secrets
+
+import numpy as np
+
+from .errors import OutputError
+
+AOV_CHANNELS = {"depth": ("Z",), "normal": ("N.X", "N.Y", "N.Z"), "fragments": ("fragments",)}
+
+# OpenImageIO format names (not extensions) with a 16-bit integer form we offer.
+SIXTEEN_BIT_FORMATS = ("png", "tiff")
+# Formats that write linear floats; --bits does not apply to them.
+FLOAT_FORMATS = ("openexr", "hdr")
+# Writers OpenImageIO lists that produce no image file.
+NOT_FILES = ("null", "term")
+COMMON_EXTENSIONS = ("exr", "png", "tif", "hdr", "jpg")
+# Formats whose alpha OpenImageIO treats as straight: unless told, its writer divides colour by A.
+STRAIGHT_ALPHA_FORMATS = ("png", "targa", "webp")
+
+
+def srgb_encode(linear):
+    """The sRGB transfer function applied to linear values in [0, 1] (no clamping here)."""
+    x = np.asarray(linear, dtype=np.float64)
+    return np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(np.maximum(x, 0.0031308), 1 / 2.4) - 0.055)
+
+
+def _writable_extensions():
+    """One extension per format OpenImageIO can write, common ones first."""
+    import OpenImageIO as oiio
+
+    writers = set(oiio.get_string_attribute("output_format_list").split(",")) - set(NOT_FILES)
+    firsts = []
+    for entry in oiio.get_string_attribute("extension_list").split(";"):
+        name, _, exts = entry.partition(":")
+        if name in writers and exts:
+            firsts.append(exts.split(",")[0])
+    rest = sorted(e for e in firsts if e not in COMMON_EXTENSIONS)
+    return [e for e in COMMON_EXTENSIONS if e in firsts] + rest
+
+
+def _format_name(path):
+    """The OpenImageIO writer name for path's extension, or OutputError when there is none."""
+    import OpenImageIO as oiio
+
+    ext = os.path.splitext(path)[1]
+    if not ext or ext == ".":
+        raise OutputError(path, "no file extension to choose the format from "
+                                f"(OpenImageIO writes: {', '.join(_writable_extensions())})")
+    out = oiio.ImageOutput.create(path)
+    oiio.geterror()  # clear the "could not find a format writer" message
+    if out is None or out.format_name() in NOT_FILES:
+        raise OutputError(path, f"unknown output format '{ext}' "
+                                f"(OpenImageIO writes: {', '.join(_writable_extensions())})")
+    return out.format_name()
+
+
+def check_output_path(path, bits=8, half=False):
+    """Raise OutputError unless path can take an image of this depth; run before rendering."""
+    path = os.fspath(path)
+    # Check the depth, the format and the depth the format can hold.
+    if bits not in (8, 16):
+        raise OutputError(path, f"--bits must be 8 or 16, not {bits}")
+    fmt = _format_name(path)
+    if bits == 16 and fmt not in SIXTEEN_BIT_FORMATS + FLOAT_FORMATS:
+        raise OutputError(path, f"format '{os.path.splitext(path)[1]}' has no 16-bit form "
+                                "(--bits 16 is for png and tif)")
+    # Check the place: not a directory, in an existing, writable folder.
+    if os.path.isdir(path):
+        raise OutputError(path, "is a directory")
+    folder = os.path.dirname(path) or "."
+    if not os.path.isdir(folder):
+        raise OutputError(path, f"folder does not exist: {folder}")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(path, f"folder is not writable: {folder}")
+
+
+def _temp_name(path):
+    """A hidden name beside path that keeps its extension last, so OpenImageIO picks the format."""
+    folder, name = os.path.split(path)
+    ext = os.path.splitext(name)[1]
+    return os.path.join(folder, f".{name}.tmp-{secrets.token_hex(6)}{ext}")
+
+
+def _write_one(final, temp, pixels, channels, formats, metadata, attributes=()):
+    """Write pixels (H, W, C) to temp with the given channel names and per-channel formats."""
+    import OpenImageIO as oiio
+
+    h, w, c = pixels.shape
+    out = oiio.ImageOutput.create(temp)
+    if out is None:
+        raise OutputError(final, oiio.geterror() or "no writer for this format")
+    # Describe the image: channels, their formats, alpha, metadata.
+    spec = oiio.ImageSpec(w, h, c, formats[0])
+    spec.channelnames = tuple(channels)
+    if len(set(formats)) > 1:
+        spec.channelformats = tuple(oiio.TypeDesc(f) for f in formats)
+    spec.alpha_channel = channels.index("A") if "A" in channels else -1
+    spec.z_channel = channels.index("Z") if "Z" in channels else -1
+    for key, value in attributes:
+        spec.attribute(key, value)
+    exr = out.format_name() == "openexr"
+    for key, value in (metadata or {}).items():
+        # Only EXR keeps typed values; elsewhere strings are what survive (PNG text chunks).
+        spec.attribute(key, value if exr or isinstance(value, str) else str(value))
+    # Write and close, turning any OpenImageIO failure into an OutputError.
+    if not out.open(temp, spec):
+        raise OutputError(final, out.geterror() or oiio.geterror())
+    ok = out.write_image(np.ascontiguousarray(pixels))
+    message = out.geterror()
+    ok = out.close() and ok
+    if not ok:
+        raise OutputError(final, message or out.geterror() or oiio.geterror() or "write failed")
+
+
+def _check_array(name, array, hw, channels):
+    """Return array as float32 (H, W, C) or raise ValueError for a wrong shape or a NaN/inf."""
+    a = np.asarray(array, dtype=np.float32)
+    if a.ndim == 2 and channels == 1:
+        a = a[..., None]
+    if a.ndim != 3 or a.shape[2] != channels or (hw is not None and a.shape[:2] != hw):
+        raise ValueError(f"{name} must be (H, W, {channels}) matching the image, got {a.shape}")
+    if not np.isfinite(a).all():
+        raise ValueError(f"{name} holds NaN or infinite values")
+    return a
+
+
+def write_image(path, rgba, *, bits=8, half=False, aovs=None, metadata=None):
+    """Write rgba (H, W, 4 linear float) and any AOVs atomically; return the files written."""
+    import OpenImageIO as oiio
+
+    path = os.fspath(path)
+    check_output_path(path, bits, half)
+    fmt = _format_name(path)
+    # Validate the inputs: a bad array is a bug upstream, so ValueError, not OutputError.
+    rgba = _check_array("rgba", rgba, None, 4)
+    hw = rgba.shape[:2]
+    aovs = dict(aovs or {})
+    for name in aovs:
+        if name not in AOV_CHANNELS:
+            raise ValueError(f"unknown AOV {name!r}; expected one of {sorted(AOV_CHANNELS)}")
+        aovs[name] = _check_array(f"AOV {name!r}", aovs[name], hw, len(AOV_CHANNELS[name]))
+
+    # Plan the files: (final path, pixels, channel names, per-channel formats, extra attributes).
+    plan = []
+    aov_planes = [(AOV_CHANNELS[n], aovs[n]) for n in AOV_CHANNELS if n in aovs]
+    if fmt == "openexr":
+        colour = oiio.HALF if half else oiio.FLOAT
+        names = ["R", "G", "B", "A"] + [c for chans, _ in aov_planes for c in chans]
+        pixels = np.concatenate([rgba] + [p for _, p in aov_planes], axis=2)
+        formats = [colour] * 4 + [oiio.FLOAT] * (len(names) - 4)
+        plan.append((path, pixels, names, formats, [("compression", "zip")]))
+    else:
+        if fmt == "hdr":
+            plan.append((path, rgba[..., :3], ["R", "G", "B"], [oiio.FLOAT] * 3, []))
+        else:
+            # Encode colour to sRGB, keep alpha linear, quantize with rounding to nearest.
+            scale, dtype, kind = (65535, np.uint16, oiio.UINT16) if bits == 16 else (255, np.uint8, oiio.UINT8)
+            clamped = np.clip(rgba, 0.0, 1.0)
+            encoded = np.concatenate([srgb_encode(clamped[..., :3]), clamped[..., 3:]], axis=2)
+            quantized = np.rint(encoded * scale).astype(dtype)
+            has_alpha = bool(oiio.ImageOutput.create(path).supports("alpha"))
+            names = ["R", "G", "B", "A"] if has_alpha else ["R", "G", "B"]
+            # Store the values as they are; stop OpenImageIO dividing colour by alpha.
+            keep = [("oiio:UnassociatedAlpha", 1)] if has_alpha and fmt in STRAIGHT_ALPHA_FORMATS else []
+            plan.append((path, quantized[..., :len(names)], names, [kind] * len(names), keep))
+        # Each AOV goes beside the image as its own float EXR: out.png -> out.depth.exr.
+        stem = os.path.splitext(path)[0]
+        for name in (n for n in AOV_CHANNELS if n in aovs):
+            chans = list(AOV_CHANNELS[name])
+            plan.append((f"{stem}.{name}.exr", aovs[name], chans, [oiio.FLOAT] * len(chans),
+                         [("compression", "zip")]))
+
+    # Write every file to its temporary; on any failure remove them all and leave finals alone.
+    temps = []
+    try:
+        for final, pixels, names, formats, attributes in plan:
+            temp = _temp_name(final)
+            temps.append(temp)
+            _write_one(final, temp, pixels, names, formats, metadata, attributes)
+        # Only now rename, each temporary over its final name.
+        for (final, *_), temp in zip(plan, temps):
+            os.replace(temp, final)
+    except BaseException as exc:
+        for temp in temps:
+            try:
+                os.remove(temp)
+            except FileNotFoundError:
+                pass
+        if isinstance(exc, OSError):
+            raise OutputError(path, exc.strerror or str(exc)) from exc
+        raise
+    return [final for final, *_ in plan]

@@ -1,0 +1,175 @@
+"""The one place the stages meet: load meshes -> pack -> transform -> clip -> raster -> shade.
+
+`render(scene)` returns the final linear RGBA image (background under it, alpha = covered
+share of samples, exposure applied), the requested AOVs and the statistics `--stats` prints.
+"""
+from dataclasses import dataclass, field
+import os
+import time
+
+import numpy as np
+
+from . import transform
+from .effects import scene_effects
+from .errors import ResourceError
+
+AOV_NAMES = ("depth", "normal", "fragments")
+MAX_SAMPLE_EXTENT = 2 ** 20        # width x sqrt(samples): the guard band needs the headroom
+
+
+@dataclass
+class RenderResult:
+    rgba: np.ndarray                 # (H, W, 4) float32
+    aovs: dict = field(default_factory=dict)   # name -> (H, W, C) float32
+    stats: dict = field(default_factory=dict)
+
+
+def samples_per_axis(scene):
+    return int(round(scene.render.samples ** 0.5))
+
+
+def estimate_bytes(scene, aovs=()):
+    """Memory the frame buffers need (the mesh is extra, and loaded only after this check)."""
+    s = samples_per_axis(scene)
+    pixels = scene.render.width * scene.render.height
+    per_sample = 16 + (4 if "fragments" in aovs and s == 1 else 0)
+    per_pixel = 16 + 1 + 16 + (4 if "fragments" in aovs else 0)
+    if "fragments" in aovs and s > 1:
+        per_pixel += 16                # the extra coverage pass at one sample per pixel
+    return pixels * (s * s * per_sample + per_pixel)
+
+
+def available_bytes():
+    """MemAvailable from /proc/meminfo, else physical memory."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+
+
+def check_resources(scene, aovs=()):
+    """Refuse, before allocating anything, a frame whose buffers would not fit."""
+    s = samples_per_axis(scene)
+    r = scene.render
+    if max(r.width, r.height) * s > MAX_SAMPLE_EXTENT:
+        raise ResourceError(
+            f"{scene.path}: render.width/height: {r.width}x{r.height} with {r.samples} samples "
+            f"is {r.width * s}x{r.height * s} samples; at most {MAX_SAMPLE_EXTENT} per side")
+    need, have = estimate_bytes(scene, aovs), available_bytes()
+    if need > 0.8 * have:
+        raise ResourceError(
+            f"{scene.path}: render.width/height: {r.width}x{r.height} with {r.samples} samples "
+            f"needs {need / 2**30:.1f} GiB of frame buffers; {have / 2**30:.1f} GiB available")
+
+
+def load_meshes(scene):
+    """Object-space render meshes (positions, faces, unit normals), one per object."""
+    from .mesh import object_mesh
+    return [object_mesh(obj) for obj in scene.objects]
+
+
+def render(scene, *, aovs=(), meshes=None, progress=None):
+    """Render `scene`. `meshes` may pass already loaded object meshes; `progress(stage)` is
+    called as each stage starts."""
+    from . import clip, raster, shade
+    from .pack import GOURAUD, FLAT, pack_scene
+
+    def stage(name):
+        if progress is not None:
+            progress(name)
+        return time.perf_counter()
+
+    unknown = set(aovs) - set(AOV_NAMES)
+    if unknown:
+        raise ValueError(f"unknown AOV {sorted(unknown)}; known: {AOV_NAMES}")
+    check_resources(scene, aovs)
+    seconds = {}
+    t = stage("load")
+    if meshes is None:
+        meshes = load_meshes(scene)
+    packed = pack_scene(scene, meshes)
+    seconds["load"] = time.perf_counter() - t
+
+    # Geometry: world -> clip space, then clip against near, far and the guard band.
+    t = stage("geometry")
+    r = scene.render
+    s = samples_per_axis(scene)
+    ws, hs = r.width * s, r.height * s
+    positions_clip = transform.apply_homogeneous(packed.clip_from_world, packed.positions_world)
+    corners_clip, corners_bary, source = clip.clip_triangles(positions_clip, packed.faces, ws, hs)
+    seconds["geometry"] = time.perf_counter() - t
+
+    # Raster: coverage, depth and barycentrics per sample (and fragments at pixel centres).
+    t = stage("raster")
+    count_inline = "fragments" in aovs and s == 1
+    buf, drawn = raster.rasterize(corners_clip, corners_bary, source, ws, hs,
+                                  samples_per_axis=s, cull_backfaces=r.cull_backfaces,
+                                  perspective_correct=r.perspective_correct,
+                                  count_fragments=count_inline)
+    fragments = None
+    if "fragments" in aovs:
+        if count_inline:
+            fragments = buf.fragments
+        else:
+            centres, _ = raster.rasterize(corners_clip, corners_bary, source, r.width,
+                                          r.height, cull_backfaces=r.cull_backfaces,
+                                          perspective_correct=r.perspective_correct,
+                                          count_fragments=True)
+            fragments = centres.fragments
+    seconds["raster"] = time.perf_counter() - t
+
+    # Shade: Gouraud vertices and flat faces first, then every sample.
+    t = stage("shade")
+    two_sided = not r.cull_backfaces
+    n_vertices = len(packed.positions_world)
+    vertex_material = np.zeros(n_vertices, dtype=np.int32)
+    vertex_material[packed.faces] = packed.face_material[:, None]
+    gouraud_vertices = np.zeros(n_vertices, dtype=np.bool_)
+    gouraud_vertices[packed.faces[packed.face_mode == GOURAUD]] = True
+    vertex_colors = np.zeros((n_vertices if gouraud_vertices.any() else 1, 2, 3), np.float32)
+    if gouraud_vertices.any():
+        shade.shade_vertices(packed.positions_world, packed.normals_world, vertex_material,
+                             gouraud_vertices, packed.materials, packed.lights, packed.ambient,
+                             packed.eye, two_sided, vertex_colors)
+    any_flat = bool((packed.face_mode == FLAT).any())
+    face_colors = np.zeros((len(packed.faces) if any_flat else 1, 2, 3), np.float32)
+    if any_flat:
+        shade.shade_faces(packed.positions_world, packed.faces, packed.face_material,
+                          packed.face_mode, packed.materials, packed.lights, packed.ambient,
+                          packed.eye, two_sided, face_colors)
+    want_aovs = "depth" in aovs or "normal" in aovs
+    rgba = np.zeros((r.height, r.width, 4), dtype=np.float32)
+    depth = np.zeros((r.height, r.width) if want_aovs else (1, 1), dtype=np.float32)
+    normal = np.zeros((r.height, r.width, 3) if want_aovs else (1, 1, 3), dtype=np.float32)
+    covered = np.zeros((r.height, r.width), dtype=np.bool_)
+    shade.shade_samples(buf.depth_q, buf.sample_id, buf.b1, buf.b2, r.width, r.height, s,
+                        packed.positions_world, packed.positions_world.astype(np.float32),
+                        packed.normals_world, packed.faces, packed.face_material,
+                        packed.face_mode, vertex_colors, face_colors, packed.materials,
+                        packed.lights, packed.ambient, packed.eye,
+                        np.asarray(r.background, dtype=np.float32),
+                        np.float32(2.0 ** r.exposure), want_aovs, rgba, depth, normal, covered)
+    seconds["shade"] = time.perf_counter() - t
+
+    out_aovs = {}
+    if "depth" in aovs:
+        out_aovs["depth"] = depth[..., None]
+    if "normal" in aovs:
+        out_aovs["normal"] = normal
+    if fragments is not None:
+        out_aovs["fragments"] = fragments.reshape(r.height, r.width, 1).astype(np.float32)
+    stats = {
+        "width": r.width,
+        "height": r.height,
+        "samples": r.samples,
+        "triangles": drawn,
+        "pixels_shaded": int(covered.sum()),
+        "effects": scene_effects(scene),
+        "variant": "generic",
+        "seconds": seconds,
+    }
+    return RenderResult(rgba=rgba, aovs=out_aovs, stats=stats)

@@ -1,0 +1,270 @@
+"""Scanline rasterization on the exact integer grid; knows nothing of light.
+
+Coordinates are in *samples* (the pixel grid times sqrt(samples) per axis), snapped to 1/256
+of a sample in int64. A sample (x, y) has its centre at (x + 0.5, y + 0.5), i.e. at
+(256 x + 128, 256 y + 128) on the snapped grid. Coverage is decided per row from the
+integers alone: for each edge the first or last covered sample of the row is found by exact
+floor division of the edge function, with the top-left rule for centres on an edge. No row
+depends on the one before it, so no error accumulates and two triangles sharing an edge cover
+each sample on it exactly once.
+
+Along each span the attributes advance incrementally, I' = I + dI per sample (the seed's
+Gouraud formulas), from the value at the span's first sample; the value is re-anchored from
+the exact plane equation every `REANCHOR` samples so long spans do not drift. The attributes
+are 1/w (the depth key: larger is nearer, and it is exactly linear in screen space) and the
+barycentric coordinates (b1, b2) of the source triangle — divided by w when perspective-correct,
+as they are when affine. Every shading attribute (colour, normal, position) is a linear
+combination of the corner values with these weights, so interpolating them is interpolating
+the attributes.
+
+Threads own horizontal bands of rows; triangles are binned per band in submission order, so
+no two threads write the same sample and the image is identical for any thread count.
+"""
+import numpy as np
+
+from .jit import kernel, parallel_kernel, prange
+
+SUBPIXEL = 256                 # 1/256 of a sample
+HALF = 128                     # a sample centre's offset on the snapped grid
+BAND_PIXEL_ROWS = 16           # rows of pixels per band (times sqrt(samples) sample rows)
+REANCHOR = 16                  # re-evaluate the plane equation every this many samples
+EMPTY = -1                     # sample id where nothing is drawn
+
+# Per-triangle edge record columns.
+E_AX, E_AY, E_DX, E_DY, E_TL = 0, 1, 2, 3, 4
+
+
+@kernel
+def _snap(v):
+    return np.int64(np.floor(v * SUBPIXEL + 0.5))
+
+
+@kernel
+def _ceil_div(a, b):
+    """ceil(a / b) for int64, b > 0."""
+    return -((-a) // b)
+
+
+@parallel_kernel
+def _setup(corners_clip, corners_bary, source, width_samples, height_samples, cull_backfaces,
+           perspective_correct, valid, tri_id, edges, bounds, ref, planes):
+    ws = np.float64(width_samples)
+    hs = np.float64(height_samples)
+    for t in prange(corners_clip.shape[0]):
+        valid[t] = False
+        # Project and snap each corner; gather its attributes (1/w, b1, b2).
+        xs = np.empty(3, dtype=np.int64)
+        ys = np.empty(3, dtype=np.int64)
+        attr = np.empty((3, 3))
+        behind = False
+        for k in range(3):
+            w = corners_clip[t, k, 3]
+            if not w > 0.0:             # clipping leaves w >= near; guard malformed input
+                behind = True
+                break
+            x_ndc = corners_clip[t, k, 0] / w
+            y_ndc = corners_clip[t, k, 1] / w
+            xs[k] = _snap((x_ndc + 1.0) * 0.5 * ws)
+            ys[k] = _snap((1.0 - y_ndc) * 0.5 * hs)
+            q = 1.0 / w
+            b1 = np.float64(corners_bary[t, k, 0])
+            b2 = np.float64(corners_bary[t, k, 1])
+            attr[k, 0] = q
+            attr[k, 1] = b1 * q if perspective_correct else b1
+            attr[k, 2] = b2 * q if perspective_correct else b2
+        if behind:
+            continue
+        # Orientation from the snapped integers: front faces run clockwise on the y-down grid.
+        area2 = (xs[1] - xs[0]) * (ys[2] - ys[0]) - (ys[1] - ys[0]) * (xs[2] - xs[0])
+        if area2 == 0:
+            continue
+        back = area2 > 0
+        if back and cull_backfaces:
+            continue
+        if not back:
+            # Swap corners 1 and 2 so every triangle is rasterized with area2 > 0.
+            xs[1], xs[2] = xs[2], xs[1]
+            ys[1], ys[2] = ys[2], ys[1]
+            for c in range(3):
+                attr[1, c], attr[2, c] = attr[2, c], attr[1, c]
+            area2 = -area2
+        # Rows and columns of sample centres inside the bounding box, clamped to the image.
+        y_first = max(_ceil_div(min(ys[0], ys[1], ys[2]) - HALF, SUBPIXEL), 0)
+        y_last = min((max(ys[0], ys[1], ys[2]) - HALF) // SUBPIXEL, height_samples - 1)
+        x_first = max(_ceil_div(min(xs[0], xs[1], xs[2]) - HALF, SUBPIXEL), 0)
+        x_last = min((max(xs[0], xs[1], xs[2]) - HALF) // SUBPIXEL, width_samples - 1)
+        if y_first > y_last or x_first > x_last:
+            continue
+        # Edges v0->v1, v1->v2, v2->v0 with their top-left flags.
+        for e in range(3):
+            a = e
+            b = (e + 1) % 3
+            dx = xs[b] - xs[a]
+            dy = ys[b] - ys[a]
+            edges[t, e, E_AX] = xs[a]
+            edges[t, e, E_AY] = ys[a]
+            edges[t, e, E_DX] = dx
+            edges[t, e, E_DY] = dy
+            edges[t, e, E_TL] = 1 if (dy < 0 or (dy == 0 and dx > 0)) else 0
+        bounds[t, 0] = y_first
+        bounds[t, 1] = y_last
+        bounds[t, 2] = x_first
+        bounds[t, 3] = x_last
+        # Plane equation of each attribute, in sample units, about corner 0.
+        x0 = xs[0] / SUBPIXEL
+        y0 = ys[0] / SUBPIXEL
+        ex1 = (xs[1] - xs[0]) / SUBPIXEL
+        ey1 = (ys[1] - ys[0]) / SUBPIXEL
+        ex2 = (xs[2] - xs[0]) / SUBPIXEL
+        ey2 = (ys[2] - ys[0]) / SUBPIXEL
+        area = area2 / (SUBPIXEL * SUBPIXEL)
+        ref[t, 0] = x0
+        ref[t, 1] = y0
+        for c in range(3):
+            d1 = attr[1, c] - attr[0, c]
+            d2 = attr[2, c] - attr[0, c]
+            planes[t, c, 0] = attr[0, c]
+            planes[t, c, 1] = (d1 * ey2 - d2 * ey1) / area
+            planes[t, c, 2] = (d2 * ex1 - d1 * ex2) / area
+        tri_id[t] = 2 * source[t] + (1 if back else 0)
+        valid[t] = True
+
+
+@kernel
+def _bin(valid, bounds, band_rows, n_bands, band_start, band_tris):
+    """Triangles per band, in submission order (counting pass, then filling pass)."""
+    counts = np.zeros(n_bands + 1, dtype=np.int64)
+    for t in range(valid.shape[0]):
+        if valid[t]:
+            for b in range(bounds[t, 0] // band_rows, bounds[t, 1] // band_rows + 1):
+                counts[b + 1] += 1
+    for b in range(n_bands):
+        counts[b + 1] += counts[b]
+    band_start[:] = counts
+    fill = counts[:n_bands].copy()
+    for t in range(valid.shape[0]):
+        if valid[t]:
+            for b in range(bounds[t, 0] // band_rows, bounds[t, 1] // band_rows + 1):
+                band_tris[fill[b]] = t
+                fill[b] += 1
+
+
+@kernel
+def _span(edges, bounds, t, y):
+    """The first and last covered sample of row y (first > last when none), exactly."""
+    big_y = np.int64(y) * SUBPIXEL + HALF
+    x_lo = bounds[t, 2]
+    x_hi = bounds[t, 3]
+    for e in range(3):
+        dy = edges[t, e, E_DY]
+        # Inside when -dy X + k > 0, X = 256 x + 128 (top-left edges count their centres).
+        k = (edges[t, e, E_DX] * (big_y - edges[t, e, E_AY]) + dy * edges[t, e, E_AX]
+             + edges[t, e, E_TL])
+        if dy < 0:
+            x_min = (-k) // (-dy) + 1
+            x_lo = max(x_lo, _ceil_div(x_min - HALF, SUBPIXEL))
+        elif dy > 0:
+            x_max = _ceil_div(k, dy) - 1
+            x_hi = min(x_hi, (x_max - HALF) // SUBPIXEL)
+        elif k <= 0:
+            return np.int64(1), np.int64(0)
+    return x_lo, x_hi
+
+
+@parallel_kernel
+def _raster(edges, bounds, ref, planes, tri_id, band_start, band_tris, band_rows,
+            width_samples, height_samples, perspective_correct, count_fragments,
+            depth_q, sample_id, sample_b1, sample_b2, fragments):
+    n_bands = band_start.shape[0] - 1
+    for band in prange(n_bands):
+        band_lo = band * band_rows
+        band_hi = min(band_lo + band_rows, height_samples) - 1
+        for i in range(band_start[band], band_start[band + 1]):
+            t = band_tris[i]
+            tid = tri_id[t]
+            for y in range(max(bounds[t, 0], band_lo), min(bounds[t, 1], band_hi) + 1):
+                x_lo, x_hi = _span(edges, bounds, t, y)
+                if x_lo > x_hi:
+                    continue
+                # Attributes at the span's first sample centre, from the plane equations.
+                px = x_lo + 0.5 - ref[t, 0]
+                py = y + 0.5 - ref[t, 1]
+                base_q = planes[t, 0, 0] + planes[t, 0, 1] * px + planes[t, 0, 2] * py
+                base_1 = planes[t, 1, 0] + planes[t, 1, 1] * px + planes[t, 1, 2] * py
+                base_2 = planes[t, 2, 0] + planes[t, 2, 1] * px + planes[t, 2, 2] * py
+                dq = np.float32(planes[t, 0, 1])
+                d1 = np.float32(planes[t, 1, 1])
+                d2 = np.float32(planes[t, 2, 1])
+                q = np.float32(base_q)
+                u1 = np.float32(base_1)
+                u2 = np.float32(base_2)
+                row = np.int64(y) * width_samples
+                for x in range(x_lo, x_hi + 1):
+                    j = x - x_lo
+                    if j > 0 and j % REANCHOR == 0:
+                        q = np.float32(base_q + planes[t, 0, 1] * j)
+                        u1 = np.float32(base_1 + planes[t, 1, 1] * j)
+                        u2 = np.float32(base_2 + planes[t, 2, 1] * j)
+                    s = row + x
+                    if count_fragments:
+                        fragments[s] += 1
+                    # Depth test: nearer (larger 1/w) wins; at equal depth the earlier triangle.
+                    old = depth_q[s]
+                    if q > old or (q == old and tid < sample_id[s]):
+                        depth_q[s] = q
+                        sample_id[s] = tid
+                        if perspective_correct:
+                            inv_q = np.float32(1.0) / q
+                            sample_b1[s] = u1 * inv_q
+                            sample_b2[s] = u2 * inv_q
+                        else:
+                            sample_b1[s] = u1
+                            sample_b2[s] = u2
+                    q += dq
+                    u1 += d1
+                    u2 += d2
+
+
+class SampleBuffer:
+    """What the rasterizer leaves per sample: depth key 1/w, triangle id, barycentrics."""
+
+    def __init__(self, width_samples, height_samples, count_fragments=False):
+        n = width_samples * height_samples
+        self.width, self.height = width_samples, height_samples
+        self.depth_q = np.zeros(n, dtype=np.float32)
+        self.sample_id = np.full(n, EMPTY, dtype=np.int32)
+        self.b1 = np.zeros(n, dtype=np.float32)
+        self.b2 = np.zeros(n, dtype=np.float32)
+        self.fragments = np.zeros(n if count_fragments else 1, dtype=np.int32)
+
+    BYTES_PER_SAMPLE = 16
+
+
+def rasterize(corners_clip, corners_bary, source, width_samples, height_samples, *,
+              samples_per_axis=1, cull_backfaces=True, perspective_correct=True,
+              count_fragments=False):
+    """Rasterize clipped triangles into a new SampleBuffer; returns (buffer, triangles drawn).
+
+    `sample_id` holds 2 * source triangle + (1 if seen from the back), or EMPTY.
+    """
+    m = len(corners_clip)
+    valid = np.zeros(m, dtype=np.bool_)
+    tri_id = np.zeros(m, dtype=np.int32)
+    edges = np.zeros((m, 3, 5), dtype=np.int64)
+    bounds = np.zeros((m, 4), dtype=np.int64)
+    ref = np.zeros((m, 2), dtype=np.float64)
+    planes = np.zeros((m, 3, 3), dtype=np.float64)
+    if m:
+        _setup(corners_clip, corners_bary, source, width_samples, height_samples,
+               cull_backfaces, perspective_correct, valid, tri_id, edges, bounds, ref, planes)
+    band_rows = BAND_PIXEL_ROWS * samples_per_axis
+    n_bands = -(-height_samples // band_rows)
+    band_start = np.zeros(n_bands + 1, dtype=np.int64)
+    entries = int(np.sum((bounds[:, 1] // band_rows - bounds[:, 0] // band_rows + 1)[valid]))
+    band_tris = np.zeros(entries, dtype=np.int64)
+    _bin(valid, bounds, band_rows, n_bands, band_start, band_tris)
+    buf = SampleBuffer(width_samples, height_samples, count_fragments)
+    _raster(edges, bounds, ref, planes, tri_id, band_start, band_tris, band_rows,
+            width_samples, height_samples, perspective_correct, count_fragments,
+            buf.depth_q, buf.sample_id, buf.b1, buf.b2, buf.fragments)
+    return buf, int(valid.sum())

@@ -1,0 +1,798 @@
+"""The scene front end: TOML text -> `--set` overrides -> validated, frozen scene objects.
+
+Three layers, in the manner of pbrt-v4's parser:
+  1. syntax: `tomllib` turns the text into plain dicts (its line and column kept on error);
+  2. overrides: each `--set KEY=VALUE` edits those dicts, in order (`apply_override`);
+  3. validation: a small schema per table (key -> validator) turns the dicts into the
+     dataclasses of `scene.py`, every default filled in.
+Validation happens here and only here. It never stops at the first problem: every problem
+goes into a `_Problems` list, so `check_scene` (for `shadeline validate`) reports them all
+and `load_scene` raises the first. The contract is SCENE_FORMAT.md; `--set` is CLI.md.
+"""
+import copy
+import dataclasses
+import difflib
+import math
+import os
+import re
+import tomllib
+from datetime import date, datetime, time
+from pathlib import Path
+from types import MappingProxyType
+
+from .errors import SceneError
+from .scene import (FOG_MODES, FRESNEL_MODELS, HIGHLIGHTS, LIGHT_TYPES, NORMAL_MODES,
+                    PRIMITIVE_PARAMS, PRIMITIVES, SHADING_MODES, Ambient, Camera, Fog, Light,
+                    Material, RenderSettings, Scene, SceneObject)
+
+# Below this sine of the angle between two vectors they count as parallel.
+PARALLEL_SINE = 1e-6
+
+
+# ---------------------------------------------------------------------------------------
+# Public API
+# ---------------------------------------------------------------------------------------
+
+def load_scene(path, overrides=()):
+    """Read, override and validate a scene file; raise the first problem as a SceneError."""
+    scene, problems = _analyse_file(path, overrides)
+    if problems:
+        raise problems[0]
+    return scene
+
+
+def check_scene(path, overrides=()):
+    """Every problem of a scene file (a list of SceneError, empty when the scene is valid)."""
+    return _analyse_file(path, overrides)[1]
+
+
+def parse_scene(text, path="<string>", overrides=()):
+    """A scene from TOML text; `path` names it in messages and anchors its mesh paths."""
+    scene, problems = _analyse_text(text, path, overrides)
+    if problems:
+        raise problems[0]
+    return scene
+
+
+def apply_override(tables, assignment, file):
+    """Apply one `--set KEY=VALUE` to the raw tables, in place (CLI.md)."""
+    key, sep, text = assignment.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise SceneError(file, None, f"--set {assignment}: expected KEY=VALUE")
+    try:
+        parts = _parse_key(key)
+        _assign(tables, parts, _parse_value(text))
+    except _Invalid as e:
+        raise SceneError(file, key, f"--set {assignment}: {e.message}") from None
+
+
+def override_shading(scene, mode):
+    """The scene with [render].shading = mode and no per-object shading (CLI `--shading`)."""
+    if mode not in SHADING_MODES:
+        raise SceneError(scene.path, "render.shading",
+                         f"--shading: expected one of {_choices(SHADING_MODES)}, got {_show(mode)}")
+    raw = copy.deepcopy(dict(scene.raw))
+    if isinstance(raw.get("render"), dict):
+        raw["render"]["shading"] = mode
+    else:
+        raw["render"] = {"shading": mode}
+    for table in raw.get("objects") or ():
+        if isinstance(table, dict):
+            table.pop("shading", None)
+    return dataclasses.replace(
+        scene,
+        render=dataclasses.replace(scene.render, shading=mode),
+        objects=tuple(dataclasses.replace(o, shading=None) for o in scene.objects),
+        raw=MappingProxyType(raw))
+
+
+def refuse_unsupported(scene):
+    """Raise a SceneError for the first effect of the contract this renderer cannot draw yet."""
+    for light in scene.lights:
+        if light.type == "area":
+            raise SceneError(scene.path, f"{light.key_path}.type",
+                             "area lights are not supported yet")
+        if light.shadows:
+            raise SceneError(scene.path, f"{light.key_path}.shadows",
+                             "shadows are not supported yet")
+    for name, material in scene.materials.items():
+        where = f"materials.{_table_key(name)}"
+        if material.opacity < 1.0:
+            raise SceneError(scene.path, f"{where}.opacity", "opacity below 1 (transparency) "
+                             f"is not supported yet, got {material.opacity!r}")
+        if material.fresnel != "none":
+            raise SceneError(scene.path, f"{where}.fresnel",
+                             f"fresnel = {_show(material.fresnel)} is not supported yet")
+    if scene.fog is not None:
+        raise SceneError(scene.path, "fog", "fog is not supported yet")
+
+
+# ---------------------------------------------------------------------------------------
+# The three layers, sharing one path for load and check
+# ---------------------------------------------------------------------------------------
+
+class _Problems(list):
+    """The SceneErrors found so far, in the order found."""
+
+    def __init__(self, file):
+        super().__init__()
+        self.file = str(file)
+
+    def add(self, key_path, message):
+        self.append(SceneError(self.file, key_path, message))
+
+
+class _Invalid(Exception):
+    """A value that breaks the contract; `at` extends the key path (e.g. "[1]")."""
+
+    def __init__(self, message, at=""):
+        super().__init__(message)
+        self.message = message
+        self.at = at
+
+
+def _analyse_file(path, overrides):
+    # Read the bytes ourselves, so an unreadable file and non-UTF-8 text get their own message.
+    try:
+        data = Path(path).read_bytes()
+    except (OSError, ValueError) as e:
+        reason = getattr(e, "strerror", None) or str(e)
+        return None, [SceneError(path, None, f"cannot read scene file: {reason}")]
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        return None, [SceneError(path, None, f"invalid TOML: not UTF-8 text (byte {e.start})")]
+    return _analyse_text(text, path, overrides)
+
+
+def _analyse_text(text, path, overrides):
+    """(scene or None, problems): syntax, then overrides, then validation."""
+    problems = _Problems(path)
+    # Layer 1: syntax.
+    try:
+        tables = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        return None, [SceneError(path, None, f"invalid TOML: {e}")]
+    except (ValueError, RecursionError) as e:       # a 5000-digit integer, arrays nested too deep
+        return None, [SceneError(path, None, f"invalid TOML: {type(e).__name__}: {e}")]
+    # Layer 2: overrides, in order; a bad one is reported and skipped.
+    for assignment in overrides:
+        try:
+            apply_override(tables, assignment, path)
+        except SceneError as e:
+            problems.append(e)
+    # Layer 3: validation.
+    scene = _validate(tables, Path(str(path)), problems)
+    return (None if problems else scene), list(problems)
+
+
+# ---------------------------------------------------------------------------------------
+# Showing values in messages
+# ---------------------------------------------------------------------------------------
+
+def _show(value, depth=0):
+    """A value as TOML would write it, short (for messages)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, str):
+        return _quote(value if len(value) <= 40 else value[:37] + "...")
+    if isinstance(value, int):
+        return str(value) if abs(value) < 10 ** 30 else "a very large integer"
+    if isinstance(value, float):
+        return repr(value)
+    if isinstance(value, (datetime, date, time)):
+        return value.isoformat()
+    if isinstance(value, dict):
+        return "a table"
+    if isinstance(value, list):
+        if depth > 2:
+            return "[...]"
+        items = [_show(v, depth + 1) for v in value[:6]] + (["..."] if len(value) > 6 else [])
+        return "[" + ", ".join(items) + "]"
+    return repr(value)
+
+
+def _quote(text):
+    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _choices(options):
+    return ", ".join(f'"{o}"' for o in options)
+
+
+def _did_you_mean(word, known):
+    close = difflib.get_close_matches(str(word), list(known), n=1)
+    return f"did you mean '{close[0]}'?" if close else None
+
+
+def _table_key(name):
+    """A table name as it appears in a key path: bare when TOML allows, else quoted."""
+    return name if re.fullmatch(r"[A-Za-z0-9_-]+", name) else _quote(name)
+
+
+# ---------------------------------------------------------------------------------------
+# Validators: value in, converted value out, or _Invalid
+# ---------------------------------------------------------------------------------------
+
+def _finite(value):
+    """Any finite number (ints become floats; bools are not numbers)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _Invalid(f"expected a number, got {_show(value)}")
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x):
+        raise _Invalid(f"expected a finite number, got {_show(value)}")
+    return x
+
+
+def _real(condition, test):
+    """A finite number for which `test` holds; `condition` says so in words."""
+    def check(value):
+        x = _finite(value)
+        if not test(x):
+            raise _Invalid(f"expected a number {condition}, got {_show(value)}")
+        return x
+    return check
+
+
+def _integer(condition, test):
+    """An integer (not a float, not a bool) for which `test` holds."""
+    def check(value):
+        if isinstance(value, bool) or not isinstance(value, int) or not test(value):
+            raise _Invalid(f"expected an integer {condition}, got {_show(value)}")
+        return value
+    return check
+
+
+def _choice(options):
+    """One of the strings `options`, with a suggestion for a near miss."""
+    def check(value):
+        if not isinstance(value, str) or value not in options:
+            hint = _did_you_mean(value, options) if isinstance(value, str) else None
+            raise _Invalid(f"expected one of {_choices(options)}, got {_show(value)}"
+                           + (f" ({hint})" if hint else ""))
+        return value
+    return check
+
+
+def _boolean(value):
+    if not isinstance(value, bool):
+        raise _Invalid(f"expected true or false, got {_show(value)}")
+    return value
+
+
+def _string(value):
+    if not isinstance(value, str):
+        raise _Invalid(f"expected a string, got {_show(value)}")
+    return value
+
+
+def _vec3(element=_finite):
+    """Exactly 3 numbers, each checked by `element`; a bad one is reported at key[i]."""
+    def check(value):
+        if not isinstance(value, list) or len(value) != 3:
+            raise _Invalid(f"expected 3 numbers, got {_show(value)}")
+        out = []
+        for i, v in enumerate(value):
+            try:
+                out.append(element(v))
+            except _Invalid as e:
+                raise _Invalid(e.message, f"[{i}]") from None
+        return tuple(out)
+    return check
+
+
+def _unit(v):
+    """v scaled to unit length (robust to huge components), or None for the zero vector."""
+    m = max(abs(c) for c in v)
+    if m == 0.0:
+        return None
+    u = tuple(c / m for c in v)
+    n = math.hypot(*u)
+    return tuple(c / n for c in u)
+
+
+def _direction(value):
+    v = _vec3()(value)
+    u = _unit(v)
+    if u is None:
+        raise _Invalid(f"expected a nonzero direction, got {_show(value)}")
+    return u
+
+
+def _scale(value):
+    """A nonzero number s (meaning [s, s, s]) or 3 nonzero numbers; negative mirrors."""
+    if isinstance(value, list):
+        return _vec3(_NONZERO)(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _Invalid(f"expected a number or 3 numbers, got {_show(value)}")
+    s = _NONZERO(value)
+    return (s, s, s)
+
+
+def _attenuation(value):
+    """[c, l, q], each >= 0, not all zero."""
+    v = _vec3(_NONNEG)(value)
+    if not any(v):
+        raise _Invalid(f"expected [c, l, q] not all zero, got {_show(value)}")
+    return v
+
+
+def _is_square(n):
+    return n >= 1 and math.isqrt(n) ** 2 == n
+
+
+_NONNEG = _real(">= 0", lambda x: x >= 0)
+_POSITIVE = _real("> 0", lambda x: x > 0)
+_NONZERO = _real("other than 0", lambda x: x != 0)
+_COEFFICIENT = _real("in [0, 1]", lambda x: 0 <= x <= 1)
+_SQUARE = _integer("that is a perfect square >= 1 (1, 4, 9, 16, ...)", _is_square)
+_COLOUR = _vec3(_NONNEG)
+
+
+# ---------------------------------------------------------------------------------------
+# The schema: per table, key -> validator (SCENE_FORMAT.md)
+# ---------------------------------------------------------------------------------------
+
+RENDER_KEYS = {
+    "width": _integer(">= 1", lambda n: n >= 1),
+    "height": _integer(">= 1", lambda n: n >= 1),
+    "shading": _choice(SHADING_MODES),
+    "samples": _SQUARE,
+    "perspective_correct": _boolean,
+    "background": _COLOUR,
+    "cull_backfaces": _boolean,
+    "exposure": _finite,
+}
+
+CAMERA_KEYS = {
+    "position": _vec3(),
+    "look_at": _vec3(),
+    "up": _direction,
+    "fov": _real("in (0, 180)", lambda x: 0 < x < 180),
+    "near": _POSITIVE,
+    "far": _POSITIVE,
+}
+
+AMBIENT_KEYS = {"color": _COLOUR, "intensity": _NONNEG}
+
+MATERIAL_KEYS = {
+    "color": _COLOUR,
+    "ambient": _COEFFICIENT,
+    "diffuse": _COEFFICIENT,
+    "specular": _COEFFICIENT,
+    "specular_color": _COLOUR,
+    "shininess": _NONNEG,
+    "highlight": _choice(HIGHLIGHTS),
+    "fresnel": _choice(FRESNEL_MODELS),
+    "ior": _POSITIVE,
+    "k": _NONNEG,
+    "emission": _COLOUR,
+    "opacity": _COEFFICIENT,
+}
+
+LIGHT_COMMON_KEYS = {
+    "type": _choice(LIGHT_TYPES),
+    "color": _COLOUR,
+    "intensity": _NONNEG,
+    "shadows": _boolean,
+}
+
+LIGHT_TYPE_KEYS = {
+    "directional": {"direction": _direction},
+    "point": {"position": _vec3(), "attenuation": _attenuation},
+    "spot": {"position": _vec3(), "direction": _direction,
+             "cutoff": _real("in (0, 90]", lambda x: 0 < x <= 90),
+             "exponent": _NONNEG, "attenuation": _attenuation},
+    "area": {"position": _vec3(), "edge1": _vec3(), "edge2": _vec3(),
+             "samples": _SQUARE, "attenuation": _attenuation},
+}
+
+LIGHT_REQUIRED = {
+    "directional": ("direction",),
+    "point": ("position",),
+    "spot": ("position", "direction"),
+    "area": ("position", "edge1", "edge2"),
+}
+
+OBJECT_KEYS = {
+    "name": _string,
+    "primitive": _choice(PRIMITIVES),
+    "mesh": _string,
+    "material": _string,
+    "translate": _vec3(),
+    "rotate": _vec3(),
+    "scale": _scale,
+    "shading": _choice(SHADING_MODES),
+    "normals": _choice(NORMAL_MODES),
+    "crease_angle": _real("in [0, 180]", lambda x: 0 <= x <= 180),
+}
+
+PARAM_KEYS = {
+    "radius": _POSITIVE,
+    "size": _POSITIVE,
+    "height": _POSITIVE,
+    "major_radius": _POSITIVE,
+    "minor_radius": _POSITIVE,
+    "segments": _integer(">= 3", lambda n: n >= 3),
+    "rings": _integer(">= 2", lambda n: n >= 2),
+    "subdivisions": _integer("in [0, 10]", lambda n: 0 <= n <= 10),
+    "divisions": _integer(">= 1", lambda n: n >= 1),
+}
+# The torus needs three rings to enclose its tube.
+TORUS_PARAM_KEYS = {**PARAM_KEYS, "rings": _integer(">= 3", lambda n: n >= 3)}
+
+FOG_KEYS = {
+    "mode": _choice(FOG_MODES),
+    "color": _COLOUR,
+    "start": _finite,
+    "end": _finite,
+    "density": _NONNEG,
+}
+
+TOP_LEVEL = ("render", "camera", "ambient", "materials", "lights", "objects", "fog")
+
+# TOML keys whose dataclass field has another name (the unit goes into the name).
+FIELD_NAMES = {"fov": "fov_y_degrees", "rotate": "rotate_degrees",
+               "crease_angle": "crease_angle_degrees", "cutoff": "cutoff_degrees"}
+
+
+def _params_of(primitive):
+    """The parameter validators of one primitive."""
+    keys = TORUS_PARAM_KEYS if primitive == "torus" else PARAM_KEYS
+    return {k: keys[k] for k in PRIMITIVE_PARAMS[primitive]}
+
+
+def _owners(groups, exclude, noun):
+    """key -> words naming the groups other than `exclude` that have it ("spot and area lights")."""
+    owners = {}
+    for group, keys in groups.items():
+        if group != exclude:
+            for key in keys:
+                owners.setdefault(key, []).append(group)
+    return {k: _and(v) + " " + noun for k, v in owners.items()}
+
+
+def _and(words):
+    return words[0] if len(words) == 1 else ", ".join(words[:-1]) + " and " + words[-1]
+
+
+# ---------------------------------------------------------------------------------------
+# Reading one table
+# ---------------------------------------------------------------------------------------
+
+def _join(where, key):
+    return f"{where}.{_table_key(key)}" if where else _table_key(key)
+
+
+def _read_table(table, schema, where, problems, what="", elsewhere=None):
+    """Validate each key of `table` by `schema`: the good values by key; problems recorded.
+
+    `what` names the kind of table for unknown keys ("a point light"); `elsewhere` maps a
+    key this kind lacks to the kinds that have it.
+    """
+    values = {}
+    for key, value in table.items():
+        path = _join(where, key)
+        check = schema.get(key)
+        if check is None:
+            problems.add(path, _unknown_key(key, schema, what, elsewhere or {}))
+            continue
+        try:
+            values[key] = check(value)
+        except _Invalid as e:
+            problems.add(path + e.at, e.message)
+    return values
+
+
+def _unknown_key(key, schema, what, elsewhere):
+    if key in elsewhere:
+        hint = f"only {elsewhere[key]} have it"
+    else:
+        hint = _did_you_mean(key, schema) or "expected one of: " + ", ".join(schema)
+    return f"unknown key{' for ' + what if what else ''} ({hint})"
+
+
+def _fields(values):
+    """Validated TOML keys -> dataclass keyword arguments."""
+    return {FIELD_NAMES.get(k, k): v for k, v in values.items()}
+
+
+def _table(tables, name, problems):
+    """The top-level table `name` ({} when absent), or {} with a problem when not a table."""
+    table = tables.get(name, {})
+    if not isinstance(table, dict):
+        problems.add(name, f"expected a table, got {_show(table)}")
+        return {}
+    return table
+
+
+def _array_of_tables(tables, name, problems):
+    """(index, table) of each entry of the array of tables `name`; bad entries reported."""
+    array = tables.get(name, [])
+    if not isinstance(array, list):
+        problems.add(name, f"expected an array of tables ([[{name}]]), got {_show(array)}")
+        return []
+    good = []
+    for i, table in enumerate(array):
+        if isinstance(table, dict):
+            good.append((i, table))
+        else:
+            problems.add(f"{name}[{i}]", f"expected a table, got {_show(table)}")
+    return good
+
+
+# ---------------------------------------------------------------------------------------
+# Validation, table by table
+# ---------------------------------------------------------------------------------------
+
+def _validate(tables, path, problems):
+    """The Scene the tables describe; every problem found goes into `problems`."""
+    # Refuse unknown top-level keys first: they are often a misspelt table.
+    for key in tables:
+        if key not in TOP_LEVEL:
+            problems.add(_table_key(key), _unknown_key(key, TOP_LEVEL, "", {}))
+    # Then each table, in the order of the contract.
+    render = _read_table(_table(tables, "render", problems), RENDER_KEYS, "render", problems)
+    camera = _camera(_table(tables, "camera", problems), problems)
+    ambient = _read_table(_table(tables, "ambient", problems), AMBIENT_KEYS, "ambient", problems)
+    materials = _materials(tables, problems)
+    lights = [_light(i, t, problems) for i, t in _array_of_tables(tables, "lights", problems)]
+    objects = [_object(i, t, path, materials, problems)
+               for i, t in _array_of_tables(tables, "objects", problems)]
+    return Scene(
+        path=path,
+        render=RenderSettings(**render),
+        camera=camera,
+        ambient=Ambient(**ambient),
+        materials=MappingProxyType(materials),
+        lights=tuple(light for light in lights if light is not None),
+        objects=tuple(objects),
+        fog=_fog(tables, problems),
+        raw=MappingProxyType(tables),
+    )
+
+
+def _camera(table, problems):
+    before = len(problems)
+    values = _read_table(table, CAMERA_KEYS, "camera", problems)
+    camera = Camera(**_fields(values))
+    # Check how the keys fit together only when each one is fine on its own.
+    if len(problems) == before:
+        _check_camera(camera, table, problems)
+    return camera
+
+
+def _check_camera(camera, table, problems):
+    if not camera.near < camera.far:
+        problems.add("camera.far" if "far" in table else "camera.near",
+                     f"expected near < far, got near = {camera.near!r}, far = {camera.far!r}")
+    # Halves cannot overflow, and give the view direction as well as the difference does.
+    view = _unit(tuple(a / 2 - p / 2 for a, p in zip(camera.look_at, camera.position)))
+    if camera.look_at == camera.position or view is None:
+        problems.add("camera.look_at" if "look_at" in table else "camera.position",
+                     "must differ from the camera position, both are "
+                     + _show(list(camera.position)))
+    elif _parallel(camera.up, view):
+        which = "" if "up" in table else f"the default up {_show(list(camera.up))} "
+        problems.add("camera.up", f"{which}must not be parallel to the view direction "
+                                  "(from position to look_at)")
+
+
+def _parallel(a, b):
+    """Whether a and b (nonzero) point along one line."""
+    a, b = _unit(a), _unit(b)
+    cross = (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+    return math.hypot(*cross) <= PARALLEL_SINE
+
+
+def _materials(tables, problems):
+    """name -> Material, "default" included unless the scene redefines it."""
+    materials = {"default": Material()}
+    for name, table in _table(tables, "materials", problems).items():
+        where = f"materials.{_table_key(name)}"
+        if not isinstance(table, dict):
+            problems.add(where, f"expected a table ([{where}]), got {_show(table)}")
+            table = {}
+        materials[name] = Material(name=name, **_read_table(table, MATERIAL_KEYS, where, problems))
+    return materials
+
+
+def _light(i, table, problems):
+    """The Light of [[lights]] entry i, or None when its type is missing or unknown."""
+    where = f"lights[{i}]"
+    if "type" not in table:
+        problems.add(f"{where}.type", f"missing required key (one of {_choices(LIGHT_TYPES)})")
+        return None
+    try:
+        kind = LIGHT_COMMON_KEYS["type"](table["type"])
+    except _Invalid as e:
+        problems.add(f"{where}.type", e.message)
+        return None
+    # Check the keys this type knows, then the ones it needs.
+    before = len(problems)
+    schema = {**LIGHT_COMMON_KEYS, **LIGHT_TYPE_KEYS[kind]}
+    values = _read_table(table, schema, where, problems, what=f"a {kind} light",
+                         elsewhere=_owners(LIGHT_TYPE_KEYS, kind, "lights"))
+    for key in LIGHT_REQUIRED[kind]:
+        if key not in table:
+            problems.add(f"{where}.{key}", f"missing required key for a {kind} light")
+    light = Light(key_path=where, **_fields(values))
+    if kind == "area" and len(problems) == before and _parallel_or_zero(light.edge1, light.edge2):
+        problems.add(f"{where}.edge2", "expected edge1 x edge2 nonzero (edges neither zero "
+                                       "nor parallel)")
+    return light
+
+
+def _parallel_or_zero(a, b):
+    return _unit(a) is None or _unit(b) is None or _parallel(a, b)
+
+
+def _object(i, table, scene_path, materials, problems):
+    """The SceneObject of [[objects]] entry i."""
+    where = f"objects[{i}]"
+    primitive = table.get("primitive") if table.get("primitive") in PRIMITIVES else None
+    # Exactly one of primitive / mesh.
+    has = [k for k in ("primitive", "mesh") if k in table]
+    if len(has) != 1:
+        problems.add(where, "expected exactly one of the keys 'primitive' and 'mesh', got "
+                     + ("both" if has else "neither"))
+    # The keys of this kind of object: the common ones and its primitive's parameters.
+    if primitive:
+        schema, what = {**OBJECT_KEYS, **_params_of(primitive)}, f"a {primitive}"
+        elsewhere = _owners(PRIMITIVE_PARAMS, primitive, "primitives")
+    elif "mesh" in table and "primitive" not in table:
+        schema, what = OBJECT_KEYS, "a mesh object"
+        elsewhere = _owners({"built-in": PARAM_KEYS}, None, "primitives")
+    else:
+        # A bad primitive: its parameters cannot be judged, so let them pass unchecked.
+        schema, what, elsewhere = {**OBJECT_KEYS, **{k: _any for k in PARAM_KEYS}}, "", {}
+    values = _read_table(table, schema, where, problems, what, elsewhere)
+    params = {k: values.pop(k) for k in list(values) if k in PARAM_KEYS}
+    # Resolve the mesh and the material by name.
+    if "mesh" in values:
+        values["mesh"] = _mesh_path(values["mesh"], scene_path, f"{where}.mesh", problems)
+    if "material" in values and values["material"] not in materials:
+        name = values["material"]
+        hint = _did_you_mean(name, materials) or "the scene has " + _choices(materials)
+        problems.add(f"{where}.material", f"unknown material {_show(name)} ({hint})")
+    params = {**PRIMITIVE_PARAMS[primitive], **params} if primitive else {}
+    values.setdefault("name", f"object {i}")
+    return SceneObject(index=i, key_path=where, params=MappingProxyType(params), **_fields(values))
+
+
+def _any(value):
+    return value
+
+
+def _mesh_path(written, scene_path, where, problems):
+    """The mesh file, relative to the scene's folder; a problem when it cannot be read."""
+    path = Path(os.path.abspath(scene_path.parent / written)) if written else scene_path.parent
+    shown = written
+    try:
+        if not path.exists():
+            problems.add(where, f"file not found: {shown}" + _resolved(written, path))
+        elif not path.is_file():
+            problems.add(where, f"not a file: {shown}" + _resolved(written, path))
+        elif not os.access(path, os.R_OK):
+            problems.add(where, f"cannot read file: {shown} (permission denied)")
+    except (OSError, ValueError) as e:
+        problems.add(where, f"cannot read file: {shown} ({e})")
+    return path
+
+
+def _resolved(written, path):
+    return "" if str(path) == written else f" (looked for {path})"
+
+
+def _fog(tables, problems):
+    """The Fog of the [fog] table, or None when there is none."""
+    if "fog" not in tables:
+        return None
+    before = len(problems)
+    table = _table(tables, "fog", problems)
+    fog = Fog(**_read_table(table, FOG_KEYS, "fog", problems))
+    if len(problems) == before and fog.mode == "linear" and fog.start == fog.end:
+        problems.add("fog.end" if "end" in table else "fog.start",
+                     f"expected end != start for linear fog, both are {fog.start!r}")
+    return fog
+
+
+# ---------------------------------------------------------------------------------------
+# --set KEY=VALUE
+# ---------------------------------------------------------------------------------------
+
+_SEGMENT = re.compile(r'\s*(?:([A-Za-z0-9_-]+)|"([^"\\]*)")((?:\[\s*\d+\s*\])*)\s*')
+_INDEX = re.compile(r"\[\s*(\d+)\s*\]")
+
+# The tables --set may create: top-level tables, and new materials under [materials].
+CREATABLE = ("render", "camera", "ambient", "fog", "materials")
+
+
+def _parse_key(key):
+    """'lights[0].color' -> ['lights', 0, 'color']."""
+    parts, pos = [], 0
+    while True:
+        m = _SEGMENT.match(key, pos)
+        if not m or m.end() == pos:
+            raise _Invalid("malformed key: expected names like lights[0].color "
+                           "(dotted, with optional [index] parts)")
+        parts.append(m.group(1) if m.group(1) is not None else m.group(2))
+        parts.extend(int(n) for n in _INDEX.findall(m.group(3)))
+        pos = m.end()
+        if pos == len(key):
+            return parts
+        if key[pos] != ".":
+            raise _Invalid(f"malformed key: unexpected {key[pos]!r} at character {pos + 1}")
+        pos += 1
+
+
+def _parse_value(text):
+    """VALUE as a TOML value, else as a plain string."""
+    try:
+        doc = tomllib.loads("v = " + text)
+    except (tomllib.TOMLDecodeError, ValueError, RecursionError):
+        return text.strip()
+    return doc["v"] if list(doc) == ["v"] else text.strip()
+
+
+def _assign(tables, parts, value):
+    """Set the value at `parts`, creating the tables the contract allows; all or nothing."""
+    # A dry run first, on detached new tables, so that a bad path changes nothing.
+    for attach in (False, True):
+        node, done = tables, []
+        for part, following in zip(parts, parts[1:]):
+            node = _step(node, part, following, done, attach)
+            done.append(part)
+        last = parts[-1]
+        if isinstance(last, int):
+            _check_index(node, last, done)
+        elif not isinstance(node, dict):
+            raise _Invalid(f"{_path_text(done)} is not a table (it is {_show(node)})")
+    node[last] = value
+
+
+def _step(node, part, following, done, attach):
+    """The child `part` of `node`, a new table when missing and allowed (kept if `attach`)."""
+    if isinstance(part, int):
+        _check_index(node, part, done)
+        return node[part]
+    if not isinstance(node, dict):
+        raise _Invalid(f"{_path_text(done)} is not a table (it is {_show(node)})")
+    if part in node:
+        return node[part]
+    here = _path_text(done + [part])
+    if isinstance(following, int):
+        raise _Invalid(f"index {following} is past the end of {here}, which is not in the scene")
+    if not _may_create(done, part):
+        hint = _did_you_mean(part, node if done else TOP_LEVEL)
+        raise _Invalid(f"{here} does not exist, and --set creates only the tables "
+                       "render, camera, ambient, fog and materials.NAME"
+                       + (f" ({hint})" if hint else ""))
+    new = {}
+    if attach:
+        node[part] = new
+    return new
+
+
+def _may_create(done, part):
+    return (not done and part in CREATABLE) or done == ["materials"]
+
+
+def _check_index(node, index, done):
+    here = _path_text(done)
+    if not isinstance(node, list):
+        raise _Invalid(f"{here} is not an array (it is {_show(node)})")
+    if index >= len(node):
+        entries = "entry" if len(node) == 1 else "entries"
+        raise _Invalid(f"index {index} is past the end of {here}, which has {len(node)} {entries}")
+
+
+def _path_text(parts):
+    text = ""
+    for p in parts:
+        text += f"[{p}]" if isinstance(p, int) else ("." if text else "") + _table_key(p)
+    return text

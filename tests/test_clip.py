@@ -1,0 +1,85 @@
+"""Homogeneous clipping against its twin: the same pieces, nothing behind the eye, and
+bit-identical new vertices on an edge two triangles share."""
+import numpy as np
+from hypothesis import given, settings, strategies as st
+
+from renderer.clip import clip_triangles, guard_band
+from renderer.transform import clip_from_camera
+from tests import naive
+
+WS, HS = 64, 48
+num = st.floats(-50.0, 50.0, allow_nan=False)
+CLIP_FROM_CAMERA = clip_from_camera(60.0, WS / HS, 0.5, 40.0)
+# Camera-space points in front of, beside and behind the eye, projected to clip space.
+clip_vertex = st.tuples(num, num, num).map(lambda p: tuple(CLIP_FROM_CAMERA @ (*p, 1.0)))
+
+
+def run(corners):
+    positions = np.asarray(corners, dtype=np.float64).reshape(-1, 4)
+    faces = np.arange(len(positions), dtype=np.int32).reshape(-1, 3)
+    return clip_triangles(positions, faces, WS, HS)
+
+
+def polygon_area_ndc(poly):
+    pts = [(p[0] / p[3], p[1] / p[3]) for p in poly]
+    return 0.5 * sum(pts[i][0] * pts[(i + 1) % len(pts)][1] - pts[(i + 1) % len(pts)][0]
+                     * pts[i][1] for i in range(len(pts)))
+
+
+@settings(max_examples=300, deadline=None)
+@given(clip_vertex, clip_vertex, clip_vertex)
+def test_clipping_matches_the_twin(a, b, c):
+    corners, bary, source = run([a, b, c])
+    gx, gy = guard_band(WS, HS)
+    poly = naive.clip_triangle([a, b, c], gx, gy)
+    if not poly:
+        assert len(corners) == 0
+        return
+    # The kernel's fan covers the twin's polygon: same vertices, same area.
+    assert len(corners) == len(poly) - 2
+    fan_area = sum(polygon_area_ndc(tri) for tri in corners)
+    assert np.isclose(fan_area, polygon_area_ndc(poly), rtol=1e-9, atol=1e-9)
+    got = {tuple(np.round(v, 9)) for tri in corners for v in tri}
+    want = {tuple(np.round(v[:4], 9)) for v in poly}
+    assert got == want
+    # Nothing behind the eye or past the far plane; barycentrics reproduce the positions.
+    src = np.array([a, b, c])
+    for tri, bc in zip(corners, bary):
+        assert (tri[:, 3] > 0).all()
+        assert (tri[:, 2] >= -tri[:, 3] - 1e-9).all() and (tri[:, 2] <= tri[:, 3] + 1e-9).all()
+        for v, (b1, b2) in zip(tri, bc):
+            again = (1 - b1 - b2) * src[0] + b1 * src[1] + b2 * src[2]
+            assert np.allclose(again, v, rtol=1e-5, atol=1e-5 * np.abs(src).max())
+    assert (source == 0).all()
+
+
+def test_wholly_inside_is_passed_through_untouched():
+    tri = [(-0.5, -0.5, 0.0, 1.0), (0.5, -0.5, 0.0, 1.0), (0.0, 0.5, 0.5, 2.0)]
+    corners, bary, source = run(tri)
+    assert len(corners) == 1 and (corners[0] == np.array(tri)).all()
+    assert (bary[0] == [[0, 0], [1, 0], [0, 1]]).all()
+
+
+def test_behind_the_eye_is_dropped():
+    # Every vertex has w < 0 (behind the camera): nothing may wrap around onto the screen.
+    tri = [(-0.5, -0.5, 2.0, -1.0), (0.5, -0.5, 2.0, -1.0), (0.0, 0.5, 2.0, -1.0)]
+    corners, _, _ = run(tri)
+    assert len(corners) == 0
+
+
+@settings(max_examples=200, deadline=None)
+@given(clip_vertex, clip_vertex, clip_vertex, clip_vertex)
+def test_shared_edge_gets_bit_identical_points(a, b, c, d):
+    # Triangles (a, b, c) and (b, a, d) share the edge a-b, walked in opposite directions.
+    corners, _, source = run([a, b, c, b, a, d])
+    gx, gy = guard_band(WS, HS)
+
+    def on_edge(p):
+        # Points of the segment a-b: collinear with it in 4-D, within rounding.
+        u, v = np.array(a), np.array(b)
+        t = np.dot(p - u, v - u) / max(np.dot(v - u, v - u), 1e-300)
+        return 0 <= t <= 1 and np.allclose(u + t * (v - u), p, atol=1e-9 * (1 + np.abs(p).max()))
+
+    first = {tuple(v) for tri, s in zip(corners, source) if s == 0 for v in tri if on_edge(v)}
+    second = {tuple(v) for tri, s in zip(corners, source) if s == 1 for v in tri if on_edge(v)}
+    assert first == second
