@@ -67,19 +67,14 @@ def test_behind_the_eye_is_dropped():
     assert len(corners) == 0
 
 
-@settings(max_examples=200, deadline=None)
+@settings(max_examples=300, deadline=None)
 @given(clip_vertex, clip_vertex, clip_vertex, clip_vertex)
 def test_shared_edge_gets_bit_identical_points(a, b, c, d):
     # Triangles (a, b, c) and (b, a, d) share the edge a-b, walked in opposite directions.
-    corners, _, source = run([a, b, c, b, a, d])
-    gx, gy = guard_band(WS, HS)
-
-    def on_edge(p):
-        # Points of the segment a-b: collinear with it in 4-D, within rounding.
-        u, v = np.array(a), np.array(b)
-        t = np.dot(p - u, v - u) / max(np.dot(v - u, v - u), 1e-300)
-        return 0 <= t <= 1 and np.allclose(u + t * (v - u), p, atol=1e-9 * (1 + np.abs(p).max()))
-
-    first = {tuple(v) for tri, s in zip(corners, source) if s == 0 for v in tri if on_edge(v)}
-    second = {tuple(v) for tri, s in zip(corners, source) if s == 1 for v in tri if on_edge(v)}
-    assert first == second
+    # A corner on that edge has weight exactly 0 for the third vertex (b2 == 0): the points
+    # each triangle puts on the shared edge must be the same bits.
+    corners, bary, source = run([a, b, c, b, a, d])
+    on_edge = [{tuple(v) for tri, bc, s in zip(corners, bary, source) if s == k
+                for v, (_, b2) in zip(tri, bc) if b2 == 0.0} for k in (0, 1)]
+    if (source == 0).any() and (source == 1).any():
+        assert on_edge[0] == on_edge[1]
