@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 from renderer.pack import pack_lights, pack_materials
 from renderer.scene import Light, Material
@@ -117,15 +117,32 @@ def materials(draw):
 @given(vec, pos, vec, materials(), st.lists(lights(), max_size=4), colour)
 def test_kernel_matches_twin(n, p, v, material, light_list, ambient):
     n, v = unit(n), unit(v)
+
+    def r32(vector):
+        return vector and tuple(float(np.float32(x)) for x in vector)
+
     # Compare in float64 from the same float32-rounded inputs the kernel sees.
-    n32, p32, v32 = (tuple(float(np.float32(x)) for x in t) for t in (n, p, v))
+    n32, p32, v32 = r32(n), r32(p), r32(v)
+    lights32 = [dataclasses.replace(light, position=r32(light.position),
+                                    direction=r32(light.direction)) for light in light_list]
+    # Skip the knife edges where float32 and float64 may fall on opposite sides of a
+    # discontinuity of the formula: N.L = 0 (the highlight's gate), the spot's cone, and a
+    # light at the point itself.
+    for light in lights32:
+        if light.type == "directional":
+            to_light = tuple(-x for x in light.direction)
+        else:
+            offset = tuple(a - b for a, b in zip(light.position, p32))
+            assume(naive._dot(offset, offset) > 1e-8)
+            to_light = naive._unit(offset)
+            if light.type == "spot":
+                cos_axis = -naive._dot(to_light, light.direction)
+                assume(abs(cos_axis - math.cos(math.radians(light.cutoff_degrees))) > 1e-4)
+        assume(abs(naive._dot(n32, to_light)) > 1e-4)
     got = shade(n, p, v, material, light_list, ambient)
-    lights32 = [dataclasses.replace(
-        light, position=light.position and tuple(float(np.float32(x)) for x in light.position))
-        for light in light_list]
     want = np.array(naive.illuminate(n32, p32, v32, material, lights32, ambient))
     assert np.all(np.isfinite(got))
-    # float32 vs float64: relative 1e-4, plus the spot cone's and highlight's sensitivity.
+    # float32 against float64: (R.V)^200 amplifies rounding 200-fold.
     assert np.allclose(got, want, rtol=2e-3, atol=2e-3), (got, want)
 
 
