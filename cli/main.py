@@ -4,21 +4,14 @@ Library errors (`ShadelineError`) become one `error:` line and their exit code (
 input, 1 for a failure that is not the input's fault); usage errors exit 2; anything else is
 an internal error, exit 1. `--debug` shows the traceback.
 """
-import os
 import sys
 
 import click
 
 
-def _choose_cache_folder():
-    """Numba's on-disk kernel cache: $NUMBA_CACHE_DIR, else a per-user folder. Must run
-    before numba is imported."""
-    if "NUMBA_CACHE_DIR" not in os.environ:
-        base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-        os.environ["NUMBA_CACHE_DIR"] = os.path.join(base, "shadeline", "numba")
+from renderer.cache import choose_numba_cache  # noqa: E402  (imports no numba)
 
-
-_choose_cache_folder()
+choose_numba_cache()
 
 from renderer.errors import ShadelineError  # noqa: E402  (after the cache folder is chosen)
 

@@ -85,16 +85,15 @@ def render(scene, output, bits, half, width, height, shading, samples, overrides
     from renderer import jit, pipeline
     from renderer.output import check_output_path
     from renderer.scene import effective_settings
-    from renderer.scene_file import override_shading, refuse_unsupported
+    from renderer.scene_file import override_shading
 
     started = time.perf_counter()
-    # Load: the scene, then the command-line overrides, then what this version can render.
+    # Load: the scene with the command-line overrides applied before validation.
     options = [f"render.{k}={v}" for k, v in
                (("width", width), ("height", height), ("samples", samples)) if v is not None]
     loaded = renderer.load_scene(scene, list(overrides) + options)
     if shading:
         loaded = override_shading(loaded, shading)
-    refuse_unsupported(loaded)
     output = output or default_output(scene)
     check_output_path(output, bits=int(bits), half=half)
     aovs = tuple(dict.fromkeys(aovs))

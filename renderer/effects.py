@@ -5,6 +5,8 @@ attenuation [1, 0, 0], a specular coefficient of 0 on every material in use, and
 The names are the contract's (CLI.md, `--stats`).
 """
 
+import math
+
 EFFECT_NAMES = ("ambient", "diffuse", "specular", "fresnel", "attenuation", "spot", "area",
                 "shadows", "transparency", "emission", "fog")
 
@@ -42,12 +44,21 @@ def scene_effects(scene):
         on.add("transparency")
     if any(max(m.emission) > 0 for m in mats):
         on.add("emission")
-    if scene.fog is not None and _fog_visible(scene.fog):
+    if scene.fog is not None and _fog_visible(scene.fog, scene.camera, scene.render):
         on.add("fog")
     return sorted(on)
 
 
-def _fog_visible(fog):
-    if fog.mode == "linear":
-        return True        # f = (end - z) / (end - start) is below 1 somewhere past start
-    return fog.density > 0
+def _fog_visible(fog, camera, render):
+    """Whether the fog factor is below 1 anywhere a surface can be seen."""
+    if fog.mode != "linear":
+        return fog.density > 0
+    # Visible points lie between `near` and the far plane's corners, in eye distance.
+    half_h = math.tan(math.radians(camera.fov_y_degrees) / 2)
+    half_w = half_h * render.width / render.height
+    farthest = camera.far * math.sqrt(1 + half_h ** 2 + half_w ** 2)
+    if fog.end > fog.start:                  # f = 1 up to `start`, then falls
+        return farthest > fog.start
+    if fog.end < fog.start:                  # f = 1 from `start` on, below it nearer
+        return camera.near < fog.start
+    return False                             # end == start is refused by the loader

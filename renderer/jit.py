@@ -6,6 +6,10 @@
 - error_model="numpy": 0/0 gives NaN inside a kernel instead of raising; kernels guard it.
 - nogil: kernels release the GIL, so the progress display keeps ticking.
 """
+import os
+import pickle
+from pathlib import Path
+
 import numba
 
 _FLAGS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
@@ -27,3 +31,47 @@ def set_threads(n):
 
 def get_threads():
     return numba.get_num_threads()
+
+
+# A corrupt on-disk cache entry (a truncated or emptied file) makes Numba raise while loading
+# it; the remedy is to drop the unreadable files and compile those kernels again.
+CORRUPT_CACHE_ERRORS = (EOFError, pickle.UnpicklingError)
+
+
+def cache_folders():
+    """Where Numba keeps our compiled kernels: $NUMBA_CACHE_DIR, or __pycache__ beside the
+    sources (the renderer's and the generated variants')."""
+    from .cache import cache_dir
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return [Path(os.environ["NUMBA_CACHE_DIR"])]
+    return [Path(__file__).resolve().parent / "__pycache__",
+            cache_dir() / "variants" / "__pycache__"]
+
+
+def purge_corrupt_cache():
+    """Delete every cache file that does not unpickle; returns how many were deleted."""
+    removed = 0
+    for folder in cache_folders():
+        for path in folder.rglob("*.nb[ic]") if folder.is_dir() else ():
+            try:
+                with open(path, "rb") as f:
+                    if path.suffix == ".nbi":
+                        pickle.load(f)
+                    pickle.loads(f.read())
+            except Exception:
+                try:
+                    path.unlink()
+                    removed += 1
+                except OSError:
+                    pass
+    return removed
+
+
+def retry_on_corrupt_cache(call):
+    """Run `call()`; if a corrupt cache entry stops it, purge the bad files and run it again."""
+    try:
+        return call()
+    except CORRUPT_CACHE_ERRORS:
+        if not purge_corrupt_cache():
+            raise
+        return call()

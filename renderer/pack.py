@@ -40,9 +40,32 @@ L_DIRECTION = 7        # 3 columns, unit: the direction the light travels
 L_ATTENUATION = 10     # 3 columns: c, l, q
 L_COS_CUTOFF = 13
 L_EXPONENT = 14
-L_COLUMNS = 15
-LIGHT_DIRECTIONAL, LIGHT_POINT, LIGHT_SPOT = 0, 1, 2
-LIGHT_CODE = {"directional": LIGHT_DIRECTIONAL, "point": LIGHT_POINT, "spot": LIGHT_SPOT}
+L_SHADOW_FIRST = 15    # first row of this light's shadow maps in the map table
+L_SHADOW_COUNT = 16    # how many (0: no shadows; 6 for a cube map)
+L_SOURCE = 17          # index of the scene light this row comes from
+L_COLUMNS = 18
+# Area lights are packed as one row per sample: a point with the emitter's normal in
+# L_DIRECTION, carrying Il / samples, times max(cos theta_e, 0).
+LIGHT_DIRECTIONAL, LIGHT_POINT, LIGHT_SPOT, LIGHT_AREA_SAMPLE = 0, 1, 2, 3
+LIGHT_CODE = {"directional": LIGHT_DIRECTIONAL, "point": LIGHT_POINT, "spot": LIGHT_SPOT,
+              "area": LIGHT_AREA_SAMPLE}
+
+# Shadow-map table columns (float64): one row per map.
+S_CLIP_FROM_WORLD = 0  # 16 columns, row-major
+S_RESOLUTION = 16
+S_OFFSET = 17          # first texel in the concatenated map array
+S_ORTHOGRAPHIC = 18    # 1.0 for a directional light's orthographic map
+S_NEAR = 19
+S_FAR = 20
+S_SCALE = 21           # clip_from_world's x scale: texel size = 2 depth / (res * scale)
+S_FILTER = 22          # percentage-closer filter radius in texels
+S_BIAS = 23            # slope-scaled bias, in texels
+S_COLUMNS = 24
+
+# Fog parameters (float32).
+FOG_MODE, FOG_START, FOG_END, FOG_DENSITY, FOG_COLOR = 0, 1, 2, 3, 4
+FOG_CODE = {"linear": 0, "exp": 1, "exp2": 2}
+FOG_COLUMNS = 7
 
 
 @dataclass
@@ -53,10 +76,10 @@ class PackedScene:
     faces: np.ndarray                # (F, 3) int32, counter-clockwise seen from the front
     face_material: np.ndarray        # (F,) int32, row of `materials`
     face_mode: np.ndarray            # (F,) int8, FLAT / GOURAUD / PHONG
-    vertex_mode_mask: np.ndarray     # (3,) bool: which modes occur (for skipping stages)
     materials: np.ndarray            # (M, M_COLUMNS) float32
     material_names: tuple
-    lights: np.ndarray               # (L, L_COLUMNS) float32
+    lights: np.ndarray               # (L, L_COLUMNS) float32 (area lights: a row per sample)
+    fog: np.ndarray                  # (FOG_COLUMNS,) float32
     ambient: np.ndarray              # (3,) float32: Ia = intensity x color
     eye: np.ndarray                  # (3,) float64
     clip_from_world: np.ndarray      # (4, 4) float64
@@ -80,18 +103,50 @@ def pack_materials(materials):
     return table, names
 
 
+def area_samples(light):
+    """An area light's sample points: the centres of a sqrt(n) x sqrt(n) grid of cells."""
+    s = int(round(math.sqrt(light.samples)))
+    corner, e1, e2 = (np.asarray(v, dtype=np.float64) for v in
+                      (light.position, light.edge1, light.edge2))
+    u = (np.arange(s) + 0.5) / s
+    return (corner + u[:, None, None] * e1 + u[None, :, None] * e2).reshape(-1, 3)
+
+
 def pack_lights(lights):
-    table = np.zeros((len(lights), L_COLUMNS), dtype=np.float32)
-    for row, light in enumerate(lights):
-        table[row, L_TYPE] = LIGHT_CODE[light.type]
-        table[row, L_RADIANCE:L_RADIANCE + 3] = light.radiance
+    """One row per light, and per sample of an area light."""
+    rows = []
+    for index, light in enumerate(lights):
+        row = np.zeros(L_COLUMNS, dtype=np.float32)
+        row[L_TYPE] = LIGHT_CODE[light.type]
+        row[L_RADIANCE:L_RADIANCE + 3] = light.radiance
         if light.position is not None:
-            table[row, L_POSITION:L_POSITION + 3] = light.position
+            row[L_POSITION:L_POSITION + 3] = light.position
         if light.direction is not None:
-            table[row, L_DIRECTION:L_DIRECTION + 3] = light.direction
-        table[row, L_ATTENUATION:L_ATTENUATION + 3] = light.attenuation
-        table[row, L_COS_CUTOFF] = math.cos(math.radians(light.cutoff_degrees))
-        table[row, L_EXPONENT] = light.exponent
+            row[L_DIRECTION:L_DIRECTION + 3] = light.direction
+        row[L_ATTENUATION:L_ATTENUATION + 3] = light.attenuation
+        row[L_COS_CUTOFF] = math.cos(math.radians(light.cutoff_degrees))
+        row[L_EXPONENT] = light.exponent
+        row[L_SOURCE] = index
+        if light.type != "area":
+            rows.append(row)
+            continue
+        normal = np.cross(light.edge1, light.edge2)
+        row[L_DIRECTION:L_DIRECTION + 3] = normal / np.linalg.norm(normal)
+        points = area_samples(light)
+        row[L_RADIANCE:L_RADIANCE + 3] = np.asarray(light.radiance) / len(points)
+        for p in points:
+            sample = row.copy()
+            sample[L_POSITION:L_POSITION + 3] = p
+            rows.append(sample)
+    return np.array(rows, dtype=np.float32).reshape(-1, L_COLUMNS)
+
+
+def pack_fog(fog):
+    table = np.zeros(FOG_COLUMNS, dtype=np.float32)
+    if fog is not None:
+        table[FOG_MODE] = FOG_CODE[fog.mode]
+        table[FOG_START], table[FOG_END], table[FOG_DENSITY] = fog.start, fog.end, fog.density
+        table[FOG_COLOR:FOG_COLOR + 3] = fog.color
     return table
 
 
@@ -135,10 +190,10 @@ def pack_scene(scene, meshes):
         faces=np.ascontiguousarray(cat(faces, (0, 3), np.int32)),
         face_material=cat(face_material, (0,), np.int32),
         face_mode=face_mode_all,
-        vertex_mode_mask=np.array([(face_mode_all == k).any() for k in (FLAT, GOURAUD, PHONG)]),
         materials=materials,
         material_names=names,
         lights=pack_lights(scene.lights),
+        fog=pack_fog(scene.fog),
         ambient=np.array([scene.ambient.intensity * c for c in scene.ambient.color],
                          dtype=np.float32),
         eye=np.array(cam.position, dtype=np.float64),

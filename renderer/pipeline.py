@@ -36,7 +36,8 @@ def estimate_bytes(scene, aovs=()):
     per_pixel = 16 + 1 + 16 + (4 if "fragments" in aovs else 0)
     if "fragments" in aovs and s > 1:
         per_pixel += 16                # the extra coverage pass at one sample per pixel
-    return pixels * (s * s * per_sample + per_pixel)
+    from .shadows import map_bytes
+    return pixels * (s * s * per_sample + per_pixel) + map_bytes(scene)
 
 
 def available_bytes():
@@ -72,11 +73,17 @@ def load_meshes(scene):
     return [object_mesh(obj) for obj in scene.objects]
 
 
-def render(scene, *, aovs=(), meshes=None, progress=None):
+def render(scene, *, aovs=(), meshes=None, progress=None, effects=None):
     """Render `scene`. `meshes` may pass already loaded object meshes; `progress(stage)` is
-    called as each stage starts."""
-    from . import clip, raster, shade
-    from .pack import GOURAUD, FLAT, pack_scene
+    called as each stage starts; `effects` overrides the analysis (for tests and `cost`).
+    A corrupt entry in Numba's on-disk cache is dropped and its kernels compiled again."""
+    from .jit import retry_on_corrupt_cache
+    return retry_on_corrupt_cache(lambda: _render(scene, aovs, meshes, progress, effects))
+
+
+def _render(scene, aovs, meshes, progress, effects):
+    from . import clip, raster, shadows, variants
+    from .pack import FLAT, GOURAUD, M_OPACITY, pack_scene
 
     def stage(name):
         if progress is not None:
@@ -89,6 +96,8 @@ def render(scene, *, aovs=(), meshes=None, progress=None):
     check_resources(scene, aovs)
     seconds = {}
     t = stage("load")
+    effects = scene_effects(scene) if effects is None else sorted(effects)
+    shade = variants.load(effects)
     if meshes is None:
         meshes = load_meshes(scene)
     packed = pack_scene(scene, meshes)
@@ -103,13 +112,28 @@ def render(scene, *, aovs=(), meshes=None, progress=None):
     corners_clip, corners_bary, source = clip.clip_triangles(positions_clip, packed.faces, ws, hs)
     seconds["geometry"] = time.perf_counter() - t
 
-    # Raster: coverage, depth and barycentrics per sample (and fragments at pixel centres).
+    # Raster: opaque triangles into the sample buffer, then transparent ones into per-sample
+    # lists of the fragments in front of it; fragments are counted at pixel centres.
     t = stage("raster")
-    count_inline = "fragments" in aovs and s == 1
-    buf, drawn = raster.rasterize(corners_clip, corners_bary, source, ws, hs,
-                                  samples_per_axis=s, cull_backfaces=r.cull_backfaces,
-                                  perspective_correct=r.perspective_correct,
-                                  count_fragments=count_inline)
+    transparent = np.zeros(len(source), dtype=np.bool_)
+    if "transparency" in effects:
+        transparent = packed.materials[packed.face_material[source], M_OPACITY] < 1.0
+    opaque = ~transparent
+    count_inline = "fragments" in aovs and s == 1 and not transparent.any()
+    tris = raster.Triangles(corners_clip[opaque], corners_bary[opaque], source[opaque], ws, hs,
+                            samples_per_axis=s, cull_backfaces=r.cull_backfaces,
+                            perspective_correct=r.perspective_correct)
+    buf = raster.SampleBuffer(ws, hs, count_inline)
+    tris.draw(buf, count_fragments=count_inline)
+    drawn = tris.count
+    layers = raster.Layers.empty()
+    if transparent.any():
+        glass = raster.Triangles(corners_clip[transparent], corners_bary[transparent],
+                                 source[transparent], ws, hs, samples_per_axis=s,
+                                 cull_backfaces=r.cull_backfaces,
+                                 perspective_correct=r.perspective_correct)
+        layers = raster.rasterize_layers(glass, buf)
+        drawn += glass.count
     fragments = None
     if "fragments" in aovs:
         if count_inline:
@@ -122,8 +146,12 @@ def render(scene, *, aovs=(), meshes=None, progress=None):
             fragments = centres.fragments
     seconds["raster"] = time.perf_counter() - t
 
-    # Shade: Gouraud vertices and flat faces first, then every sample.
+    # Shade: shadow maps, Gouraud vertices and flat faces first, then every sample.
     t = stage("shade")
+    shadow_maps, shadow_info = shadows.NO_MAPS
+    if "shadows" in effects:
+        shadow_maps, shadow_info = shadows.build(scene, packed)
+    lighting = (packed.materials, packed.lights, packed.ambient, packed.eye)
     two_sided = not r.cull_backfaces
     n_vertices = len(packed.positions_world)
     vertex_material = np.zeros(n_vertices, dtype=np.int32)
@@ -133,14 +161,14 @@ def render(scene, *, aovs=(), meshes=None, progress=None):
     vertex_colors = np.zeros((n_vertices if gouraud_vertices.any() else 1, 2, 3), np.float32)
     if gouraud_vertices.any():
         shade.shade_vertices(packed.positions_world, packed.normals_world, vertex_material,
-                             gouraud_vertices, packed.materials, packed.lights, packed.ambient,
-                             packed.eye, two_sided, vertex_colors)
+                             gouraud_vertices, *lighting, two_sided, shadow_maps, shadow_info,
+                             vertex_colors)
     any_flat = bool((packed.face_mode == FLAT).any())
     face_colors = np.zeros((len(packed.faces) if any_flat else 1, 2, 3), np.float32)
     if any_flat:
         shade.shade_faces(packed.positions_world, packed.faces, packed.face_material,
-                          packed.face_mode, packed.materials, packed.lights, packed.ambient,
-                          packed.eye, two_sided, face_colors)
+                          packed.face_mode, *lighting, two_sided, shadow_maps, shadow_info,
+                          face_colors)
     want_aovs = "depth" in aovs or "normal" in aovs
     rgba = np.zeros((r.height, r.width, 4), dtype=np.float32)
     depth = np.zeros((r.height, r.width) if want_aovs else (1, 1), dtype=np.float32)
@@ -149,10 +177,11 @@ def render(scene, *, aovs=(), meshes=None, progress=None):
     shade.shade_samples(buf.depth_q, buf.sample_id, buf.b1, buf.b2, r.width, r.height, s,
                         packed.positions_world, packed.positions_world.astype(np.float32),
                         packed.normals_world, packed.faces, packed.face_material,
-                        packed.face_mode, vertex_colors, face_colors, packed.materials,
-                        packed.lights, packed.ambient, packed.eye,
+                        packed.face_mode, vertex_colors, face_colors, *lighting,
                         np.asarray(r.background, dtype=np.float32),
-                        np.float32(2.0 ** r.exposure), want_aovs, rgba, depth, normal, covered)
+                        np.float32(2.0 ** r.exposure), shadow_maps, shadow_info, packed.fog,
+                        layers.start, layers.q, layers.id, layers.b1, layers.b2, want_aovs,
+                        rgba, depth, normal, covered)
     seconds["shade"] = time.perf_counter() - t
 
     out_aovs = {}
@@ -168,8 +197,10 @@ def render(scene, *, aovs=(), meshes=None, progress=None):
         "samples": r.samples,
         "triangles": drawn,
         "pixels_shaded": int(covered.sum()),
-        "effects": scene_effects(scene),
-        "variant": "generic",
+        "effects": list(effects),
+        "variant": shade.VARIANT,
+        "shadow_maps": int(len(shadow_info)) if "shadows" in effects else 0,
+        "transparent_fragments": int(layers.start[-1]),
         "seconds": seconds,
     }
     return RenderResult(rgba=rgba, aovs=out_aovs, stats=stats)

@@ -21,6 +21,7 @@ from typing import Mapping
 import numpy as np
 
 from .scene import PRIMITIVE_PARAMS
+from .cache import cache_dir
 
 #: the smallest value each parameter may take (a mesh needs at least this much); lengths > 0
 PARAM_MINIMUMS = {"segments": 3, "rings": 2, "subdivisions": 0, "divisions": 1}
@@ -204,15 +205,6 @@ _BUILDERS = {
 
 # ---------------------------------------------------------------------------------------------
 # The icosphere cache: trimesh's arrays, stored once per (subdivisions, trimesh version).
-
-def cache_dir() -> Path:
-    """The per-user cache folder: $SHADELINE_CACHE_DIR, else $XDG_CACHE_HOME/shadeline, else
-    ~/.cache/shadeline."""
-    if os.environ.get("SHADELINE_CACHE_DIR"):
-        return Path(os.environ["SHADELINE_CACHE_DIR"])
-    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
-    return Path(base) / "shadeline"
-
 
 def icosphere_cache_path(subdivisions: int) -> Path:
     """Where the unit icosphere of `subdivisions` made by the installed trimesh is cached."""

@@ -47,7 +47,7 @@ def _ceil_div(a, b):
 
 @parallel_kernel
 def _setup(corners_clip, corners_bary, source, width_samples, height_samples, cull_backfaces,
-           perspective_correct, valid, tri_id, edges, bounds, ref, planes):
+           perspective_correct, depth_from_z, valid, tri_id, edges, bounds, ref, planes):
     ws = np.float64(width_samples)
     hs = np.float64(height_samples)
     for t in prange(corners_clip.shape[0]):
@@ -69,7 +69,9 @@ def _setup(corners_clip, corners_bary, source, width_samples, height_samples, cu
             q = 1.0 / w
             b1 = np.float64(corners_bary[t, k, 0])
             b2 = np.float64(corners_bary[t, k, 1])
-            attr[k, 0] = q
+            # The depth key, larger = nearer: 1/w, or 1 - z/w for an orthographic projection
+            # (w = 1 everywhere), both exactly linear on the screen.
+            attr[k, 0] = 1.0 - corners_clip[t, k, 2] * q if depth_from_z else q
             attr[k, 1] = b1 * q if perspective_correct else b1
             attr[k, 2] = b2 * q if perspective_correct else b2
         if behind:
@@ -171,10 +173,17 @@ def _span(edges, bounds, t, y):
     return x_lo, x_hi
 
 
+# What the raster pass does with each covered sample.
+OPAQUE = 0        # depth test against the sample buffer, keep the nearest
+COUNT_LAYERS = 1  # count fragments in front of the opaque surface (transparent triangles)
+FILL_LAYERS = 2   # write them into each sample's slice of the fragment lists
+
+
 @parallel_kernel
 def _raster(edges, bounds, ref, planes, tri_id, band_start, band_tris, band_rows,
-            width_samples, height_samples, perspective_correct, count_fragments,
-            depth_q, sample_id, sample_b1, sample_b2, fragments):
+            width_samples, height_samples, perspective_correct, count_fragments, mode,
+            depth_q, sample_id, sample_b1, sample_b2, fragments,
+            layer_start, layer_fill, layer_q, layer_id, layer_b1, layer_b2):
     n_bands = band_start.shape[0] - 1
     for band in prange(n_bands):
         band_lo = band * band_rows
@@ -208,18 +217,34 @@ def _raster(edges, bounds, ref, planes, tri_id, band_start, band_tris, band_rows
                     s = row + x
                     if count_fragments:
                         fragments[s] += 1
-                    # Depth test: nearer (larger 1/w) wins; at equal depth the earlier triangle.
-                    old = depth_q[s]
-                    if q > old or (q == old and tid < sample_id[s]):
-                        depth_q[s] = q
-                        sample_id[s] = tid
-                        if perspective_correct:
-                            inv_q = np.float32(1.0) / q
-                            sample_b1[s] = u1 * inv_q
-                            sample_b2[s] = u2 * inv_q
+                    if mode == OPAQUE:
+                        # Nearer (larger 1/w) wins; at equal depth the earlier triangle.
+                        old = depth_q[s]
+                        if q > old or (q == old and tid < sample_id[s]):
+                            depth_q[s] = q
+                            sample_id[s] = tid
+                            if perspective_correct:
+                                inv_q = np.float32(1.0) / q
+                                sample_b1[s] = u1 * inv_q
+                                sample_b2[s] = u2 * inv_q
+                            else:
+                                sample_b1[s] = u1
+                                sample_b2[s] = u2
+                    elif q > depth_q[s]:                  # in front of the opaque surface
+                        if mode == COUNT_LAYERS:
+                            layer_start[s + 1] += 1
                         else:
-                            sample_b1[s] = u1
-                            sample_b2[s] = u2
+                            k = layer_start[s] + layer_fill[s]
+                            layer_fill[s] += 1
+                            layer_q[k] = q
+                            layer_id[k] = tid
+                            if perspective_correct:
+                                inv_q = np.float32(1.0) / q
+                                layer_b1[k] = u1 * inv_q
+                                layer_b2[k] = u2 * inv_q
+                            else:
+                                layer_b1[k] = u1
+                                layer_b2[k] = u2
                     q += dq
                     u1 += d1
                     u2 += d2
@@ -227,6 +252,8 @@ def _raster(edges, bounds, ref, planes, tri_id, band_start, band_tris, band_rows
 
 class SampleBuffer:
     """What the rasterizer leaves per sample: depth key 1/w, triangle id, barycentrics."""
+
+    BYTES_PER_SAMPLE = 16
 
     def __init__(self, width_samples, height_samples, count_fragments=False):
         n = width_samples * height_samples
@@ -237,34 +264,93 @@ class SampleBuffer:
         self.b2 = np.zeros(n, dtype=np.float32)
         self.fragments = np.zeros(n if count_fragments else 1, dtype=np.int32)
 
-    BYTES_PER_SAMPLE = 16
+
+class Layers:
+    """Transparent fragments per sample: sample s owns [start[s], start[s + 1]) of the lists,
+    in submission order."""
+
+    def __init__(self, n_samples):
+        self.start = np.zeros(n_samples + 1, dtype=np.int64)
+        self.fill = np.zeros(1, dtype=np.int32)
+        self.q = np.zeros(1, dtype=np.float32)
+        self.id = np.zeros(1, dtype=np.int32)
+        self.b1 = np.zeros(1, dtype=np.float32)
+        self.b2 = np.zeros(1, dtype=np.float32)
+
+    @classmethod
+    def empty(cls):
+        """No transparent fragments: a one-element start array (every slice is empty)."""
+        return cls(0)
+
+    def allocate(self):
+        np.cumsum(self.start, out=self.start)
+        n = int(self.start[-1])
+        self.fill = np.zeros(len(self.start) - 1, dtype=np.int32)
+        self.q = np.zeros(n, dtype=np.float32)
+        self.id = np.zeros(n, dtype=np.int32)
+        self.b1 = np.zeros(n, dtype=np.float32)
+        self.b2 = np.zeros(n, dtype=np.float32)
+
+
+class Triangles:
+    """Triangles set up for rasterization: integer edges, rows, attribute planes, bands."""
+
+    def __init__(self, corners_clip, corners_bary, source, width_samples, height_samples, *,
+                 samples_per_axis=1, cull_backfaces=True, perspective_correct=True,
+                 depth_from_z=False):
+        m = len(corners_clip)
+        self.width, self.height = width_samples, height_samples
+        self.perspective_correct = perspective_correct
+        self.valid = np.zeros(m, dtype=np.bool_)
+        self.tri_id = np.zeros(m, dtype=np.int32)
+        self.edges = np.zeros((m, 3, 5), dtype=np.int64)
+        self.bounds = np.zeros((m, 4), dtype=np.int64)
+        self.ref = np.zeros((m, 2), dtype=np.float64)
+        self.planes = np.zeros((m, 3, 3), dtype=np.float64)
+        if m:
+            _setup(corners_clip, corners_bary, source, width_samples, height_samples,
+                   cull_backfaces, perspective_correct, depth_from_z, self.valid, self.tri_id,
+                   self.edges, self.bounds, self.ref, self.planes)
+        # Bin per band of rows, in submission order.
+        self.band_rows = BAND_PIXEL_ROWS * samples_per_axis
+        n_bands = -(-height_samples // self.band_rows)
+        self.band_start = np.zeros(n_bands + 1, dtype=np.int64)
+        spans = self.bounds[:, 1] // self.band_rows - self.bounds[:, 0] // self.band_rows + 1
+        self.band_tris = np.zeros(int(np.sum(spans[self.valid])), dtype=np.int64)
+        _bin(self.valid, self.bounds, self.band_rows, n_bands, self.band_start, self.band_tris)
+
+    @property
+    def count(self):
+        return int(self.valid.sum())
+
+    def draw(self, buf, mode=OPAQUE, layers=None, count_fragments=False):
+        layers = layers or Layers.empty()
+        _raster(self.edges, self.bounds, self.ref, self.planes, self.tri_id, self.band_start,
+                self.band_tris, self.band_rows, self.width, self.height,
+                self.perspective_correct, count_fragments, mode, buf.depth_q, buf.sample_id,
+                buf.b1, buf.b2, buf.fragments, layers.start, layers.fill, layers.q, layers.id,
+                layers.b1, layers.b2)
 
 
 def rasterize(corners_clip, corners_bary, source, width_samples, height_samples, *,
               samples_per_axis=1, cull_backfaces=True, perspective_correct=True,
-              count_fragments=False):
+              count_fragments=False, depth_from_z=False):
     """Rasterize clipped triangles into a new SampleBuffer; returns (buffer, triangles drawn).
 
     `sample_id` holds 2 * source triangle + (1 if seen from the back), or EMPTY.
     """
-    m = len(corners_clip)
-    valid = np.zeros(m, dtype=np.bool_)
-    tri_id = np.zeros(m, dtype=np.int32)
-    edges = np.zeros((m, 3, 5), dtype=np.int64)
-    bounds = np.zeros((m, 4), dtype=np.int64)
-    ref = np.zeros((m, 2), dtype=np.float64)
-    planes = np.zeros((m, 3, 3), dtype=np.float64)
-    if m:
-        _setup(corners_clip, corners_bary, source, width_samples, height_samples,
-               cull_backfaces, perspective_correct, valid, tri_id, edges, bounds, ref, planes)
-    band_rows = BAND_PIXEL_ROWS * samples_per_axis
-    n_bands = -(-height_samples // band_rows)
-    band_start = np.zeros(n_bands + 1, dtype=np.int64)
-    entries = int(np.sum((bounds[:, 1] // band_rows - bounds[:, 0] // band_rows + 1)[valid]))
-    band_tris = np.zeros(entries, dtype=np.int64)
-    _bin(valid, bounds, band_rows, n_bands, band_start, band_tris)
+    tris = Triangles(corners_clip, corners_bary, source, width_samples, height_samples,
+                     samples_per_axis=samples_per_axis, cull_backfaces=cull_backfaces,
+                     perspective_correct=perspective_correct, depth_from_z=depth_from_z)
     buf = SampleBuffer(width_samples, height_samples, count_fragments)
-    _raster(edges, bounds, ref, planes, tri_id, band_start, band_tris, band_rows,
-            width_samples, height_samples, perspective_correct, count_fragments,
-            buf.depth_q, buf.sample_id, buf.b1, buf.b2, buf.fragments)
-    return buf, int(valid.sum())
+    tris.draw(buf, count_fragments=count_fragments)
+    return buf, tris.count
+
+
+def rasterize_layers(tris, buf):
+    """The fragments of `tris` in front of the opaque surfaces in `buf`, as per-sample lists."""
+    layers = Layers(tris.width * tris.height)
+    tris.draw(buf, COUNT_LAYERS, layers)
+    layers.allocate()
+    tris.draw(buf, FILL_LAYERS, layers)
+    return layers

@@ -90,6 +90,9 @@ class Light:
     edge1: Optional[Vec3] = None        # area
     edge2: Optional[Vec3] = None        # area
     samples: int = 16                   # area
+    shadow_map_size: int = 0            # texels per side; 0: 1024, or 256 per area sample
+    shadow_filter: int = 1              # percentage-closer filter radius (1: 3x3 texels)
+    shadow_bias: float = 1.0            # slope-scaled depth bias, in texels
 
     @property
     def radiance(self) -> Vec3:

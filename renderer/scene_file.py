@@ -88,24 +88,9 @@ def override_shading(scene, mode):
 
 
 def refuse_unsupported(scene):
-    """Raise a SceneError for the first effect of the contract this renderer cannot draw yet."""
-    for light in scene.lights:
-        if light.type == "area":
-            raise SceneError(scene.path, f"{light.key_path}.type",
-                             "area lights are not supported yet")
-        if light.shadows:
-            raise SceneError(scene.path, f"{light.key_path}.shadows",
-                             "shadows are not supported yet")
-    for name, material in scene.materials.items():
-        where = f"materials.{_table_key(name)}"
-        if material.opacity < 1.0:
-            raise SceneError(scene.path, f"{where}.opacity", "opacity below 1 (transparency) "
-                             f"is not supported yet, got {material.opacity!r}")
-        if material.fresnel != "none":
-            raise SceneError(scene.path, f"{where}.fresnel",
-                             f"fresnel = {_show(material.fresnel)} is not supported yet")
-    if scene.fog is not None:
-        raise SceneError(scene.path, "fog", "fog is not supported yet")
+    """Raise a SceneError for the first effect of the contract this renderer cannot draw yet
+    (none, now: every effect of the contract is drawn)."""
+    return None
 
 
 # ---------------------------------------------------------------------------------------
@@ -379,6 +364,10 @@ LIGHT_COMMON_KEYS = {
     "color": _COLOUR,
     "intensity": _NONNEG,
     "shadows": _boolean,
+    # Extensions of the contract: shadow-map settings, for the accuracy study to vary.
+    "shadow_map_size": _integer("in [16, 8192]", lambda n: 16 <= n <= 8192),
+    "shadow_filter": _integer("in [0, 8]", lambda n: 0 <= n <= 8),
+    "shadow_bias": _NONNEG,
 }
 
 LIGHT_TYPE_KEYS = {

@@ -88,3 +88,13 @@ def apply_homogeneous(m, points):
     """(n, 3) points through a 4x4 matrix -> (n, 4) homogeneous float64 (no divide)."""
     points = np.asarray(points, dtype=np.float64)
     return points @ m[:, :3].T + m[:, 3]
+
+
+def clip_from_camera_orthographic(half_width, half_height, near, far):
+    """OpenGL's orthographic projection of the box |x| <= hw, |y| <= hh, near <= -z <= far."""
+    m = np.eye(4)
+    m[0, 0] = 1.0 / half_width
+    m[1, 1] = 1.0 / half_height
+    m[2, 2] = -2.0 / (far - near)
+    m[2, 3] = -(far + near) / (far - near)
+    return m

@@ -142,7 +142,7 @@ def test_default_output_name(scene, tmp_path, monkeypatch):
     (["--set", "lights[3].color=[1,1,1]"], "lights[3]"),
     (["--set", "materials.red.shinines=3"], "shininess"),
     (["--set", "render.width.x=1"], "render.width"),
-    (["--set", "fog.density=0.1"], "not supported yet"),
+    (["--set", "fog.density=-0.1"], "fog.density"),
     (["--samples", "3"], "render.samples"),
     (["--bits", "12"], "--bits"),
     (["--shading", "toon"], "--shading"),

@@ -2,6 +2,7 @@
 import json
 import math
 import os
+import re
 from datetime import date
 from types import MappingProxyType
 
@@ -13,7 +14,7 @@ from renderer.errors import SceneError
 from renderer.scene import (FOG_MODES, FRESNEL_MODELS, HIGHLIGHTS, LIGHT_TYPES, NORMAL_MODES,
                             PRIMITIVE_PARAMS, PRIMITIVES, SHADING_MODES, Fog, Material, Scene)
 from renderer.scene_file import (apply_override, check_scene, load_scene, override_shading,
-                                 parse_scene, refuse_unsupported)
+                                 parse_scene)
 
 EXAMPLE = """
 [render]
@@ -818,7 +819,7 @@ def test_load_scene_raises_a_bad_override(tmp_path):
 
 
 # ---------------------------------------------------------------------------------------
-# override_shading, refuse_unsupported
+# override_shading, and the effects the contract adds
 # ---------------------------------------------------------------------------------------
 
 def test_override_shading_is_for_every_object():
@@ -845,29 +846,29 @@ def test_override_shading_refuses_an_unknown_mode():
         override_shading(parse(EXAMPLE), "toon")
 
 
-@pytest.mark.parametrize("snippet, key", [
-    ('[[lights]]\ntype = "area"\nposition = [0, 3, 0]\nedge1 = [1, 0, 0]\nedge2 = [0, 0, 1]\n',
-     "lights[1].type"),
-    ('[[lights]]\ntype = "point"\nposition = [0, 3, 0]\n[[lights]]\ntype = "point"\n'
-     'position = [0, 3, 0]\nshadows = true\n', "lights[2].shadows"),
-    ("[materials.glass]\nopacity = 0.5\n", "materials.glass.opacity"),
-    ('[materials.gold]\nfresnel = "conductor"\nk = 3\n', "materials.gold.fresnel"),
-    ('[materials."my glass"]\nopacity = 0.5\n', 'materials."my glass".opacity'),
-    ("[fog]\n", "fog"),
+@pytest.mark.parametrize("snippet", [
+    '[[lights]]\ntype = "area"\nposition = [0, 3, 0]\nedge1 = [1, 0, 0]\nedge2 = [0, 0, 1]\n',
+    '[[lights]]\ntype = "point"\nposition = [0, 3, 0]\nshadows = true\nshadow_map_size = 64\n'
+    'shadow_filter = 2\nshadow_bias = 1.5\n',
+    "[materials.glass]\nopacity = 0.5\n",
+    '[materials.gold]\nfresnel = "conductor"\nk = 3\n',
+    '[fog]\nmode = "exp2"\n',
 ])
-def test_refuse_unsupported(snippet, key):
-    s = parse(EXAMPLE + snippet)          # the contract accepts it ...
-    with pytest.raises(SceneError) as info:
-        refuse_unsupported(s)             # ... but the renderer cannot draw it yet
-    assert info.value.key_path == key and "not supported yet" in info.value.message
-    assert str(info.value).startswith(f"scene.toml: {key}: ")
+def test_every_effect_of_the_contract_is_accepted(snippet):
+    assert isinstance(parse(EXAMPLE + snippet), Scene)
 
 
-def test_refuse_unsupported_passes_a_plain_scene():
-    assert refuse_unsupported(parse(EXAMPLE)) is None
-    s = parse(EXAMPLE + '[materials.m]\nfresnel = "none"\nopacity = 1\n[[lights]]\n'
-              'type = "spot"\nposition = [0, 1, 0]\ndirection = [0, -1, 0]\nshadows = false\n')
-    assert refuse_unsupported(s) is None
+@pytest.mark.parametrize("snippet, key", [
+    ('[[lights]]\ntype = "point"\nposition = [0, 3, 0]\nshadow_map_size = 8\n',
+     "lights[1].shadow_map_size"),
+    ('[[lights]]\ntype = "point"\nposition = [0, 3, 0]\nshadow_filter = -1\n',
+     "lights[1].shadow_filter"),
+    ('[[lights]]\ntype = "point"\nposition = [0, 3, 0]\nshadow_bias = -1.0\n',
+     "lights[1].shadow_bias"),
+])
+def test_shadow_settings_are_validated(snippet, key):
+    with pytest.raises(SceneError, match=re.escape(key)):
+        parse(EXAMPLE + snippet)
 
 
 # ---------------------------------------------------------------------------------------
@@ -1021,10 +1022,6 @@ def test_fuzz_gives_a_scene_or_a_scene_error(fuzz_dir, doc, sets):
     if scene is not None:
         assert isinstance(scene, Scene)
         assert override_shading(scene, "flat").render.shading == "flat"
-        try:
-            refuse_unsupported(scene)
-        except SceneError as e:
-            assert "not supported yet" in e.message
 
 
 @settings(max_examples=200, deadline=None)

@@ -9,6 +9,7 @@ from hypothesis import assume, given, settings, strategies as st
 from renderer.pack import pack_lights, pack_materials
 from renderer.scene import Light, Material
 from renderer.shade import illuminate
+from renderer.shadows import NO_MAPS
 from tests import naive
 
 
@@ -19,7 +20,8 @@ def f32(v):
 def shade(n, p, v, material, lights, ambient=(0.0, 0.0, 0.0)):
     mats, _ = pack_materials({"m": material})
     return np.array(illuminate(f32(n), f32(p), f32(v), mats[0], pack_lights(lights),
-                               np.asarray(ambient, dtype=np.float32)), dtype=np.float64)
+                               np.asarray(ambient, dtype=np.float32), *NO_MAPS),
+                    dtype=np.float64)
 
 
 def unit(v):
