@@ -15,6 +15,8 @@ choose_numba_cache()
 
 from renderer.errors import ShadelineError  # noqa: E402  (after the cache folder is chosen)
 
+from . import cost as cost_command  # noqa: E402
+from . import explain as explain_command  # noqa: E402
 from . import render as render_command  # noqa: E402
 from . import validate as validate_command  # noqa: E402
 
@@ -72,6 +74,8 @@ def cli(ctx, debug):
 
 cli.add_command(render_command.render)
 cli.add_command(validate_command.validate)
+cli.add_command(explain_command.explain)
+cli.add_command(cost_command.cost)
 
 
 def main(argv=None):

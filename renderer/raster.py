@@ -9,8 +9,10 @@ depends on the one before it, so no error accumulates and two triangles sharing 
 each sample on it exactly once.
 
 Along each span the attributes advance incrementally, I' = I + dI per sample (the seed's
-Gouraud formulas), from the value at the span's first sample; the value is re-anchored from
-the exact plane equation every `REANCHOR` samples so long spans do not drift. The attributes
+Gouraud formulas), from the value at the span's first sample. The three running sums are the
+one place the inner loop keeps float64: in float32 they drift by half an ulp a step (3e-7 in
+a barycentric after 16 steps, 3e-4 world units across a 1000-unit triangle); in float64 a
+16384-sample span stays within 1e-11. What they produce is stored as float32. The attributes
 are 1/w (the depth key: larger is nearer, and it is exactly linear in screen space) and the
 barycentric coordinates (b1, b2) of the source triangle — divided by w when perspective-correct,
 as they are when affine. Every shading attribute (colour, normal, position) is a linear
@@ -27,7 +29,6 @@ from .jit import kernel, parallel_kernel, prange
 SUBPIXEL = 256                 # 1/256 of a sample
 HALF = 128                     # a sample centre's offset on the snapped grid
 BAND_PIXEL_ROWS = 16           # rows of pixels per band (times sqrt(samples) sample rows)
-REANCHOR = 16                  # re-evaluate the plane equation every this many samples
 EMPTY = -1                     # sample id where nothing is drawn
 
 # Per-triangle edge record columns.
@@ -201,23 +202,20 @@ def _raster(edges, bounds, ref, planes, tri_id, band_start, band_tris, band_rows
                 base_q = planes[t, 0, 0] + planes[t, 0, 1] * px + planes[t, 0, 2] * py
                 base_1 = planes[t, 1, 0] + planes[t, 1, 1] * px + planes[t, 1, 2] * py
                 base_2 = planes[t, 2, 0] + planes[t, 2, 1] * px + planes[t, 2, 2] * py
-                dq = np.float32(planes[t, 0, 1])
-                d1 = np.float32(planes[t, 1, 1])
-                d2 = np.float32(planes[t, 2, 1])
-                q = np.float32(base_q)
-                u1 = np.float32(base_1)
-                u2 = np.float32(base_2)
+                dq = planes[t, 0, 1]
+                d1 = planes[t, 1, 1]
+                d2 = planes[t, 2, 1]
+                q64 = base_q
+                u64 = base_1
+                v64 = base_2
                 row = np.int64(y) * width_samples
-                for x in range(x_lo, x_hi + 1):
-                    j = x - x_lo
-                    if j > 0 and j % REANCHOR == 0:
-                        q = np.float32(base_q + planes[t, 0, 1] * j)
-                        u1 = np.float32(base_1 + planes[t, 1, 1] * j)
-                        u2 = np.float32(base_2 + planes[t, 2, 1] * j)
-                    s = row + x
-                    if count_fragments:
-                        fragments[s] += 1
-                    if mode == OPAQUE:
+                if count_fragments:
+                    for x in range(x_lo, x_hi + 1):
+                        fragments[row + x] += 1
+                if mode == OPAQUE:
+                    for x in range(x_lo, x_hi + 1):
+                        s = row + x
+                        q = np.float32(q64)
                         # Nearer (larger 1/w) wins; at equal depth the earlier triangle.
                         old = depth_q[s]
                         if q > old or (q == old and tid < sample_id[s]):
@@ -225,12 +223,20 @@ def _raster(edges, bounds, ref, planes, tri_id, band_start, band_tris, band_rows
                             sample_id[s] = tid
                             if perspective_correct:
                                 inv_q = np.float32(1.0) / q
-                                sample_b1[s] = u1 * inv_q
-                                sample_b2[s] = u2 * inv_q
+                                sample_b1[s] = np.float32(u64) * inv_q
+                                sample_b2[s] = np.float32(v64) * inv_q
                             else:
-                                sample_b1[s] = u1
-                                sample_b2[s] = u2
-                    elif q > depth_q[s]:                  # in front of the opaque surface
+                                sample_b1[s] = np.float32(u64)
+                                sample_b2[s] = np.float32(v64)
+                        q64 += dq
+                        u64 += d1
+                        v64 += d2
+                    continue
+                # Transparent triangles: the fragments in front of the opaque surface.
+                for x in range(x_lo, x_hi + 1):
+                    s = row + x
+                    q = np.float32(q64)
+                    if q > depth_q[s]:
                         if mode == COUNT_LAYERS:
                             layer_start[s + 1] += 1
                         else:
@@ -240,14 +246,14 @@ def _raster(edges, bounds, ref, planes, tri_id, band_start, band_tris, band_rows
                             layer_id[k] = tid
                             if perspective_correct:
                                 inv_q = np.float32(1.0) / q
-                                layer_b1[k] = u1 * inv_q
-                                layer_b2[k] = u2 * inv_q
+                                layer_b1[k] = np.float32(u64) * inv_q
+                                layer_b2[k] = np.float32(v64) * inv_q
                             else:
-                                layer_b1[k] = u1
-                                layer_b2[k] = u2
-                    q += dq
-                    u1 += d1
-                    u2 += d2
+                                layer_b1[k] = np.float32(u64)
+                                layer_b2[k] = np.float32(v64)
+                    q64 += dq
+                    u64 += d1
+                    v64 += d2
 
 
 class SampleBuffer:

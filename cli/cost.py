@@ -1,0 +1,25 @@
+"""`shadeline cost SCENE`: per effect, the time it costs and how much it changes the image."""
+import json
+
+import click
+
+
+@click.command()
+@click.argument("scene", type=click.Path(dir_okay=False))
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
+              help="Override a scene key by its dotted path (repeatable).")
+@click.option("--repeat", type=click.IntRange(min=1), default=3, show_default=True,
+              help="Warm renders timed per configuration (the median is reported).")
+@click.option("--json", "as_json", is_flag=True, help="Print the rows as JSON instead.")
+@click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")
+def cost(scene, overrides, repeat, as_json, quiet):
+    """Render SCENE with each of its effects removed in turn."""
+    from renderer import load_scene
+    from renderer.cost import measure, table
+
+    def progress(what):
+        if not quiet:
+            click.echo(f"shadeline cost: rendering {what}", err=True)
+
+    rows = measure(load_scene(scene, overrides), repeat=repeat, progress=progress)
+    click.echo(json.dumps(rows, indent=2) if as_json else table(rows))

@@ -1,0 +1,103 @@
+"""`shadeline explain`: the illumination equation a scene actually evaluates.
+
+Every default filled in, only the terms that are on, and which lights and materials turn
+each on (and why the others are off).
+"""
+from .effects import EFFECT_NAMES, analyse, used_materials
+from .variants import variant_name
+
+
+def _vec(v):
+    return "[" + ", ".join(f"{x:g}" for x in v) + "]"
+
+
+def equation(found, scene):
+    """The formula with only the terms that are on, as lines of text."""
+    on = {name for name, f in found.items() if f.on}
+    terms = []
+    if "emission" in on:
+        terms.append("emission_c")
+    if "ambient" in on:
+        terms.append("k_a · Ia_c · color_c")
+    inner = []
+    if "diffuse" in on:
+        inner.append("k_d · color_c · max(N·L, 0)")
+    if "specular" in on:
+        highlights = {m.highlight for _, m in used_materials(scene) if m.specular > 0}
+        power = " or ".join({"phong": "max(R·V, 0)^n", "blinn": "max(N·H, 0)^n"}[h]
+                            for h in sorted(highlights))
+        weight = "k_s · F(θ)" if "fresnel" in on else "k_s"
+        inner.append(f"[N·L > 0] · {weight} · specular_color_c · {power}")
+    if inner:
+        factors = "".join(f + " · " for f, e in (("A", "attenuation"), ("S", "spot"),
+                                                   ("V", "shadows")) if e in on)
+        over = "Σ lights (area lights: Σ their samples)" if "area" in on else "Σ lights"
+        body = ("\n" + " " * (len(over) + len(factors) + 14) + "+ ").join(inner)
+        terms.append(f"{over} {factors}Il_c · ( {body} )")
+    lines = ["I_c = " + ("\n    + ".join(terms) if terms else "0")]
+    if "area" in on:
+        lines.append("      an area sample carries Il / samples · max(cos θ_e, 0)")
+    if "fog" in on:
+        fog = scene.fog
+        f = {"linear": f"({fog.end:g} − d) / ({fog.end:g} − {fog.start:g})",
+             "exp": f"exp(−{fog.density:g} · d)",
+             "exp2": f"exp(−({fog.density:g} · d)²)"}[fog.mode]
+        lines.append(f"then fog: I_c ← f · I_c + (1 − f) · {_vec(fog.color)}_c,  f = {f} "
+                     "clamped to [0, 1], d the distance from the eye")
+    if "transparency" in on:
+        lines.append("then transparency: C ← α · I + (1 − α) · C, far to near over the "
+                     "opaque surface (α = opacity)")
+    return lines
+
+
+def _material_line(name, m):
+    parts = [f"color {_vec(m.color)}", f"k_a {m.ambient:g}", f"k_d {m.diffuse:g}",
+             f"k_s {m.specular:g}"]
+    if m.specular > 0:
+        parts += [f"specular_color {_vec(m.specular_color)}", f"n {m.shininess:g}",
+                  f"highlight {m.highlight}", f"fresnel {m.fresnel}"]
+        if m.fresnel != "none":
+            parts.append(f"ior {m.ior:g}" + (f" k {m.k:g}" if m.fresnel == "conductor" else ""))
+    if max(m.emission) > 0:
+        parts.append(f"emission {_vec(m.emission)}")
+    if m.opacity < 1:
+        parts.append(f"opacity {m.opacity:g}")
+    return f"  materials.{name}: " + ", ".join(parts)
+
+
+def _light_line(light):
+    parts = [light.type, f"Il = {light.intensity:g} × {_vec(light.color)}"]
+    if light.position is not None:
+        parts.append(f"at {_vec(light.position)}")
+    if light.direction is not None:
+        parts.append(f"direction {_vec(light.direction)}")
+    if light.type != "directional":
+        c, l, q = light.attenuation
+        parts.append(f"A = 1 / ({c:g} + {l:g} d + {q:g} d²)")
+    if light.type == "spot":
+        parts.append(f"cutoff {light.cutoff_degrees:g}°, S = cos^{light.exponent:g}")
+    if light.type == "area":
+        parts.append(f"edges {_vec(light.edge1)} {_vec(light.edge2)}, {light.samples} samples")
+    if light.shadows:
+        parts.append("shadows")
+    return f"  {light.key_path}: " + ", ".join(parts)
+
+
+def explain(scene):
+    """The report, as a string."""
+    found = analyse(scene)
+    on = sorted(name for name, f in found.items() if f.on)
+    out = [f"{scene.path}", f"effects on: {', '.join(on) or 'none'}",
+           f"kernel variant: {variant_name(on)}", ""]
+    out += equation(found, scene)
+    out += ["", "terms:"]
+    for name in EFFECT_NAMES:
+        f = found[name]
+        detail = ", ".join(f.sources) if f.on else f.why
+        out.append(f"  {name:<13}{'on ' if f.on else 'off'}  {detail}")
+    out += ["", f"ambient: Ia = {scene.ambient.intensity:g} × {_vec(scene.ambient.color)}",
+            "materials in use:"]
+    out += [_material_line(name, m) for name, m in used_materials(scene)]
+    out.append("lights:")
+    out += [_light_line(light) for light in scene.lights] or ["  (none)"]
+    return "\n".join(out)
