@@ -113,9 +113,12 @@ def area_samples(light):
 
 
 def pack_lights(lights):
-    """One row per light, and per sample of an area light."""
+    """One row per light that shines (intensity and colour not 0: a dark light costs nothing),
+    and per sample of an area light."""
     rows = []
     for index, light in enumerate(lights):
+        if not (light.intensity > 0 and max(light.color) > 0):
+            continue
         row = np.zeros(L_COLUMNS, dtype=np.float32)
         row[L_TYPE] = LIGHT_CODE[light.type]
         row[L_RADIANCE:L_RADIANCE + 3] = light.radiance

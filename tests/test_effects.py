@@ -489,3 +489,14 @@ def test_corrupt_cache_entries_are_recompiled(tmp_path):
         f.write_bytes(b"" if i % 2 else f.read_bytes()[:30])    # emptied or truncated
     r = subprocess.run(cmd, env=env, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
+
+
+def test_a_dark_light_is_not_packed():
+    # Intensity 0 or a black colour: the per-sample light loop never sees it.
+    dark = [Light(type="point", key_path="l", position=(0.0, 1.0, 0.0), intensity=0.0),
+            Light(type="point", key_path="l", position=(0.0, 1.0, 0.0), color=(0.0, 0.0, 0.0)),
+            Light(type="area", key_path="l", position=(0.0, 1.0, 0.0), edge1=(1.0, 0.0, 0.0),
+                  edge2=(0.0, 0.0, 1.0), intensity=0.0)]
+    assert pack_lights(dark).shape[0] == 0
+    assert pack_lights(dark + [Light(type="directional", key_path="l",
+                                     direction=(0.0, -1.0, 0.0))]).shape[0] == 1

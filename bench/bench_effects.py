@@ -1,0 +1,118 @@
+"""Effects bench (part of `make bench`): what an effect costs, and that a no-op costs nothing.
+
+1. The same 1080p scene with effects absent, present but no-op (ambient 0, fog density 0,
+   attenuation [1, 0, 0], opacity 1, fresnel on a k_s = 0 material, shadows on a light of
+   intensity 0), and present: frames interleaved A B A B ... so the machine's noise hits all
+   alike; the ratios of the medians are the figures.
+2. The cost of each effect at 1080p: a scene with every effect on, each removed in turn
+   (`shadeline cost`).
+"""
+import argparse
+import json
+import os
+import statistics
+import sys
+import time
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+HEAD = """
+[render]
+width = {width}
+height = {height}
+[camera]
+position = [0.0, 1.5, 5.0]
+look_at = [0.0, 0.2, 0.0]
+fov = 40.0
+"""
+BODY = """
+[materials.m]
+color = [0.9, 0.3, 0.2]
+diffuse = 0.7
+{material}
+[materials.floor]
+color = [0.6, 0.6, 0.6]
+[[lights]]
+type = "point"
+position = [3.0, 4.0, 4.0]
+{light}
+[[objects]]
+primitive = "icosphere"
+subdivisions = 5
+material = "m"
+[[objects]]
+primitive = "plane"
+size = 8.0
+divisions = 4
+translate = [0.0, -1.0, 0.0]
+material = "floor"
+"""
+ABSENT = dict(material="", light="", extra="")
+NO_OP = dict(material='specular = 0.0\nfresnel = "dielectric"\nopacity = 1.0\n'
+                      'emission = [0.0, 0.0, 0.0]',
+             light="attenuation = [1.0, 0.0, 0.0]",
+             extra='[ambient]\nintensity = 0.0\n[fog]\nmode = "exp"\ndensity = 0.0\n'
+                   '[[lights]]\ntype = "spot"\nposition = [0.0, 3.0, 0.0]\n'
+                   'direction = [0.0, -1.0, 0.0]\nintensity = 0.0\nshadows = true\n')
+PRESENT = dict(material='specular = 0.5\nshininess = 40.0\nfresnel = "dielectric"\n'
+                        'opacity = 0.7\nemission = [0.02, 0.0, 0.0]',
+               light="attenuation = [1.0, 0.05, 0.01]\nshadows = true\nshadow_map_size = 1024",
+               extra='[ambient]\nintensity = 0.1\n[fog]\nmode = "exp"\ndensity = 0.05\n'
+                     '[[lights]]\ntype = "spot"\nposition = [0.0, 3.0, 0.0]\n'
+                     'direction = [0.0, -1.0, 0.0]\nintensity = 0.5\n'
+                     '[[lights]]\ntype = "area"\nposition = [-2.0, 3.0, -1.0]\n'
+                     'edge1 = [0.0, 0.0, 1.0]\nedge2 = [1.0, 0.0, 0.0]\nsamples = 4\n'
+                     'intensity = 0.3\n')
+
+
+def scene_text(parts, width, height):
+    return (HEAD.format(width=width, height=height) + parts["extra"]
+            + BODY.format(material=parts["material"], light=parts["light"]))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeat", type=int, default=9)
+    ap.add_argument("--width", type=int, default=1920)
+    ap.add_argument("--height", type=int, default=1080)
+    ap.add_argument("--json", default=os.path.join(ROOT, "bench", "effects.json"))
+    args = ap.parse_args()
+
+    from renderer import pipeline
+    from renderer.cost import measure, table
+    from renderer.scene_file import parse_scene
+
+    scenes = {name: parse_scene(scene_text(parts, args.width, args.height))
+              for name, parts in (("absent", ABSENT), ("no-op", NO_OP), ("present", PRESENT))}
+    meshes = pipeline.load_meshes(scenes["absent"])
+    times = {name: [] for name in scenes}
+    stats = {}
+    for name, scene in scenes.items():                 # warm-up: compile or load each variant
+        stats[name] = pipeline.render(scene, meshes=meshes).stats
+    for _ in range(args.repeat):
+        for name, scene in scenes.items():
+            t = time.perf_counter()
+            pipeline.render(scene, meshes=meshes)
+            times[name].append(time.perf_counter() - t)
+    med = {name: statistics.median(ts) for name, ts in times.items()}
+    print(f"effects at {args.width}x{args.height}, median of {args.repeat} interleaved frames")
+    for name in scenes:
+        ts = times[name]
+        print(f"  {name:<8} {med[name] * 1e3:8.1f} ms [{min(ts) * 1e3:.1f} – {max(ts) * 1e3:.1f}]"
+              f"  effects: {', '.join(stats[name]['effects'])}  ({stats[name]['variant']})")
+    print(f"  no-op / absent  = {med['no-op'] / med['absent']:.3f}")
+    print(f"  present / absent = {med['present'] / med['absent']:.3f}")
+
+    print("\ncost of each effect (`shadeline cost` on the scene with all of them):")
+    rows = measure(scenes["present"], repeat=max(3, args.repeat // 3))
+    print(table(rows))
+    with open(args.json, "w") as f:
+        json.dump(dict(resolution=[args.width, args.height], frames=times, medians=med,
+                       effects={k: v["effects"] for k, v in stats.items()}, cost=rows), f,
+                  indent=2)
+    print(f"\nwrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
