@@ -112,47 +112,76 @@ def fog_factor(fog, distance):
 
 
 @kernel
+def _cube_face(light, p):
+    """The face of a light's cube map that looks towards p: +X, -X, +Y, -Y, +Z, -Z
+    (shadows.CUBE_FACES' order), by the dominant axis of p - light."""
+    dx = p[0] - light[L_POSITION]
+    dy = p[1] - light[L_POSITION + 1]
+    dz = p[2] - light[L_POSITION + 2]
+    if abs(dx) >= abs(dy) and abs(dx) >= abs(dz):
+        return 0 if dx > 0 else 1
+    if abs(dy) >= abs(dz):
+        return 2 if dy > 0 else 3
+    return 4 if dz > 0 else 5
+
+
+@kernel
+def _map_visibility(info, p, n_dot_l, shadow_maps):
+    """Visibility of p in one shadow map; -1 when p lies outside the map's frustum."""
+    px, py, pz = np.float64(p[0]), np.float64(p[1]), np.float64(p[2])
+    o = S_CLIP_FROM_WORLD
+    cx = info[o] * px + info[o + 1] * py + info[o + 2] * pz + info[o + 3]
+    cy = info[o + 4] * px + info[o + 5] * py + info[o + 6] * pz + info[o + 7]
+    cz = info[o + 8] * px + info[o + 9] * py + info[o + 10] * pz + info[o + 11]
+    cw = info[o + 12] * px + info[o + 13] * py + info[o + 14] * pz + info[o + 15]
+    if not cw > 0.0:
+        return np.float32(-1.0)
+    x = cx / cw
+    y = cy / cw
+    if not (abs(x) <= 1.0 and abs(y) <= 1.0):
+        return np.float32(-1.0)
+    ortho = info[S_ORTHOGRAPHIC] > 0.0
+    near = info[S_NEAR]
+    far = info[S_FAR]
+    depth = near + (cz / cw + 1.0) * 0.5 * (far - near) if ortho else cw
+    res = np.int64(info[S_RESOLUTION])
+    # Slope-scaled bias: a texel's footprint, tilted by the angle of incidence.
+    texel = 2.0 * (1.0 if ortho else depth) / (res * info[S_SCALE])
+    cos_t = max(np.float64(n_dot_l), 1e-3)
+    tan_t = min(math.sqrt(max(1.0 - cos_t * cos_t, 0.0)) / cos_t, 10.0)
+    radius = np.int64(info[S_FILTER])
+    bias = texel * info[S_BIAS] * (1.0 + tan_t) * (radius + 1)
+    tx = np.int64(math.floor((x + 1.0) * 0.5 * res))
+    ty = np.int64(math.floor((1.0 - y) * 0.5 * res))
+    offset = np.int64(info[S_OFFSET])
+    lit = 0
+    total = 0
+    # Percentage-closer filtering over (2 radius + 1)^2 texels.
+    for dy in range(-radius, radius + 1):
+        for dx in range(-radius, radius + 1):
+            ix = min(max(tx + dx, 0), res - 1)
+            iy = min(max(ty + dy, 0), res - 1)
+            total += 1
+            if depth <= shadow_maps[offset + iy * res + ix] + bias:
+                lit += 1
+    return np.float32(lit / total)
+
+
+@kernel
 def shadow_visibility(light, p, n_dot_l, shadow_maps, shadow_info):
     """The share of the filter's texels from which the light sees p (1 outside its maps)."""
     first = np.int64(light[L_SHADOW_FIRST])
-    for m in range(first, first + np.int64(light[L_SHADOW_COUNT])):
-        info = shadow_info[m]
-        px, py, pz = np.float64(p[0]), np.float64(p[1]), np.float64(p[2])
-        o = S_CLIP_FROM_WORLD
-        cx = info[o] * px + info[o + 1] * py + info[o + 2] * pz + info[o + 3]
-        cy = info[o + 4] * px + info[o + 5] * py + info[o + 6] * pz + info[o + 7]
-        cz = info[o + 8] * px + info[o + 9] * py + info[o + 10] * pz + info[o + 11]
-        cw = info[o + 12] * px + info[o + 13] * py + info[o + 14] * pz + info[o + 15]
-        ortho = info[S_ORTHOGRAPHIC] > 0.0
-        if not cw > 0.0:
-            continue
-        x = cx / cw
-        y = cy / cw
-        if not (abs(x) <= 1.0 and abs(y) <= 1.0):
-            continue                             # another face of a cube map holds it
-        near = info[S_NEAR]
-        far = info[S_FAR]
-        depth = near + (cz / cw + 1.0) * 0.5 * (far - near) if ortho else cw
-        res = np.int64(info[S_RESOLUTION])
-        # Slope-scaled bias: a texel's footprint, tilted by the angle of incidence.
-        texel = 2.0 * (1.0 if ortho else depth) / (res * info[S_SCALE])
-        cos_t = max(np.float64(n_dot_l), 1e-3)
-        tan_t = min(math.sqrt(max(1.0 - cos_t * cos_t, 0.0)) / cos_t, 10.0)
-        radius = np.int64(info[S_FILTER])
-        bias = texel * info[S_BIAS] * (1.0 + tan_t) * (radius + 1)
-        tx = np.int64(math.floor((x + 1.0) * 0.5 * res))
-        ty = np.int64(math.floor((1.0 - y) * 0.5 * res))
-        offset = np.int64(info[S_OFFSET])
-        lit = 0
-        total = 0
-        for dy in range(-radius, radius + 1):
-            for dx in range(-radius, radius + 1):
-                ix = min(max(tx + dx, 0), res - 1)
-                iy = min(max(ty + dy, 0), res - 1)
-                total += 1
-                if depth <= shadow_maps[offset + iy * res + ix] + bias:
-                    lit += 1
-        return np.float32(lit / total)
+    count = np.int64(light[L_SHADOW_COUNT])
+    if count == 6:
+        # A cube map: the face towards p holds it (its neighbours, at an edge, by rounding).
+        v = _map_visibility(shadow_info[first + _cube_face(light, p)], p, n_dot_l,
+                            shadow_maps)
+        if v >= _ZERO:
+            return v
+    for m in range(first, first + count):
+        v = _map_visibility(shadow_info[m], p, n_dot_l, shadow_maps)
+        if v >= _ZERO:
+            return v
     return _ONE
 
 
