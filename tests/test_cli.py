@@ -213,3 +213,41 @@ def test_python_dash_m_cli(scene, tmp_path):
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert out.exists()
+
+
+class _Terminal:
+    """A stand-in stderr that says it is a terminal."""
+
+    def __init__(self):
+        self.text = ""
+
+    def isatty(self):
+        return True
+
+    def write(self, s):
+        self.text += s
+
+    def flush(self):
+        pass
+
+
+def test_progress_shows_on_a_terminal_only_after_the_delay(monkeypatch):
+    import time
+    from cli import render as render_module
+    term = _Terminal()
+    monkeypatch.setattr(render_module.sys, "stderr", term)
+    monkeypatch.setattr(render_module.Progress, "DELAY", 0.1)
+    with render_module.Progress(enabled=True) as progress:
+        progress("raster")
+        time.sleep(0.5)
+    assert "shadeline: raster" in term.text
+    assert term.text.endswith("\r")                      # the line is wiped at the end
+    quiet = _Terminal()
+    monkeypatch.setattr(render_module.sys, "stderr", quiet)
+    with render_module.Progress(enabled=False):
+        time.sleep(0.3)
+    assert quiet.text == ""
+    monkeypatch.setattr(render_module.Progress, "DELAY", 10.0)
+    with render_module.Progress(enabled=True):
+        time.sleep(0.3)                                  # a fast render shows nothing
+    assert quiet.text == ""
