@@ -18,6 +18,7 @@ from renderer.errors import ShadelineError  # noqa: E402  (after the cache folde
 from . import cost as cost_command  # noqa: E402
 from . import explain as explain_command  # noqa: E402
 from . import render as render_command  # noqa: E402
+from . import selftest as selftest_command  # noqa: E402
 from . import validate as validate_command  # noqa: E402
 
 
@@ -32,6 +33,11 @@ class Group(click.Group):
                       debug="--debug" in args))
 
 
+def one_line(message):
+    """Escape what would break the one `error:` line (a newline in a file name, say)."""
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
+
+
 def _run(call, debug):
     """Call `call`; return the exit status, printing one `error:` line for any failure."""
     try:
@@ -44,12 +50,12 @@ def _run(call, debug):
     except click.ClickException as e:
         if debug:
             raise
-        click.echo(f"error: {e.format_message()}", err=True)
+        click.echo(f"error: {one_line(e.format_message())}", err=True)
         return 2
     except ShadelineError as e:
         if debug:
             raise
-        click.echo(f"error: {e}", err=True)
+        click.echo(f"error: {one_line(str(e))}", err=True)
         return e.exit_code
     except KeyboardInterrupt:
         click.echo("error: interrupted", err=True)
@@ -57,8 +63,8 @@ def _run(call, debug):
     except Exception as e:  # a bug: say so in one line, exit 1
         if debug:
             raise
-        click.echo(f"error: internal error: {type(e).__name__}: {e} (run with --debug for a "
-                   "traceback)", err=True)
+        click.echo(f"error: internal error: {type(e).__name__}: {one_line(str(e))} (run with "
+                   "--debug for a traceback)", err=True)
         return 1
     return status if isinstance(status, int) else 0
 
@@ -74,6 +80,7 @@ def cli(ctx, debug):
 
 cli.add_command(render_command.render)
 cli.add_command(validate_command.validate)
+cli.add_command(selftest_command.selftest)
 cli.add_command(explain_command.explain)
 cli.add_command(cost_command.cost)
 

@@ -13,6 +13,8 @@ def validate(scenes, overrides):
     from renderer.scene_file import check_scene, load_scene
     from renderer.pipeline import load_meshes
 
+    from .main import one_line
+
     problems = 0
     for path in scenes:
         errors = check_scene(path, overrides)
@@ -23,7 +25,7 @@ def validate(scenes, overrides):
             except ShadelineError as e:
                 errors = [e]
         for e in errors:
-            click.echo(f"error: {e}", err=True)
+            click.echo(f"error: {one_line(str(e))}", err=True)
         problems += len(errors)
     if problems:
         raise click.exceptions.Exit(2)

@@ -6,9 +6,9 @@ within +-2^21 sample widths so the rasterizer's 64-bit edge functions cannot ove
 screen itself is far inside the band; triangles are clipped to it, never to the screen).
 
 Triangles wholly inside are passed on untouched; those crossing a plane are clipped by
-Sutherland-Hodgman and fanned. A new vertex is always interpolated from the outside vertex
-towards the inside one, so two triangles sharing a clipped edge get bit-identical points and
-no crack opens between them. Each output corner carries its barycentric coordinates (b1, b2)
+Sutherland-Hodgman and fanned. A new vertex is always computed from the edge's inside vertex
+towards its outside one, whichever way the triangle walks the edge, so two triangles sharing
+a clipped edge get bit-identical points and no crack opens between them. Each output corner carries its barycentric coordinates (b1, b2)
 in the original triangle, so attributes are interpolated from the original vertices.
 """
 import numpy as np
@@ -90,15 +90,19 @@ def _clip_polygon(poly, n, plane, gx, gy, out):
             out[m, :] = a
             m += 1
         if a_in != b_in:
-            # Interpolate from the outside vertex towards the inside one (bit-identical for
-            # both triangles that share this edge).
+            # The new vertex lies on the segment between the outside and the inside vertex,
+            # computed from the inside one: p_in + s (p_out - p_in). The roles belong to the
+            # vertices, not to the triangle or the direction of its edge, so both triangles
+            # that share this edge get bit-identical points; anchoring at the inside vertex
+            # keeps it exact when the outside one is 1e15 away (p_out + t (p_in - p_out)
+            # would cancel).
             if a_in:
                 p_out, p_in, d_out, d_in = b, a, db, da
             else:
                 p_out, p_in, d_out, d_in = a, b, da, db
-            t = d_out / (d_out - d_in)
+            s = d_in / (d_in - d_out)
             for c in range(6):
-                out[m, c] = p_out[c] + t * (p_in[c] - p_out[c])
+                out[m, c] = p_in[c] + s * (p_out[c] - p_in[c])
             m += 1
     return m
 

@@ -160,7 +160,7 @@ def vertex_normals(positions, faces, mode, crease_angle_degrees=60.0, file_norma
       and each cluster gets one vertex with the normalized unweighted mean of its faces' unit
       normals. Zero-area faces contribute nothing and join no cluster.
     - "file": `file_normals` normalized, positions and faces unchanged; MeshError naming
-      `file` when there are none.
+      `file` when there are none, or when one is NaN or infinite.
 
     A vertex whose normal would be zero (faces that cancel, or only zero-area faces) gets the
     normal of its first adjacent face with nonzero area, else FALLBACK_NORMAL: never NaN."""
@@ -175,6 +175,8 @@ def vertex_normals(positions, faces, mode, crease_angle_degrees=60.0, file_norma
             raise MeshError(file, 'normals = "file", but the file holds no vertex normals', key_path)
         if np.shape(file_normals) != positions.shape:
             raise ValueError(f"file_normals has shape {np.shape(file_normals)}, positions {positions.shape}")
+        if not np.isfinite(file_normals).all():
+            raise MeshError(file, "non-finite vertex normals (NaN or infinity)", key_path)
         return _from_file(positions, faces, file_normals)
     raise ValueError(f"unknown normals mode {mode!r}; expected one of {NORMAL_MODES}")
 
@@ -204,7 +206,7 @@ def _faceted(positions, faces):
 
 
 def _from_file(positions, faces, file_normals):
-    """The file's normals normalized; zero or non-finite ones replaced by a face normal."""
+    """The file's (finite) normals normalized; zero ones replaced by a face normal."""
     normals = np.array(file_normals, dtype=np.float64).reshape(-1, 3)
     length = np.linalg.norm(normals, axis=1)
     good = np.isfinite(length) & (length > 0)

@@ -86,9 +86,18 @@ class PackedScene:
     camera_from_world: np.ndarray    # (4, 4) float64
 
 
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def to_float32(values):
+    """float64 values as float32, clamped to float32's range (a finite 1e39 stays finite)."""
+    return np.clip(np.asarray(values, dtype=np.float64), -FLOAT32_MAX,
+                   FLOAT32_MAX).astype(np.float32)
+
+
 def pack_materials(materials):
     names = tuple(materials)
-    table = np.zeros((len(names), M_COLUMNS), dtype=np.float32)
+    table = np.zeros((len(names), M_COLUMNS), dtype=np.float64)
     for row, name in enumerate(names):
         m = materials[name]
         table[row, M_COLOR:M_COLOR + 3] = m.color
@@ -100,7 +109,7 @@ def pack_materials(materials):
         table[row, M_OPACITY] = m.opacity
         table[row, M_IOR], table[row, M_K] = m.ior, m.k
         table[row, M_FRESNEL] = FRESNEL_CODE[m.fresnel]
-    return table, names
+    return to_float32(table), names
 
 
 def area_samples(light):
@@ -119,7 +128,7 @@ def pack_lights(lights):
     for index, light in enumerate(lights):
         if not (light.intensity > 0 and max(light.color) > 0):
             continue
-        row = np.zeros(L_COLUMNS, dtype=np.float32)
+        row = np.zeros(L_COLUMNS, dtype=np.float64)
         row[L_TYPE] = LIGHT_CODE[light.type]
         row[L_RADIANCE:L_RADIANCE + 3] = light.radiance
         if light.position is not None:
@@ -141,16 +150,16 @@ def pack_lights(lights):
             sample = row.copy()
             sample[L_POSITION:L_POSITION + 3] = p
             rows.append(sample)
-    return np.array(rows, dtype=np.float32).reshape(-1, L_COLUMNS)
+    return to_float32(np.array(rows, dtype=np.float64).reshape(-1, L_COLUMNS))
 
 
 def pack_fog(fog):
-    table = np.zeros(FOG_COLUMNS, dtype=np.float32)
+    table = np.zeros(FOG_COLUMNS, dtype=np.float64)
     if fog is not None:
         table[FOG_MODE] = FOG_CODE[fog.mode]
         table[FOG_START], table[FOG_END], table[FOG_DENSITY] = fog.start, fog.end, fog.density
         table[FOG_COLOR:FOG_COLOR + 3] = fog.color
-    return table
+    return to_float32(table)
 
 
 def _unit_rows(v):
@@ -197,8 +206,7 @@ def pack_scene(scene, meshes):
         material_names=names,
         lights=pack_lights(scene.lights),
         fog=pack_fog(scene.fog),
-        ambient=np.array([scene.ambient.intensity * c for c in scene.ambient.color],
-                         dtype=np.float32),
+        ambient=to_float32([scene.ambient.intensity * c for c in scene.ambient.color]),
         eye=np.array(cam.position, dtype=np.float64),
         clip_from_world=clip_from_world,
         camera_from_world=camera_from_world,

@@ -4,6 +4,7 @@
 share of samples, exposure applied), the requested AOVs and the statistics `--stats` prints.
 """
 from dataclasses import dataclass, field
+import math
 import os
 import time
 
@@ -67,6 +68,11 @@ def check_resources(scene, aovs=()):
             f"needs {need / 2**30:.1f} GiB of frame buffers; {have / 2**30:.1f} GiB available")
 
 
+def exposure_gain(exposure):
+    """2^exposure, as a float64 that cannot overflow (float32's range is applied later)."""
+    return math.inf if exposure >= 1024 else 2.0 ** exposure
+
+
 def load_meshes(scene):
     """Object-space render meshes (positions, faces, unit normals), one per object."""
     from .mesh import object_mesh
@@ -83,7 +89,7 @@ def render(scene, *, aovs=(), meshes=None, progress=None, effects=None):
 
 def _render(scene, aovs, meshes, progress, effects):
     from . import clip, raster, shadows, variants
-    from .pack import FLAT, GOURAUD, M_OPACITY, pack_scene
+    from .pack import FLAT, GOURAUD, M_OPACITY, pack_scene, to_float32
 
     def stage(name):
         if progress is not None:
@@ -178,8 +184,8 @@ def _render(scene, aovs, meshes, progress, effects):
                         packed.positions_world, packed.positions_world.astype(np.float32),
                         packed.normals_world, packed.faces, packed.face_material,
                         packed.face_mode, vertex_colors, face_colors, *lighting,
-                        np.asarray(r.background, dtype=np.float32),
-                        np.float32(2.0 ** r.exposure), shadow_maps, shadow_info, packed.fog,
+                        to_float32(r.background), to_float32(exposure_gain(r.exposure)),
+                        shadow_maps, shadow_info, packed.fog,
                         layers.start, layers.q, layers.id, layers.b1, layers.b2, want_aovs,
                         rgba, depth, normal, covered)
     seconds["shade"] = time.perf_counter() - t

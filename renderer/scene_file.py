@@ -179,7 +179,17 @@ def _show(value, depth=0):
 
 
 def _quote(text):
-    return '"' + text.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    """A string as TOML would write it, with control and line-breaking characters escaped
+    so that a message stays on one line."""
+    return '"' + "".join(_escape(c) for c in text) + '"'
+
+
+def _escape(c):
+    if c in '"\\':
+        return "\\" + c
+    if c.isprintable() and c not in "\u2028\u2029":
+        return c
+    return {"\n": "\\n", "\r": "\\r", "\t": "\\t"}.get(c, f"\\u{ord(c):04x}")
 
 
 def _choices(options):

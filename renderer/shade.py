@@ -51,6 +51,7 @@ _ONE = np.float32(1.0)
 _TWO = np.float32(2.0)
 _HALF = np.float32(0.5)
 _TINY = np.float32(1e-30)
+_MAX = np.float32(np.finfo(np.float32).max)
 MAX_LAYERS = 256          # transparent fragments composited per sample (the first ones drawn)
 
 
@@ -391,6 +392,8 @@ def shade_sample(sample_id, sb1, sb2, positions, positions32, normals, faces, fa
             back = 0                                 # already facing the viewer
     if back:
         nx, ny, nz = -nx, -ny, -nz
+    # Sums of finite terms can pass float32's range: keep colours finite (never inf * 0).
+    col = (min(col[0], _MAX), min(col[1], _MAX), min(col[2], _MAX))
     if FOG:
         ex = np.float32(eye[0] - px)
         ey = np.float32(eye[1] - py)
@@ -477,9 +480,9 @@ def shade_samples(depth_q, sample_id, sample_b1, sample_b2, width, height, per_a
                     g += sg
                     b += sb
                     alpha += sa
-            rgba[gy, gx, 0] = r / n * gain
-            rgba[gy, gx, 1] = g / n * gain
-            rgba[gy, gx, 2] = b / n * gain
+            rgba[gy, gx, 0] = min(r / n * gain, _MAX)
+            rgba[gy, gx, 1] = min(g / n * gain, _MAX)
+            rgba[gy, gx, 2] = min(b / n * gain, _MAX)
             rgba[gy, gx, 3] = alpha / n
             covered_out[gy, gx] = covered
             if want_aovs and best_q > _ZERO:

@@ -87,8 +87,8 @@ def clip_polygon(poly, distance):
             out.append(a)
         if (da >= 0) != (db >= 0):
             p_out, p_in, d_out, d_in = (b, a, db, da) if da >= 0 else (a, b, da, db)
-            t = d_out / (d_out - d_in)
-            out.append(tuple(o + t * (i_ - o) for o, i_ in zip(p_out, p_in)))
+            s = d_in / (d_in - d_out)
+            out.append(tuple(i_ + s * (o - i_) for o, i_ in zip(p_out, p_in)))
     return out
 
 

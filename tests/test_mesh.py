@@ -402,10 +402,20 @@ def test_non_manifold_edge_joins_all_its_smooth_faces():
 def test_file_normals_are_normalized_and_zero_ones_replaced():
     positions = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
     faces = np.array([[0, 1, 2]])
-    given_normals = np.array([[0, 0, 3.0], [0, 0, 0], [np.nan, 0, 0]])
+    given_normals = np.array([[0, 0, 3.0], [0, 0, 0], [0, 0, 0.5]])
     out_positions, out_faces, normals = vertex_normals(positions, faces, "file", 60, file_normals=given_normals)
     assert np.array_equal(out_positions, positions) and np.array_equal(out_faces, faces)
     np.testing.assert_allclose(normals, [[0, 0, 1]] * 3)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_file_normals_are_an_error(bad):
+    positions = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    given_normals = np.array([[0, 0, 1.0], [0, 0, 1.0], [bad, 0, 0]])
+    with pytest.raises(MeshError, match="non-finite vertex normals") as info:
+        vertex_normals(positions, np.array([[0, 1, 2]]), "file", 60, file_normals=given_normals,
+                       file="n.obj", key_path="objects[0].mesh")
+    assert "n.obj" in str(info.value)
 
 
 def test_file_mode_without_normals_is_an_error():
