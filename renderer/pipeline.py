@@ -34,6 +34,8 @@ def estimate_bytes(scene, aovs=()):
     s = samples_per_axis(scene)
     pixels = scene.render.width * scene.render.height
     per_sample = 16 + (4 if "fragments" in aovs and s == 1 else 0)
+    if any(m.opacity < 1 for m in scene.materials.values()):
+        per_sample += 12               # each sample's slice of the transparent fragment lists
     per_pixel = 16 + 1 + 16 + (4 if "fragments" in aovs else 0)
     if "fragments" in aovs and s > 1:
         per_pixel += 16                # the extra coverage pass at one sample per pixel
@@ -138,7 +140,11 @@ def _render(scene, aovs, meshes, progress, effects):
                                  source[transparent], ws, hs, samples_per_axis=s,
                                  cull_backfaces=r.cull_backfaces,
                                  perspective_correct=r.perspective_correct)
-        layers = raster.rasterize_layers(glass, buf)
+        try:
+            layers = raster.rasterize_layers(glass, buf, max_bytes=0.8 * available_bytes())
+        except MemoryError as e:
+            raise ResourceError(f"{scene.path}: materials: the transparent surfaces need {e}; "
+                                f"{available_bytes() / 2**30:.1f} GiB available") from None
         drawn += glass.count
     fragments = None
     if "fragments" in aovs:

@@ -275,6 +275,8 @@ class Layers:
     """Transparent fragments per sample: sample s owns [start[s], start[s + 1]) of the lists,
     in submission order."""
 
+    BYTES_PER_FRAGMENT = 16
+
     def __init__(self, n_samples):
         self.start = np.zeros(n_samples + 1, dtype=np.int64)
         self.fill = np.zeros(1, dtype=np.int32)
@@ -353,10 +355,14 @@ def rasterize(corners_clip, corners_bary, source, width_samples, height_samples,
     return buf, tris.count
 
 
-def rasterize_layers(tris, buf):
-    """The fragments of `tris` in front of the opaque surfaces in `buf`, as per-sample lists."""
+def rasterize_layers(tris, buf, max_bytes=None):
+    """The fragments of `tris` in front of the opaque surfaces in `buf`, as per-sample lists.
+    Counted first: MemoryError, before allocating, when the lists would pass `max_bytes`."""
     layers = Layers(tris.width * tris.height)
     tris.draw(buf, COUNT_LAYERS, layers)
+    needed = int(layers.start.sum()) * Layers.BYTES_PER_FRAGMENT + layers.start.size * 4
+    if max_bytes is not None and needed > max_bytes:
+        raise MemoryError(f"{needed / 2**30:.1f} GiB of transparent fragments")
     layers.allocate()
     tris.draw(buf, FILL_LAYERS, layers)
     return layers

@@ -500,3 +500,19 @@ def test_a_dark_light_is_not_packed():
     assert pack_lights(dark).shape[0] == 0
     assert pack_lights(dark + [Light(type="directional", key_path="l",
                                      direction=(0.0, -1.0, 0.0))]).shape[0] == 1
+
+
+def test_transparent_lists_that_would_not_fit_are_refused_before_allocating():
+    from renderer import clip, raster, transform
+    from renderer.pack import pack_scene
+    scene = panes(["red", "blue"])
+    packed = pack_scene(scene, pipeline.load_meshes(scene))
+    corners, bary, source = clip.clip_triangles(
+        transform.apply_homogeneous(packed.clip_from_world, packed.positions_world),
+        packed.faces, 24, 24)
+    glass = raster.Triangles(corners, bary, source, 24, 24)
+    buf = raster.SampleBuffer(24, 24)
+    with pytest.raises(MemoryError, match="transparent fragments"):
+        raster.rasterize_layers(glass, buf, max_bytes=1000)
+    layers = raster.rasterize_layers(glass, buf)
+    assert layers.start[-1] > 0 and layers.q.size == layers.start[-1]
