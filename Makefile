@@ -33,5 +33,8 @@ scenes: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/bench_render.py
 
+accuracy: $(STAMP)
+	$(PY) bench/accuracy.py
+
 clean:
 	rm -rf out demo.png .pytest_cache .hypothesis

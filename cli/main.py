@@ -19,6 +19,7 @@ from . import cost as cost_command  # noqa: E402
 from . import explain as explain_command  # noqa: E402
 from . import render as render_command  # noqa: E402
 from . import selftest as selftest_command  # noqa: E402
+from . import study as study_command  # noqa: E402
 from . import validate as validate_command  # noqa: E402
 
 
@@ -83,6 +84,7 @@ cli.add_command(validate_command.validate)
 cli.add_command(selftest_command.selftest)
 cli.add_command(explain_command.explain)
 cli.add_command(cost_command.cost)
+cli.add_command(study_command.study)
 
 
 def main(argv=None):

@@ -10,7 +10,12 @@ import os
 import pickle
 from pathlib import Path
 
-import numba
+# OpenMP threads that spin at every barrier stall each parallel region for a whole time
+# slice (7.5 ms measured) when another process holds a core; passive ones cost nothing
+# measurable on an idle machine. The user's setting wins.
+os.environ.setdefault("OMP_WAIT_POLICY", "passive")
+
+import numba  # noqa: E402  (after the OpenMP policy is set)
 
 _FLAGS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 

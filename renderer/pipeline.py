@@ -126,10 +126,14 @@ def _render(scene, aovs, meshes, progress, effects):
     transparent = np.zeros(len(source), dtype=np.bool_)
     if "transparency" in effects:
         transparent = packed.materials[packed.face_material[source], M_OPACITY] < 1.0
-    opaque = ~transparent
     count_inline = "fragments" in aovs and s == 1 and not transparent.any()
-    tris = raster.Triangles(corners_clip[opaque], corners_bary[opaque], source[opaque], ws, hs,
-                            samples_per_axis=s, cull_backfaces=r.cull_backfaces,
+    if transparent.any():
+        opaque = ~transparent
+        solid = corners_clip[opaque], corners_bary[opaque], source[opaque]
+    else:
+        solid = corners_clip, corners_bary, source          # no copy when all are opaque
+    tris = raster.Triangles(*solid, ws, hs, samples_per_axis=s,
+                            cull_backfaces=r.cull_backfaces,
                             perspective_correct=r.perspective_correct)
     buf = raster.SampleBuffer(ws, hs, count_inline)
     tris.draw(buf, count_fragments=count_inline)

@@ -48,10 +48,12 @@ def _ceil_div(a, b):
 
 @parallel_kernel
 def _setup(corners_clip, corners_bary, source, width_samples, height_samples, cull_backfaces,
-           perspective_correct, depth_from_z, valid, tri_id, edges, bounds, ref, planes):
+           perspective_correct, depth_from_z, reached, valid, tri_id, edges, bounds, ref,
+           planes):
     ws = np.float64(width_samples)
     hs = np.float64(height_samples)
     for t in prange(corners_clip.shape[0]):
+        reached[t] = False
         valid[t] = False
         # Project and snap each corner; gather its attributes (1/w, b1, b2).
         xs = np.empty(3, dtype=np.int64)
@@ -91,6 +93,7 @@ def _setup(corners_clip, corners_bary, source, width_samples, height_samples, cu
             for c in range(3):
                 attr[1, c], attr[2, c] = attr[2, c], attr[1, c]
             area2 = -area2
+        reached[t] = True           # survived culling: it is rasterized, covered or not
         # Rows and columns of sample centres inside the bounding box, clamped to the image.
         y_first = max(_ceil_div(min(ys[0], ys[1], ys[2]) - HALF, SUBPIXEL), 0)
         y_last = min((max(ys[0], ys[1], ys[2]) - HALF) // SUBPIXEL, height_samples - 1)
@@ -309,6 +312,7 @@ class Triangles:
         m = len(corners_clip)
         self.width, self.height = width_samples, height_samples
         self.perspective_correct = perspective_correct
+        self.reached = np.zeros(m, dtype=np.bool_)
         self.valid = np.zeros(m, dtype=np.bool_)
         self.tri_id = np.zeros(m, dtype=np.int32)
         self.edges = np.zeros((m, 3, 5), dtype=np.int64)
@@ -317,7 +321,8 @@ class Triangles:
         self.planes = np.zeros((m, 3, 3), dtype=np.float64)
         if m:
             _setup(corners_clip, corners_bary, source, width_samples, height_samples,
-                   cull_backfaces, perspective_correct, depth_from_z, self.valid, self.tri_id,
+                   cull_backfaces, perspective_correct, depth_from_z, self.reached, self.valid,
+                   self.tri_id,
                    self.edges, self.bounds, self.ref, self.planes)
         # Bin per band of rows, in submission order.
         self.band_rows = BAND_PIXEL_ROWS * samples_per_axis
@@ -329,7 +334,9 @@ class Triangles:
 
     @property
     def count(self):
-        return int(self.valid.sum())
+        """Triangles that reached rasterization: not culled, not of zero area once snapped
+        (whether or not any sample centre falls inside them)."""
+        return int(self.reached.sum())
 
     def draw(self, buf, mode=OPAQUE, layers=None, count_fragments=False):
         layers = layers or Layers.empty()

@@ -87,12 +87,6 @@ def override_shading(scene, mode):
         raw=MappingProxyType(raw))
 
 
-def refuse_unsupported(scene):
-    """Raise a SceneError for the first effect of the contract this renderer cannot draw yet
-    (none, now: every effect of the contract is drawn)."""
-    return None
-
-
 # ---------------------------------------------------------------------------------------
 # The three layers, sharing one path for load and check
 # ---------------------------------------------------------------------------------------

@@ -144,3 +144,14 @@ def test_memory_guard_refuses_before_allocating():
                                                                      "height = 300000")
     with pytest.raises(ResourceError, match="render.width"):
         render(text)
+
+
+def test_triangles_count_those_that_reach_rasterization_covered_or_not():
+    # A 1280-face sphere on 8 x 6 pixels: at most 48 triangles can own a pixel centre, but
+    # every front face that keeps a nonzero area once snapped reaches rasterization.
+    text = sphere().replace("width = 96", "width = 8").replace("height = 64", "height = 6")
+    res = render(text)
+    culled = res.stats["triangles"]
+    assert res.stats["pixels_shaded"] <= 48 and 400 < culled <= 640
+    both = render(text.replace('samples = 1', 'samples = 1\ncull_backfaces = false'))
+    assert 2 * culled - 20 <= both.stats["triangles"] <= 1280

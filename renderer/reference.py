@@ -1,0 +1,462 @@
+"""Exact reference images: the analytic ray caster, and reading a user's reference image.
+
+`render_analytic(scene)` is the image every polygonal render of a scene of spheres and planes
+converges to. It intersects one ray per sample with the exact surfaces and evaluates the
+contract's illumination formula in float64 with the exact normal, under the renderer's own
+conventions, so that the two images can be compared pixel for pixel:
+
+- camera: OpenGL's look-at and perspective (`transform.camera_from_world`, the vertical
+  field of view, aspect = width / height); a sample (x, y) of the sqrt(n) x sqrt(n) grid has
+  its centre at (x + 0.5, y + 0.5) in sample units, row 0 at the top;
+- clipping: a surface point counts when its depth along the view axis lies in [near, far];
+- faces: a point is front-facing when its outward normal (the inverse transpose of the object
+  transform applied to the object normal, as `pack` does) points against the ray. With
+  `cull_backfaces` a back-facing point is skipped (the ray goes on); without it, it is lit
+  with its normal flipped towards the viewer;
+- depth: the nearest point wins; at equal depth the earlier object keeps the sample;
+- resolve: each pixel is the box-filtered mean of its samples, the background under the
+  uncovered share, times 2^exposure; alpha is the covered share (not exposed).
+
+Shapes: `sphere` and `icosphere` primitives (a sphere of `radius`, translated, rotated and
+scaled by the same factor on every axis; a mirroring scale of equal magnitude is the same
+sphere) and `plane` primitives (the size x size square in XZ facing +Y, under any object
+transform: scale first, so it stays a flat rectangle). Anything else is refused with an
+`AnalyticUnsupported` error naming the object's key path. The shading mode, tessellation and
+`perspective_correct` do not matter here: this is what every mode converges to.
+
+Effects: Fresnel weights (written from the textbook equations, complex arithmetic for
+conductors), spot lights, area lights (the contract's grid of point samples), fog, and
+transparent surfaces (composited far to near over the nearest opaque point, alpha
+accumulated the same way) are evaluated exactly. Shadows are exact hard shadows: a ray from
+the point to each light (sample) that meets any object, from either side, removes that
+light's diffuse and specular terms; the renderer's shadow maps approximate this.
+"""
+import math
+
+import numpy as np
+
+from . import transform
+from .errors import SceneError, ShadelineError
+
+ANALYTIC_PRIMITIVES = ("sphere", "icosphere", "plane")
+#: samples per chunk of the vectorized ray cast (bounds the memory: ~1 KiB per sample)
+CHUNK_SAMPLES = 1 << 18
+_TINY = 1e-30
+_UNIFORM = 1e-9            # relative tolerance for "the same scale on every axis"
+
+
+class AnalyticUnsupported(SceneError):
+    """A scene the analytic reference cannot draw exactly (names the object's key path)."""
+
+
+class ReferenceImageError(ShadelineError):
+    """A reference image that cannot be read or does not match the render."""
+
+
+# -------------------------------------------------------------------------------------------
+# Which scenes the analytic reference can draw
+
+def analytic_problem(scene):
+    """None when the analytic reference can draw `scene`, else the AnalyticUnsupported error
+    saying why (the first object it cannot draw)."""
+    for obj in scene.objects:
+        if obj.primitive not in ANALYTIC_PRIMITIVES:
+            what = f"primitive {obj.primitive!r}" if obj.primitive else "a mesh file"
+            key = f"{obj.key_path}.primitive" if obj.primitive else f"{obj.key_path}.mesh"
+            return AnalyticUnsupported(
+                scene.path, key, f"the analytic reference draws only spheres, icospheres and "
+                f"planes, not {what} (use --reference converged)")
+        if obj.primitive != "plane":
+            mags = [abs(s) for s in obj.scale]
+            if max(mags) - min(mags) > _UNIFORM * max(mags):
+                return AnalyticUnsupported(
+                    scene.path, f"{obj.key_path}.scale", "the analytic reference needs a "
+                    f"uniform scale on a sphere (an ellipsoid is not a sphere), got "
+                    f"{list(obj.scale)} (use --reference converged)")
+    return None
+
+
+def analytic_supported(scene):
+    return analytic_problem(scene) is None
+
+
+# -------------------------------------------------------------------------------------------
+# The ray cast
+
+def _camera_rays(scene, per_axis, y0, y1):
+    """World-space ray directions (n, 3) of the samples of pixel rows [y0, y1), row-major,
+    scaled so that their component along the view axis is 1 (t is then the depth)."""
+    r, cam = scene.render, scene.camera
+    ws, hs = r.width * per_axis, r.height * per_axis
+    tan_half = math.tan(math.radians(cam.fov_y_degrees) / 2.0)
+    aspect = r.width / r.height
+    sy = np.arange(y0 * per_axis, y1 * per_axis, dtype=np.float64)
+    sx = np.arange(ws, dtype=np.float64)
+    ndc_x = 2.0 * (sx + 0.5) / ws - 1.0
+    ndc_y = 1.0 - 2.0 * (sy + 0.5) / hs
+    cx = np.broadcast_to(ndc_x[None, :] * aspect * tan_half, (len(sy), ws)).ravel()
+    cy = np.broadcast_to(ndc_y[:, None] * tan_half, (len(sy), ws)).ravel()
+    rot = transform.camera_from_world(cam.position, cam.look_at, cam.up)[:3, :3]
+    # camera-space direction (cx, cy, -1); world = rot^T @ camera
+    return cx[:, None] * rot[0] + cy[:, None] * rot[1] - rot[2]
+
+
+class _Sphere:
+    def __init__(self, obj):
+        m = transform.world_from_object(obj.translate, obj.rotate_degrees, obj.scale)
+        self.centre = m[:3, 3]
+        self.radius = obj.params["radius"] * abs(obj.scale[0])
+
+    def roots(self, origin, d):
+        """Both ray parameters (t_near, t_far) of each ray origin + t d (inf where missed;
+        a tangent ray misses)."""
+        oc = origin - self.centre
+        a = np.einsum("ij,ij->i", d, d)
+        b = np.einsum("ij,ij->i", d, oc) if oc.ndim == 2 else d @ oc
+        c = (np.einsum("ij,ij->i", oc, oc) if oc.ndim == 2 else oc @ oc) - self.radius ** 2
+        disc = b * b - a * c
+        hit = disc > 0.0
+        root = np.sqrt(np.where(hit, disc, 0.0))
+        # Numerically stable: q = -(b + sign(b) root); the roots are q / a and c / q.
+        q = -(b + np.copysign(root, b))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t_a = q / a
+            t_b = np.where(q != 0.0, c / q, t_a)
+        return (np.where(hit, np.minimum(t_a, t_b), np.inf),
+                np.where(hit, np.maximum(t_a, t_b), np.inf))
+
+    def candidates(self, eye, d):
+        """[(t, back)]: entering the sphere is front-facing, leaving it back-facing."""
+        t_near, t_far = self.roots(eye, d)
+        return [(t_near, np.zeros(len(d), dtype=bool)), (t_far, np.ones(len(d), dtype=bool))]
+
+    def normal(self, p):
+        n = (p - self.centre) / self.radius
+        return n / np.linalg.norm(n, axis=1, keepdims=True)
+
+
+class _Plane:
+    def __init__(self, obj):
+        m = transform.world_from_object(obj.translate, obj.rotate_degrees, obj.scale)
+        self.inverse = np.linalg.inv(m)
+        n = transform.normal_from_object(m) @ np.array([0.0, 1.0, 0.0])
+        self.unit_normal = n / np.linalg.norm(n)
+        self.half = obj.params["size"] / 2.0
+
+    def hit(self, origin, d):
+        """Ray parameter of the hit with the square, inf where missed (edge-on misses)."""
+        inv = self.inverse
+        o = origin @ inv[:3, :3].T + inv[:3, 3]
+        do = d @ inv[:3, :3].T
+        oy = o[..., 1]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = -oy / do[:, 1]
+            px = o[..., 0] + t * do[:, 0]
+            pz = o[..., 2] + t * do[:, 2]
+        inside = np.isfinite(t) & (np.abs(px) <= self.half) & (np.abs(pz) <= self.half)
+        return np.where(inside & (d @ self.unit_normal != 0.0), t, np.inf)
+
+    def candidates(self, eye, d):
+        return [(self.hit(eye, d), d @ self.unit_normal > 0.0)]
+
+    def normal(self, p):
+        return np.broadcast_to(self.unit_normal, p.shape).copy()
+
+
+def _shape(obj):
+    return _Plane(obj) if obj.primitive == "plane" else _Sphere(obj)
+
+
+class _LightSample:
+    """A point, spot or directional light, or one sample of an area light."""
+
+    def __init__(self, light, position=None, radiance=None):
+        self.type = "area" if light.type == "area" else light.type
+        self.position = np.asarray(position if position is not None else
+                                   (light.position or (0, 0, 0)), dtype=np.float64)
+        self.radiance = np.asarray(radiance if radiance is not None else light.radiance,
+                                   dtype=np.float64)
+        self.attenuation = light.attenuation
+        self.shadows = light.shadows
+        if light.type == "area":
+            e = np.cross(light.edge1, light.edge2)
+            self.direction = e / np.linalg.norm(e)       # the side it emits on
+        else:
+            self.direction = (np.asarray(light.direction, dtype=np.float64)
+                              if light.direction is not None else None)
+        self.cos_cutoff = math.cos(math.radians(light.cutoff_degrees))
+        self.exponent = light.exponent
+
+
+def light_samples(lights):
+    """Every light as point-like samples: an area light becomes `samples` point lights at
+    the centres of a sqrt(n) x sqrt(n) grid of cells, each carrying Il / samples."""
+    out = []
+    for light in lights:
+        if light.type != "area":
+            out.append(_LightSample(light))
+            continue
+        k = math.isqrt(light.samples)
+        corner, e1, e2 = (np.asarray(v, dtype=np.float64)
+                          for v in (light.position, light.edge1, light.edge2))
+        radiance = np.asarray(light.radiance, dtype=np.float64) / (k * k)
+        for i in range(k):
+            for j in range(k):
+                p = corner + (i + 0.5) / k * e1 + (j + 0.5) / k * e2
+                out.append(_LightSample(light, p, radiance))
+    return out
+
+
+def fresnel(model, cos_i, ior, k):
+    """F(theta) for light arriving from air, float64, written from the textbook forms: 1;
+    Schlick's approximation; the exact unpolarized Fresnel equations for a dielectric of
+    index ior (1 under total internal reflection); the same with the complex index ior + i k
+    for a conductor (complex arithmetic)."""
+    c = np.clip(cos_i, 0.0, 1.0)
+    if model == "none":
+        return np.ones_like(c)
+    if model == "schlick":
+        f0 = ((ior - 1.0) / (ior + 1.0)) ** 2
+        return f0 + (1.0 - f0) * (1.0 - c) ** 5
+    eta = complex(ior, k if model == "conductor" else 0.0)
+    sin2 = 1.0 - c * c
+    cos_t = np.sqrt(1.0 - sin2 / (eta * eta) + 0j)
+    rs = (c - eta * cos_t) / (c + eta * cos_t)
+    rp = (eta * c - cos_t) / (eta * c + cos_t)
+    f = 0.5 * (np.abs(rs) ** 2 + np.abs(rp) ** 2)
+    if model == "dielectric":
+        f = np.where(sin2 / (ior * ior) >= 1.0, 1.0, f)
+    return f
+
+
+def _shadow_eps(p):
+    return 1e-7 * (1.0 + np.linalg.norm(p, axis=1))
+
+
+def _blocked(shapes, p, L, dist):
+    """Whether the segment from each point p along unit L, up to dist, meets any surface
+    (both sides of every object; a hit within a hair of p is the surface itself)."""
+    eps = _shadow_eps(p)
+    limit = dist - eps
+    blocked = np.zeros(len(p), dtype=bool)
+    for shape in shapes:
+        if isinstance(shape, _Sphere):
+            t_near, t_far = shape.roots(p, L)
+            blocked |= ((t_near > eps) & (t_near < limit)) | ((t_far > eps) & (t_far < limit))
+        else:
+            t = shape.hit(p, L)
+            blocked |= (t > eps) & (t < limit)
+    return blocked
+
+
+def illuminate(n, p, v, material, lights, ambient, shapes=None):
+    """The contract's illumination formula in float64, vectorized: unit normals n, points p
+    and unit vectors v to the eye, all (k, 3); returns (k, 3). `lights` are Light records
+    (area lights are sampled) or `light_samples`; `shapes` the occluders for lights with
+    shadows = true (tested exactly, by a ray to the light). Follows the kernel's guards: a
+    light at the point itself shines head-on (L = N), 0^0 = 1."""
+    mat = material
+    color = np.asarray(mat.color, dtype=np.float64)
+    spec_color = np.asarray(mat.specular_color, dtype=np.float64)
+    out = np.empty_like(n)
+    out[:] = (np.asarray(mat.emission, dtype=np.float64)
+              + mat.ambient * np.asarray(ambient, dtype=np.float64) * color)
+    if lights and not isinstance(lights[0], _LightSample):
+        lights = light_samples(lights)
+    for light in lights:
+        if light.type == "directional":
+            L = np.broadcast_to(-light.direction, n.shape)
+            a_s = np.ones(len(n))
+            dist = np.full(len(n), np.inf)
+        else:
+            to = light.position - p
+            dist = np.sqrt(np.einsum("ij,ij->i", to, to))
+            with np.errstate(divide="ignore", invalid="ignore"):
+                L = np.where(dist[:, None] > 0.0, to / dist[:, None], n)
+            c, l_, q = light.attenuation
+            a_s = 1.0 / np.maximum(c + l_ * dist + q * dist * dist, _TINY)
+            if light.type == "spot":
+                cos_axis = -(L @ light.direction)
+                a_s = np.where(cos_axis >= light.cos_cutoff,
+                               a_s * np.maximum(cos_axis, 0.0) ** light.exponent, 0.0)
+            elif light.type == "area":
+                a_s = a_s * np.maximum(-(L @ light.direction), 0.0)
+        n_dot_l = np.einsum("ij,ij->i", n, L)
+        lit = (n_dot_l > 0.0) & (a_s != 0.0)
+        if light.shadows and shapes and lit.any():
+            idx = np.flatnonzero(lit)
+            lit[idx[_blocked(shapes, p[idx], np.ascontiguousarray(L[idx]), dist[idx])]] = False
+        diffuse = mat.diffuse * np.where(lit, n_dot_l, 0.0)
+        highlight = np.zeros(len(n))
+        if mat.specular > 0.0:
+            if mat.highlight == "blinn":
+                h = L + v
+                length = np.sqrt(np.einsum("ij,ij->i", h, h))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    h = np.where(length[:, None] > _TINY, h / length[:, None], 0.0)
+                cos_spec = np.einsum("ij,ij->i", n, h)
+            else:
+                r = 2.0 * n_dot_l[:, None] * n - L
+                cos_spec = np.einsum("ij,ij->i", r, v)
+            weight = mat.specular * fresnel(mat.fresnel, n_dot_l, mat.ior, mat.k)
+            highlight = np.where(lit, weight * np.maximum(cos_spec, 0.0) ** mat.shininess, 0.0)
+        out += (a_s * lit)[:, None] * light.radiance * (diffuse[:, None] * color
+                                                        + highlight[:, None] * spec_color)
+    return out
+
+
+def fog_factor(fog, distance):
+    """OpenGL's fog factor at eye distance d, clamped to [0, 1]."""
+    if fog.mode == "linear":
+        f = (fog.end - distance) / (fog.end - fog.start)
+    elif fog.mode == "exp":
+        f = np.exp(-fog.density * distance)
+    else:
+        f = np.exp(-(fog.density * distance) ** 2)
+    return np.clip(f, 0.0, 1.0)
+
+
+def render_analytic(scene, samples=None):
+    """The exact image of `scene` (spheres and planes): (H, W, 4) float64 linear RGBA, with
+    `samples` per pixel (a perfect square; default the scene's render.samples).
+
+    Every effect of the contract is evaluated exactly where it is a formula: Fresnel, spot
+    and area lights (the contract's sampled rectangle), fog, exact hard shadows by a ray to
+    each light (sample), and transparent surfaces composited far to near over the nearest
+    opaque one."""
+    problem = analytic_problem(scene)
+    if problem is not None:
+        raise problem
+    r, cam = scene.render, scene.camera
+    samples = r.samples if samples is None else int(samples)
+    per_axis = math.isqrt(samples)
+    if per_axis * per_axis != samples or samples < 1:
+        raise ValueError(f"samples must be a perfect square >= 1, got {samples}")
+    eye = np.asarray(cam.position, dtype=np.float64)
+    ambient = tuple(scene.ambient.intensity * c for c in scene.ambient.color)
+    background = np.asarray(r.background, dtype=np.float64)
+    gain = 2.0 ** r.exposure
+    shapes = [_shape(obj) for obj in scene.objects]
+    materials = [scene.materials[obj.material] for obj in scene.objects]
+    lights = light_samples(scene.lights)
+    n = per_axis * per_axis
+    out = np.zeros((r.height, r.width, 4), dtype=np.float64)
+    rows = max(1, CHUNK_SAMPLES // (r.width * n))
+    for y0 in range(0, r.height, rows):
+        y1 = min(r.height, y0 + rows)
+        d = _camera_rays(scene, per_axis, y0, y1)
+        count = len(d)
+        # Every admissible surface point along each ray: (t, back, object) per candidate.
+        ts, backs, owners = [], [], []
+        for i, shape in enumerate(shapes):
+            for t, back in shape.candidates(eye, d):
+                ok = (t >= cam.near) & (t <= cam.far)
+                if r.cull_backfaces:
+                    ok &= ~back
+                ts.append(np.where(ok, t, np.inf))
+                backs.append(back)
+                owners.append(i)
+        opaque = [materials[i].opacity >= 1.0 for i in owners]
+        colour = np.broadcast_to(background, (count, 3)).copy()
+        alpha = np.zeros(count)
+
+        def shade(k, sel):
+            i = owners[k]
+            p = eye + ts[k][sel, None] * d[sel]
+            normal = shapes[i].normal(p)
+            normal[backs[k][sel]] *= -1.0        # two-sided: towards the viewer
+            to_eye = eye - p
+            dist = np.linalg.norm(to_eye, axis=1)
+            v = to_eye / np.maximum(dist, _TINY)[:, None]
+            c = illuminate(normal, p, v, materials[i], lights, ambient, shapes)
+            if scene.fog is not None:
+                f = fog_factor(scene.fog, dist)[:, None]
+                c = f * c + (1.0 - f) * np.asarray(scene.fog.color, dtype=np.float64)
+            return c
+
+        # The nearest opaque point (strictly nearer wins: the earlier object keeps a tie).
+        nearest = np.full(count, np.inf)
+        which = np.full(count, -1)
+        for k, t in enumerate(ts):
+            if opaque[k]:
+                nearer = t < nearest
+                nearest = np.where(nearer, t, nearest)
+                which = np.where(nearer, k, which)
+        for k in range(len(ts)):
+            sel = np.flatnonzero(which == k)
+            if len(sel):
+                colour[sel] = shade(k, sel)
+                alpha[sel] = 1.0
+        # Transparent points in front of it, composited from the farthest to the nearest.
+        glass = [k for k in range(len(ts)) if not opaque[k]]
+        if glass:
+            stack = np.stack([np.where(ts[k] < nearest, ts[k], np.inf) for k in glass])
+            order = np.argsort(-np.where(np.isfinite(stack), stack, -np.inf), axis=0,
+                               kind="stable")
+            for rank in range(len(glass)):
+                pick = order[rank]
+                for j, k in enumerate(glass):
+                    sel = np.flatnonzero((pick == j) & np.isfinite(stack[j]))
+                    if not len(sel):
+                        continue
+                    op = materials[owners[k]].opacity
+                    colour[sel] = op * shade(k, sel) + (1.0 - op) * colour[sel]
+                    alpha[sel] = op + (1.0 - op) * alpha[sel]
+        # Box filter: (rows*s, W*s) samples -> (rows, W) pixels.
+        rows_here = y1 - y0
+        block = colour.reshape(rows_here, per_axis, r.width, per_axis, 3)
+        out[y0:y1, :, :3] = block.mean(axis=(1, 3)) * gain
+        out[y0:y1, :, 3] = alpha.reshape(rows_here, per_axis, r.width, per_axis).mean(axis=(1, 3))
+    return out
+
+
+# -------------------------------------------------------------------------------------------
+# A reference image from a file
+
+def read_reference_image(path, width=None, height=None):
+    """A user's reference image as linear float RGBA (H, W, 4) and whether it had alpha.
+
+    Float formats (EXR, HDR, float TIFF) are read as linear; integer formats (PNG, 8/16-bit
+    TIFF, JPEG) are decoded from sRGB to linear, as pbrt does for PNG. Colour is read as
+    stored (not divided or multiplied by alpha). A missing alpha channel reads as 1."""
+    import OpenImageIO as oiio
+
+    path = str(path)
+    config = oiio.ImageSpec()
+    config.attribute("oiio:UnassociatedAlpha", 1)
+    inp = oiio.ImageInput.open(path, config)
+    if inp is None:
+        raise ReferenceImageError(f"{path}: cannot read the reference image "
+                                  f"({oiio.geterror() or 'unknown format'})")
+    try:
+        spec = inp.spec()
+        pixels = inp.read_image(format="float")
+        if pixels is None:
+            raise ReferenceImageError(f"{path}: cannot read the reference image "
+                                      f"({inp.geterror()})")
+        pixels = np.asarray(pixels, dtype=np.float64).reshape(spec.height, spec.width, -1)
+        is_float = spec.format.basetype in (oiio.FLOAT, oiio.HALF, oiio.DOUBLE)
+        names = list(spec.channelnames)
+    finally:
+        inp.close()
+    if width is not None and (spec.width, spec.height) != (width, height):
+        raise ReferenceImageError(f"{path}: the reference image is {spec.width}x{spec.height}, "
+                                  f"the render {width}x{height}")
+    channels = pixels.shape[2]
+    if channels >= 3:
+        rgb = pixels[..., :3]
+    else:
+        rgb = np.repeat(pixels[..., :1], 3, axis=2)
+    alpha_index = spec.alpha_channel if spec.alpha_channel >= 0 else (
+        names.index("A") if "A" in names else -1)
+    has_alpha = alpha_index >= 0
+    alpha = pixels[..., alpha_index] if has_alpha else np.ones(rgb.shape[:2])
+    if not is_float:
+        rgb = srgb_decode(rgb)
+    return np.concatenate([rgb, alpha[..., None]], axis=2), has_alpha
+
+
+def srgb_decode(encoded):
+    """The inverse of the sRGB transfer function."""
+    x = np.asarray(encoded, dtype=np.float64)
+    return np.where(x <= 0.04045, x / 12.92, ((np.maximum(x, 0.04045) + 0.055) / 1.055) ** 2.4)
