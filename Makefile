@@ -32,6 +32,7 @@ scenes: $(STAMP)
 
 bench: $(STAMP)
 	$(PY) bench/bench_render.py
+	$(PY) bench/bench_effects.py
 
 accuracy: $(STAMP)
 	$(PY) bench/accuracy.py

@@ -105,7 +105,7 @@ def main():
     print(f"  present / absent = {med['present'] / med['absent']:.3f}")
 
     print("\ncost of each effect (`shadeline cost` on the scene with all of them):")
-    rows = measure(scenes["present"], repeat=max(3, args.repeat // 3))
+    rows = measure(scenes["present"], repeat=args.repeat)
     print(table(rows))
     with open(args.json, "w") as f:
         json.dump(dict(resolution=[args.width, args.height], frames=times, medians=med,

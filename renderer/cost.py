@@ -2,7 +2,8 @@
 
 The scene is rendered as it is and then with each of its effects removed in turn
 (`effects.without`), each time with its own compiled variant; a figure is the median of
-`repeat` warm renders (the first render of each variant, which may compile, is not timed).
+`repeat` warm renders, interleaved across the configurations (the first render of each
+variant, which may compile, is not timed).
 """
 import statistics
 import time
@@ -13,37 +14,39 @@ from . import pipeline
 from .effects import scene_effects, without
 
 
-def _timed(scene, meshes, repeat):
-    result = pipeline.render(scene, meshes=meshes)          # warm-up: compile or load
-    times = []
-    for _ in range(repeat):
-        t = time.perf_counter()
-        result = pipeline.render(scene, meshes=meshes)
-        times.append(time.perf_counter() - t)
-    return result, statistics.median(times), times
-
-
 def measure(scene, repeat=3, progress=None):
     """Rows: one for the full scene, then one per effect removed: dict(effect, seconds,
-    seconds_without, cost_seconds, cost_fraction, rmse, max_diff, variant)."""
+    spread, cost_seconds, cost_fraction, rmse, max_diff, variant).
+
+    Every configuration renders once untimed (compiling or loading its variant), then the
+    timed renders go round all configurations `repeat` times, so that the machine's drift
+    hits each alike; a figure is the median of its renders."""
     meshes = pipeline.load_meshes(scene)
-    if progress:
-        progress("all effects")
-    full, full_s, full_times = _timed(scene, meshes, repeat)
-    rows = [dict(effect="(all)", seconds=full_s, spread=(min(full_times), max(full_times)),
-                 variant=full.stats["variant"])]
-    for effect in scene_effects(scene):
+    configs = [("(all)", scene)] + [(e, without(scene, e)) for e in scene_effects(scene)]
+    results, times = {}, {name: [] for name, _ in configs}
+    for name, config in configs:
         if progress:
-            progress(f"without {effect}")
-        reduced = without(scene, effect)
-        result, seconds, times = _timed(reduced, meshes, repeat)
-        diff = full.rgba - result.rgba
-        rows.append(dict(effect=effect, seconds=seconds, spread=(min(times), max(times)),
-                         cost_seconds=full_s - seconds,
-                         cost_fraction=(full_s - seconds) / full_s if full_s else 0.0,
-                         rmse=float(np.sqrt(np.mean(diff ** 2))),
-                         max_diff=float(np.abs(diff).max()),
-                         variant=result.stats["variant"]))
+            progress("all effects" if name == "(all)" else f"without {name}")
+        results[name] = pipeline.render(config, meshes=meshes)
+    for _ in range(repeat):
+        for name, config in configs:
+            t = time.perf_counter()
+            pipeline.render(config, meshes=meshes)
+            times[name].append(time.perf_counter() - t)
+    full = results["(all)"]
+    full_s = statistics.median(times["(all)"])
+    rows = []
+    for name, _ in configs:
+        seconds = statistics.median(times[name])
+        row = dict(effect=name, seconds=seconds, spread=(min(times[name]), max(times[name])),
+                   variant=results[name].stats["variant"])
+        if name != "(all)":
+            diff = full.rgba - results[name].rgba
+            row.update(cost_seconds=full_s - seconds,
+                       cost_fraction=(full_s - seconds) / full_s if full_s else 0.0,
+                       rmse=float(np.sqrt(np.mean(diff ** 2))),
+                       max_diff=float(np.abs(diff).max()))
+        rows.append(row)
     return rows
 
 
