@@ -21,6 +21,9 @@ _FLAGS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 
 #: a serial kernel or helper (inlined into its callers by LLVM where it pays)
 kernel = numba.njit(**_FLAGS)
+#: a helper of a hot loop, inlined into its callers at Numba's level (a plain call would pass
+#: every array it takes by value, per sample)
+inline_kernel = numba.njit(inline="always", **_FLAGS)
 #: a kernel whose outer loop is `prange`
 parallel_kernel = numba.njit(parallel=True, **_FLAGS)
 

@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from renderer.jit import kernel, parallel_kernel, prange
+from renderer.jit import inline_kernel, kernel, parallel_kernel, prange
 from renderer.pack import (
     FLAT, FOG_COLOR, FOG_DENSITY, FOG_END, FOG_MODE, FOG_START, GOURAUD, L_ATTENUATION,
     L_COS_CUTOFF, L_DIRECTION, L_EXPONENT, L_POSITION, L_RADIANCE, L_SHADOW_COUNT,
@@ -354,7 +354,7 @@ def _clamp_barycentrics(b1, b2):
     return _ONE - b1 - b2, b1, b2
 
 
-@kernel
+@inline_kernel
 def shade_sample(sample_id, sb1, sb2, positions, positions32, normals, faces, face_material,
                  face_mode, vertex_colors, face_colors, materials, lights, ambient, eye,
                  shadow_maps, shadow_info, fog):
@@ -390,6 +390,12 @@ def shade_sample(sample_id, sb1, sb2, positions, positions32, normals, faces, fa
             col = illuminate((nx, ny, nz), (px, py, pz), view, materials[face_material[f]],
                              lights, ambient, shadow_maps, shadow_info)
             back = 0                                 # already facing the viewer
+    return _finish(col, nx, ny, nz, back, px, py, pz, eye, fog)
+
+
+@kernel
+def _finish(col, nx, ny, nz, back, px, py, pz, eye, fog):
+    """Flip a back face's normal, keep the colour finite, apply fog; a flat 6-tuple."""
     if back:
         nx, ny, nz = -nx, -ny, -nz
     # Sums of finite terms can pass float32's range: keep colours finite (never inf * 0).
@@ -402,7 +408,7 @@ def shade_sample(sample_id, sb1, sb2, positions, positions32, normals, faces, fa
         col = (k * col[0] + (_ONE - k) * fog[FOG_COLOR],
                k * col[1] + (_ONE - k) * fog[FOG_COLOR + 1],
                k * col[2] + (_ONE - k) * fog[FOG_COLOR + 2])
-    return col, (nx, ny, nz)
+    return col[0], col[1], col[2], nx, ny, nz
 
 
 @parallel_kernel
@@ -434,17 +440,15 @@ def shade_samples(depth_q, sample_id, sample_b1, sample_b2, width, height, per_a
                     s = base + sx
                     sid = sample_id[s]
                     if sid >= 0:
-                        col, nrm = shade_sample(sid, sample_b1[s], sample_b2[s], positions,
-                                                positions32, normals, faces, face_material,
-                                                face_mode, vertex_colors, face_colors,
-                                                materials, lights, ambient, eye, shadow_maps,
-                                                shadow_info, fog)
-                        sr, sg, sb = col
+                        sr, sg, sb, nx, ny, nz = shade_sample(
+                            sid, sample_b1[s], sample_b2[s], positions, positions32, normals,
+                            faces, face_material, face_mode, vertex_colors, face_colors,
+                            materials, lights, ambient, eye, shadow_maps, shadow_info, fog)
                         sa = _ONE
                         covered = True
                         if depth_q[s] > best_q:
                             best_q = depth_q[s]
-                            best_n = nrm
+                            best_n = (nx, ny, nz)
                     else:
                         sr, sg, sb = background[0], background[1], background[2]
                         sa = _ZERO
@@ -466,15 +470,15 @@ def shade_samples(depth_q, sample_id, sample_b1, sample_b2, width, height, per_a
                                 order[j] = i
                             for i in range(count):
                                 k = lo + order[i]
-                                col, nrm = shade_sample(
+                                fr, fg, fb, _, _, _ = shade_sample(
                                     frag_id[k], frag_b1[k], frag_b2[k], positions, positions32,
                                     normals, faces, face_material, face_mode, vertex_colors,
                                     face_colors, materials, lights, ambient, eye, shadow_maps,
                                     shadow_info, fog)
                                 op = materials[face_material[frag_id[k] >> 1], M_OPACITY]
-                                sr = op * col[0] + (_ONE - op) * sr
-                                sg = op * col[1] + (_ONE - op) * sg
-                                sb = op * col[2] + (_ONE - op) * sb
+                                sr = op * fr + (_ONE - op) * sr
+                                sg = op * fg + (_ONE - op) * sg
+                                sb = op * fb + (_ONE - op) * sb
                                 sa = op + (_ONE - op) * sa
                     r += sr
                     g += sg
