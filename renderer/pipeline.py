@@ -31,15 +31,16 @@ def samples_per_axis(scene):
 
 def estimate_bytes(scene, aovs=()):
     """Memory the frame buffers need (the mesh is extra, and loaded only after this check)."""
+    from .raster import Layers, SampleBuffer
+    from .shadows import map_bytes
     s = samples_per_axis(scene)
     pixels = scene.render.width * scene.render.height
-    per_sample = 16 + (4 if "fragments" in aovs and s == 1 else 0)
+    per_sample = SampleBuffer.BYTES_PER_SAMPLE + (4 if "fragments" in aovs and s == 1 else 0)
     if any(m.opacity < 1 for m in scene.materials.values()):
-        per_sample += 12               # each sample's slice of the transparent fragment lists
+        per_sample += Layers.BYTES_PER_SAMPLE   # each sample's slice of the fragment lists
     per_pixel = 16 + 1 + 16 + (4 if "fragments" in aovs else 0)
     if "fragments" in aovs and s > 1:
-        per_pixel += 16                # the extra coverage pass at one sample per pixel
-    from .shadows import map_bytes
+        per_pixel += SampleBuffer.BYTES_PER_SAMPLE   # the coverage pass at pixel centres
     return pixels * (s * s * per_sample + per_pixel) + map_bytes(scene)
 
 

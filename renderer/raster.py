@@ -262,7 +262,7 @@ def _raster(edges, bounds, ref, planes, tri_id, band_start, band_tris, band_rows
 class SampleBuffer:
     """What the rasterizer leaves per sample: depth key 1/w, triangle id, barycentrics."""
 
-    BYTES_PER_SAMPLE = 16
+    BYTES_PER_SAMPLE = 16          # (the memory guard, pipeline.estimate_bytes, counts these)
 
     def __init__(self, width_samples, height_samples, count_fragments=False):
         n = width_samples * height_samples
@@ -279,6 +279,7 @@ class Layers:
     in submission order."""
 
     BYTES_PER_FRAGMENT = 16
+    BYTES_PER_SAMPLE = 12          # its start (int64) and fill count (int32)
 
     def __init__(self, n_samples):
         self.start = np.zeros(n_samples + 1, dtype=np.int64)
@@ -367,7 +368,7 @@ def rasterize_layers(tris, buf, max_bytes=None):
     Counted first: MemoryError, before allocating, when the lists would pass `max_bytes`."""
     layers = Layers(tris.width * tris.height)
     tris.draw(buf, COUNT_LAYERS, layers)
-    needed = int(layers.start.sum()) * Layers.BYTES_PER_FRAGMENT + layers.start.size * 4
+    needed = int(layers.start.sum()) * Layers.BYTES_PER_FRAGMENT
     if max_bytes is not None and needed > max_bytes:
         raise MemoryError(f"{needed / 2**30:.1f} GiB of transparent fragments")
     layers.allocate()
