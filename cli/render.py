@@ -97,7 +97,6 @@ def render(scene, output, bits, half, width, height, shading, samples, overrides
     output = output or default_output(scene)
     check_output_path(output, bits=int(bits), half=half)
     aovs = tuple(dict.fromkeys(aovs))
-    pipeline.check_resources(loaded, aovs)
     if threads:
         jit.set_threads(threads)
     parse_seconds = time.perf_counter() - started

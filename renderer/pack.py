@@ -83,7 +83,6 @@ class PackedScene:
     ambient: np.ndarray              # (3,) float32: Ia = intensity x color
     eye: np.ndarray                  # (3,) float64
     clip_from_world: np.ndarray      # (4, 4) float64
-    camera_from_world: np.ndarray    # (4, 4) float64
 
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -209,5 +208,4 @@ def pack_scene(scene, meshes):
         ambient=to_float32([scene.ambient.intensity * c for c in scene.ambient.color]),
         eye=np.array(cam.position, dtype=np.float64),
         clip_from_world=clip_from_world,
-        camera_from_world=camera_from_world,
     )

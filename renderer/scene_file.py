@@ -62,7 +62,7 @@ def apply_override(tables, assignment, file):
         raise SceneError(file, None, f"--set {assignment}: expected KEY=VALUE")
     try:
         parts = _parse_key(key)
-        _assign(tables, parts, _parse_value(text))
+        _assign(tables, parts, parse_value(text))
     except _Invalid as e:
         raise SceneError(file, key, f"--set {assignment}: {e.message}") from None
 
@@ -723,8 +723,8 @@ def _parse_key(key):
         pos += 1
 
 
-def _parse_value(text):
-    """VALUE as a TOML value, else as a plain string."""
+def parse_value(text):
+    """A --set VALUE as a TOML value, else as a plain string."""
     try:
         doc = tomllib.loads("v = " + text)
     except (tomllib.TOMLDecodeError, ValueError, RecursionError):

@@ -42,13 +42,13 @@ import os
 import platform
 import statistics
 import time
-import tomllib
 from types import MappingProxyType
 
 import numpy as np
 
 from . import metrics
 from .errors import ShadelineError
+from .scene_file import parse_value
 
 REFERENCE_KINDS = ("analytic", "converged")
 #: the analytic reference's samples when the study varies render.samples
@@ -116,15 +116,6 @@ def combinations(varies):
     """Every combination, the first key varying slowest: a list of [(key, value), ...]."""
     keys = [k for k, _ in varies]
     return [list(zip(keys, values)) for values in itertools.product(*(v for _, v in varies))]
-
-
-def value_of(text):
-    """A --set value as data (TOML, else the plain string), for JSON."""
-    try:
-        doc = tomllib.loads("v = " + text)
-    except (tomllib.TOMLDecodeError, ValueError, RecursionError):
-        return text.strip()
-    return doc["v"] if list(doc) == ["v"] else text.strip()
 
 
 def label(settings):
@@ -420,7 +411,7 @@ def run_study(scene_path, varies, reference="auto", repeat=3, overrides=(),
         say(f"[{i + 1}/{len(scenes)}] {' '.join(f'{k}={v}' for k, v in combo)}")
         timing, result = time_render(scene, repeat)
         errors = metrics.compare(result.rgba, ref_image, has_alpha)
-        row = {"settings": {k: value_of(v) for k, v in combo},
+        row = {"settings": {k: parse_value(v) for k, v in combo},
                "settings_text": {k: v for k, v in combo},
                "label": label(combo),
                "reference": info.get("index", 0),
@@ -461,7 +452,7 @@ def to_json(study):
         rows.append(out)
     return {
         "scene": study.scene_path,
-        "varied": {k: [value_of(v) for v in values] for k, values in study.varies},
+        "varied": {k: [parse_value(v) for v in values] for k, values in study.varies},
         "keys": keys,
         "repeat": study.repeat,
         "reference": {"kind": study.reference.kind, "describe": study.reference.describe(),

@@ -11,6 +11,7 @@ stamp.
 Runtime flag arguments would cost 20-25 % with the effects off; closures specialize too but
 miss Numba's on-disk cache in every new process.
 """
+import functools
 import hashlib
 import importlib.util
 import os
@@ -35,16 +36,18 @@ def _template():
     return TEMPLATE.read_text()
 
 
+@functools.lru_cache(maxsize=1)
 def _fingerprint():
+    """The digest of the version and the kernels' sources (read once per process)."""
     h = hashlib.sha256(__version__.encode())
     for path in _SOURCES:
         h.update(path.read_bytes())
-    return h
+    return h.digest()
 
 
 def variant_name(effects):
     """A short, stable name for the variant of this effect set: 'shade_<12 hex>'."""
-    h = _fingerprint()
+    h = hashlib.sha256(_fingerprint())
     h.update(",".join(sorted(effects)).encode())
     return "shade_" + h.hexdigest()[:12]
 
