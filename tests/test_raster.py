@@ -4,10 +4,11 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import assume, given, settings, strategies as st
 
 from renderer.raster import rasterize
 from tests import naive
+from tests.exercised import exercised, mostly_exercised
 
 
 def clip_corners(points, width, height, w=(1.0, 1.0, 1.0)):
@@ -45,45 +46,115 @@ def kernel_cover(tri, width, height, cull=True, w=(1.0, 1.0, 1.0)):
 
 
 W, H = 48, 40
-coord = st.floats(-30.0, 80.0, allow_nan=False, allow_infinity=False)
-point = st.tuples(coord, coord)
+#: a sample centre of the W x H screen, where a triangle is built around
+sample_centre = st.tuples(st.integers(0, W - 1), st.integers(0, H - 1)).map(
+    lambda t: (t[0] + 0.5, t[1] + 0.5))
+on_screen = st.tuples(st.floats(0.5, W - 0.5), st.floats(0.5, H - 0.5))
+direction = st.sampled_from([0.0, math.pi / 4, math.pi / 2]) | st.floats(0.0, 2 * math.pi)
+
+
+def log_uniform(low, high):
+    return st.floats(math.log(low), math.log(high)).map(math.exp)
 
 
 @st.composite
-def triangles(draw):
-    kind = draw(st.sampled_from(["any", "tiny", "sliver", "degenerate", "on-grid"]))
-    a = draw(point)
-    if kind == "tiny":
-        d = st.floats(-0.02, 0.02)
-        return [a, (a[0] + draw(d), a[1] + draw(d)), (a[0] + draw(d), a[1] + draw(d))]
-    if kind == "sliver":
-        b = draw(point)
-        t = draw(st.floats(0.0, 1.0))
-        off = draw(st.floats(-0.01, 0.01))
-        return [a, b, (a[0] + t * (b[0] - a[0]) + off, a[1] + t * (b[1] - a[1]) - off)]
-    if kind == "degenerate":
-        b = draw(point)
-        t = draw(st.floats(-1.0, 2.0))
-        return [a, b, (a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]))]
-    if kind == "on-grid":
-        # Corners on sample centres, or 1/256 of a sample off them.
-        c = st.integers(-3, 50).map(lambda i: i + 0.5) | st.integers(-3, 50).map(
-            lambda i: i + 0.5 + draw(st.sampled_from([-1, 1])) / 256)
-        return [(draw(c), draw(c)) for _ in range(3)]
-    return [a, draw(point), draw(point)]
+def around(draw, centre, radius):
+    """Three corners at `radius`-drawn distances around `centre` (raster space, y down), at
+    angles 2 pi / 3 +- 0.5 apart: every gap below pi, so `centre` is strictly inside."""
+    start = draw(st.floats(0.0, 2 * math.pi))
+    corners = []
+    for k in range(3):
+        a = start + 2 * math.pi * k / 3 + draw(st.floats(-0.25, 0.25))
+        r = draw(radius)
+        corners.append((centre[0] + r * math.cos(a), centre[1] - r * math.sin(a)))
+    return corners
 
 
+#: which kinds `triangles` draws, by weight. Each covers a sample by construction (but for
+#: the 1/256 snap: 3 misses in 6000 draws); zero-area triangles, which cover nothing, have a
+#: test of their own (test_zero_area_triangles_cover_nothing)
+KINDS = ["any"] * 2 + ["tiny", "sliver", "on-grid"]
+
+
+@st.composite
+def triangles(draw, kinds=KINDS):
+    """Raster-space triangles (sample units, y down) on and around the W x H screen:
+    - any: around a point on screen, corners 1 to 80 samples from it (many reach off
+      screen; with uneven distances, long and thin);
+    - tiny: around a sample centre, corners 0.02 to 0.6 sample from it;
+    - sliver: 0.03 to 0.3 sample wide and up to 120 long, across a sample centre 0.004 to
+      0.02 sample inside its long edge;
+    - on-grid: corners on sample centres 1.5 to 12 samples around one, each coordinate
+      maybe 1/256 of a sample off.
+    Either winding."""
+    kind = draw(st.sampled_from(kinds))
+    if kind == "any":
+        tri = draw(around(draw(on_screen), log_uniform(1.0, 80.0)))
+    elif kind == "tiny":
+        tri = draw(around(draw(sample_centre), log_uniform(0.02, 0.6)))
+    elif kind == "sliver":
+        (sx, sy), phi = draw(sample_centre), draw(direction)
+        u, n = (math.cos(phi), -math.sin(phi)), (math.sin(phi), math.cos(phi))
+        l1, l2 = draw(log_uniform(0.5, 60.0)), draw(log_uniform(0.5, 60.0))
+        inside, width = draw(st.floats(0.004, 0.02)), draw(st.floats(0.03, 0.3))
+        t = draw(st.floats(-0.5, 0.5)) * min(l1, l2)
+        tri = [(sx - l1 * u[0] - inside * n[0], sy - l1 * u[1] - inside * n[1]),
+               (sx + l2 * u[0] - inside * n[0], sy + l2 * u[1] - inside * n[1]),
+               (sx + t * u[0] + width * n[0], sy + t * u[1] + width * n[1])]
+    elif kind == "on-grid":
+        # Around a sample centre, each corner moved to the nearest centre, then maybe 1/256
+        # of a sample off it in x and y.
+        off = st.sampled_from([0, 0, -1, 1]).map(lambda k: k / 256)
+        tri = [(math.floor(x) + 0.5 + draw(off), math.floor(y) + 0.5 + draw(off))
+               for x, y in draw(around(draw(sample_centre), log_uniform(1.5, 12.0)))]
+    else:
+        raise ValueError(f"unknown kind {kind!r}")
+    return tri[::-1] if draw(st.booleans()) else tri
+
+
+@mostly_exercised()
 @settings(max_examples=300, deadline=None)
 @given(triangles(), st.booleans())
 def test_coverage_matches_exact_reference(tri, cull):
-    assert kernel_cover(tri, W, H, cull) == naive_cover(tri, W, H, cull)
+    # Exercised: the triangle covers a sample when drawn two-sided (culled or not here).
+    two_sided = naive_cover(tri, W, H, cull=False)
+    exercised(two_sided)
+    assert kernel_cover(tri, W, H, cull) == (naive_cover(tri, W, H) if cull else two_sided)
 
 
+@mostly_exercised()
 @settings(max_examples=100, deadline=None)
 @given(triangles(), st.floats(0.01, 1e4))
 def test_coverage_is_invariant_under_scaling_w(tri, scale):
     # Every clip-space coordinate times the same positive w: the same projected triangle.
-    assert kernel_cover(tri, W, H, False, (scale,) * 3) == kernel_cover(tri, W, H, False)
+    unscaled = kernel_cover(tri, W, H, False)
+    exercised(unscaled)
+    assert kernel_cover(tri, W, H, False, (scale,) * 3) == unscaled
+
+
+@st.composite
+def zero_area_triangles(draw):
+    """Triangles of zero area on the 1/256 grid (so snapping keeps them so): corners
+    s + t v for a sample centre s, a step v != 0 of whole 1/16 samples and whole t, the first
+    t < 0 and the second >= 0, so the segment runs through s; two corners may coincide."""
+    s, step = draw(sample_centre), st.integers(-16, 16)
+    i, j = draw(step), draw(step)
+    v = (i / 16, j / 16) if (i, j) != (0, 0) else (1 / 16, 0.0)
+    ts = [draw(st.integers(-40, -1)), draw(st.integers(0, 40)), draw(st.integers(-40, 40))]
+    tri = [(s[0] + t * v[0], s[1] + t * v[1]) for t in draw(st.permutations(ts))]
+    return s, v, tri
+
+
+@mostly_exercised()
+@settings(max_examples=100, deadline=None)
+@given(zero_area_triangles(), st.booleans())
+def test_zero_area_triangles_cover_nothing(case, cull):
+    # Every sample centre on the segment has all three edge functions 0: the top-left rule
+    # (or a check for zero area) must keep it out. Exercised: the segment is not a point.
+    centre, step, tri = case
+    exercised(len(set(tri)) > 1)
+    assert naive_cover(tri, W, H, cull) == set()
+    assert kernel_cover(tri, W, H, cull) == set()
 
 
 def test_direct3d_worked_example_square_split_on_its_diagonal():
@@ -142,15 +213,20 @@ def test_fan_covers_each_sample_once(centre, spokes, start):
     assert frag.min() == 1 and frag.max() == 1
 
 
+#: triangles of at least ~5 samples around a point on screen (corners 2 to 80 samples from
+#: it): well conditioned for the interpolation bounds, and covering samples
+well_formed = on_screen.flatmap(lambda centre: around(centre, log_uniform(2.0, 80.0)))
+MIN_AREA2 = 256 * 256 * 4                 # twice the area of 2 samples, on the 1/256 grid
+
+
+@mostly_exercised()
 @settings(max_examples=60, deadline=None)
-@given(point, point, point)
-def test_affine_interpolation_is_the_seeds(a, b, c):
-    tri = [a, b, c]
+@given(well_formed)
+def test_affine_interpolation_is_the_seeds(tri):
     pts = [naive.snap_corner(k, W, H)[:2] for k in clip_corners(tri, W, H)]
-    area2 = naive.edge(*pts[0], *pts[1], *pts[2])
-    if abs(area2) < 256 * 256 * 4:        # well-formed triangles only: >= 2 samples of area
-        return
+    assume(abs(naive.edge(*pts[0], *pts[1], *pts[2])) >= MIN_AREA2)      # never fails
     buf, frag = raster_many([tri], W, H, cull=False, perspective=False)
+    exercised(frag.any())
     pts_px = [(x / 256, y / 256) for x, y in pts]
     for y, x in zip(*np.nonzero(frag)):
         s = y * W + x
@@ -159,16 +235,14 @@ def test_affine_interpolation_is_the_seeds(a, b, c):
             assert abs(got - want) < 2e-5, (x, y, got, want)
 
 
+@mostly_exercised()
 @settings(max_examples=60, deadline=None)
-@given(point, point, point, st.tuples(st.floats(0.1, 50), st.floats(0.1, 50),
-                                      st.floats(0.1, 50)))
-def test_perspective_correct_interpolation(a, b, c, w):
-    tri = [a, b, c]
+@given(well_formed, st.tuples(st.floats(0.1, 50), st.floats(0.1, 50), st.floats(0.1, 50)))
+def test_perspective_correct_interpolation(tri, w):
     pts = [naive.snap_corner(k, W, H)[:2] for k in clip_corners(tri, W, H, w)]
-    area2 = naive.edge(*pts[0], *pts[1], *pts[2])
-    if abs(area2) < 256 * 256 * 4:
-        return
+    assume(abs(naive.edge(*pts[0], *pts[1], *pts[2])) >= MIN_AREA2)      # never fails
     buf, frag = raster_many([tri], W, H, cull=False, perspective=True, w=[w])
+    exercised(frag.any())
     pts_px = [(x / 256, y / 256) for x, y in pts]
     q = [1 / wk for wk in w]
     for y, x in zip(*np.nonzero(frag)):

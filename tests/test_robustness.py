@@ -30,6 +30,8 @@ from renderer.raster import SUBPIXEL, rasterize
 from renderer.scene_file import parse_scene
 from renderer.transform import clip_from_camera
 from tests import exact_raster, naive
+from tests.exercised import exercised, mostly_exercised
+from tests.test_clip import outside_a_plane
 from tests.test_raster import H, W, clip_corners, kernel_cover, naive_cover, raster_many, triangles
 
 REPO = Path(__file__).resolve().parent.parent
@@ -93,45 +95,73 @@ def raster_xy(corner, width, height):
 # ---------------------------------------------------------------------------------------
 
 HW, HH = 32, 24                       # a small screen for the exact (slow) references
-big = st.floats(-1e9, 1e9, allow_nan=False, allow_infinity=False)
-far_point = st.tuples(big, big)
-near_screen = st.tuples(st.floats(-2.0, HW + 2.0), st.floats(-2.0, HH + 2.0))
+#: a point on screen at least one sample inside its border
+on_screen = st.tuples(st.floats(1.0, HW - 1.0), st.floats(1.0, HH - 1.0))
 #: a sample centre, or 1/256 of a sample off it in x and/or y
 on_centre = st.tuples(st.integers(0, HW - 1), st.integers(0, HH - 1), st.sampled_from([-1, 0, 1]),
                       st.sampled_from([-1, 0, 1])).map(
     lambda t: (t[0] + 0.5 + t[2] / 256, t[1] + 0.5 + t[3] / 256))
+#: 1e3 to 1e9 samples: how far the far corners are
+far = st.floats(3.0, 9.0).map(lambda e: 10.0 ** e)
+angle = st.floats(0.0, 2 * math.pi)
+#: the angle a triangle's two edges make at a corner, away from 0 and pi
+wedge = st.floats(0.2, math.pi - 0.2)
+
+
+def towards(p, a, r):
+    """The point `r` samples from `p` in the direction at angle `a` (raster space)."""
+    return (p[0] + r * math.cos(a), p[1] + r * math.sin(a))
 
 
 @st.composite
 def huge_triangles(draw):
-    """Raster-space triangles (sample units) reaching up to 1e9 samples off screen."""
+    """Raster-space triangles (sample units) reaching 1e3 to 1e9 samples off screen, built
+    so that an edge crosses the screen and so cover it partly (checked: >= 80 %):
+    - huge: every corner far away, one edge through a point on screen;
+    - one on screen: one corner on screen, the edges from it at 0.2 to pi - 0.2 to each other;
+    - two on screen: two corners on screen a sample or more apart, the third far away, its
+      edge from the first at 0.2 to pi - 0.2 to theirs;
+    - on a centre: as one on screen, the corner on a sample centre or 1/256 off it;
+    - sliver through the screen: up to 2e9 long, 0.025 to 0.07 wide, across a sample
+      centre 0.005 to 0.02 inside its long edge.
+    Either winding."""
     kind = draw(st.sampled_from(["huge", "one on screen", "two on screen", "on a centre",
                                  "sliver through the screen"]))
     if kind == "huge":
-        return [draw(far_point) for _ in range(3)]
-    if kind == "one on screen":
-        return [draw(near_screen), draw(far_point), draw(far_point)]
-    if kind == "two on screen":
-        return [draw(near_screen), draw(near_screen), draw(far_point)]
-    if kind == "on a centre":
-        return [draw(on_centre), draw(far_point), draw(far_point)]
-    # A long thin triangle through a point on screen, up to 1e9 long and 0.05 wide.
-    p = draw(near_screen)
-    angle = draw(st.floats(0.0, 2 * math.pi))
-    length = draw(st.floats(1e3, 1e9))
-    offset = draw(st.floats(-0.05, 0.05))
-    t = draw(st.floats(-1.0, 1.0))
-    u, n = (math.cos(angle), math.sin(angle)), (-math.sin(angle), math.cos(angle))
-    return [(p[0] - length * u[0], p[1] - length * u[1]),
-            (p[0] + length * u[0], p[1] + length * u[1]),
-            (p[0] + t * length * u[0] + offset * n[0], p[1] + t * length * u[1] + offset * n[1])]
+        p, a = draw(on_screen), draw(angle)
+        t = draw(st.floats(-1.0, 1.0)) * draw(far)
+        apex = towards(towards(p, a, t), a + draw(st.sampled_from([-1, 1])) * math.pi / 2,
+                       draw(far))
+        tri = [towards(p, a, -draw(far)), towards(p, a, draw(far)), apex]
+    elif kind in ("one on screen", "on a centre"):
+        p, a = draw(on_screen if kind == "one on screen" else on_centre), draw(angle)
+        tri = [p, towards(p, a, draw(far)), towards(p, a + draw(wedge), draw(far))]
+    elif kind == "two on screen":
+        p, q = draw(on_screen), draw(on_screen)
+        if math.dist(p, q) < 1.0:                  # two corners at least a sample apart
+            q = (p[0] + 2.0 if p[0] < HW / 2 else p[0] - 2.0, p[1])
+        a = math.atan2(q[1] - p[1], q[0] - p[0])
+        tri = [p, q, towards(p, a + draw(wedge), draw(far))]
+    else:
+        (sx, sy), a = draw(on_centre), draw(angle)
+        u, n = (math.cos(a), math.sin(a)), (-math.sin(a), math.cos(a))
+        l1, l2 = draw(far), draw(far)
+        inside, width = draw(st.floats(0.005, 0.02)), draw(st.floats(0.02, 0.05))
+        t = draw(st.floats(-0.5, 0.5)) * min(l1, l2)
+        tri = [(sx - l1 * u[0] - inside * n[0], sy - l1 * u[1] - inside * n[1]),
+               (sx + l2 * u[0] - inside * n[0], sy + l2 * u[1] - inside * n[1]),
+               (sx + t * u[0] + width * n[0], sy + t * u[1] + width * n[1])]
+    return tri[::-1] if draw(st.booleans()) else tri
 
 
+@mostly_exercised()
 @settings(max_examples=examples(150), deadline=None)
 @given(huge_triangles())
 def test_huge_triangles_through_clip_and_raster_match_the_exact_reference(tri):
     corners = clip_corners(tri, HW, HH)                       # w = 1, z = 0
     pieces, frag = clip_and_raster(corners, HW, HH)
+    # Exercised: an edge crosses the screen (some samples covered, not all).
+    exercised(0 < frag.sum() < HW * HH)
     # The guard band: every corner the rasterizer gets lies within +-2^21 samples (+1 for the
     # float error of the intersection), so its snapped coordinates are within +-(2^29 + 256)
     # and no edge function exceeds 2^62 (test_guard_band_limits_and_int64_headroom).
@@ -146,12 +176,14 @@ def test_huge_triangles_through_clip_and_raster_match_the_exact_reference(tri):
     assert_exact_outside_the_snap_band(corners, frag, HW, HH)
 
 
+@mostly_exercised()
 @settings(max_examples=examples(150), deadline=None)
 @given(triangles())
 def test_vertex_order_and_winding_do_not_change_coverage(tri):
     # All six vertex orders in one pass: a sample is hit by all six or by none (each triangle
     # adds at most one fragment), and the set is the exact reference's.
     want = naive_cover(tri, W, H, cull=False)
+    exercised(want)
     _, frag = raster_many([[tri[i] for i in p] for p in itertools.permutations(range(3))],
                           W, H, cull=False)
     assert set(np.unique(frag)) <= {0, 6} and as_set(frag) == want
@@ -213,6 +245,7 @@ def _snap_tie(v):
     return abs(s - round(s)) < 1e-6
 
 
+@mostly_exercised()
 @settings(max_examples=examples(150), deadline=None)
 @given(triangles(), st.tuples(*[st.floats(1e-3, 1e6)] * 3), st.integers(-20, 20))
 def test_coverage_is_invariant_under_a_positive_w_per_vertex(tri, scales, power):
@@ -224,6 +257,7 @@ def test_coverage_is_invariant_under_a_positive_w_per_vertex(tri, scales, power)
     if not any(_snap_tie(x) or _snap_tie(y) for x, y in tri):
         ws.append(scales)
     _, frag = raster_many([tri] * len(ws), W, H, cull=False, w=ws)
+    exercised(frag.any())
     assert set(np.unique(frag)) <= {0, len(ws)}
 
 
@@ -392,24 +426,58 @@ def test_fan_centred_off_screen_is_clipped_and_gives_one_fragment_per_pixel(case
 CAMERA_CLIP = clip_from_camera(60.0, HW / HH, 0.5, 40.0)      # near 0.5, far 40
 
 
+TAN_Y = math.tan(math.radians(30.0))                          # CAMERA_CLIP's fov 60
+
+
+def camera_point(ndc, depth):
+    """The camera-space point at `depth` along the view ray through `ndc` (a negative depth
+    is behind the eye, on the ray's continuation: it projects to the same `ndc`)."""
+    return (ndc[0] * depth * TAN_Y * HW / HH, ndc[1] * depth * TAN_Y, -depth)
+
+
 @st.composite
 def crossing_triangles(draw):
-    """Clip-space triangles from camera-space corners: one often in view, the others up to
-    10^e away in any direction: in front of the eye, behind it, past the far plane."""
-    e = draw(st.floats(0.0, 9.0))
-    coord = st.floats(-10 ** e, 10 ** e)
-    in_view = st.tuples(st.floats(-3.0, 3.0), st.floats(-3.0, 3.0), st.floats(-39.0, -0.6))
-    behind = st.tuples(coord, coord, st.floats(0.0, 10 ** e))
-    anywhere = st.tuples(coord, coord, coord)
-    pts = [draw(st.one_of(in_view, anywhere)), draw(st.one_of(behind, anywhere)), draw(anywhere)]
+    """Clip-space triangles built so that clipping has work and something is left (checked:
+    >= 80 % are cut and still cover a sample): one corner in view, at NDC within +-0.9 and
+    a depth in [0.6, 39]; the two edges from it at 0.2 to pi - 0.2 to each other on screen,
+    their other corners on the view rays through points 0.3 to 2 (in NDC) along them:
+    either one more corner in view and one outside, or two outside. Outside is,
+    up to 10^e camera-space units away (e from 0 to 9): behind the near plane (at a depth
+    of 0.2 to 0.49, or 0.5 or more behind the eye), past the far plane, or beyond the
+    guard band (NDC 3e5 to 3e9 away at a depth in view). Any vertex order."""
+    reach = 10.0 ** draw(st.floats(0.0, 9.0))
+    view = (draw(st.floats(-0.9, 0.9)), draw(st.floats(-0.9, 0.9)))
+    first = draw(st.floats(0.0, 2 * math.pi))
+    directions = [first, first + draw(st.sampled_from([-1, 1])) * draw(wedge)]
+    in_depth = st.floats(0.6, 39.0)
+
+    def corner(a, where):
+        if where == "beyond the guard band":
+            r, depth = 10.0 ** draw(st.floats(5.5, 9.5)), draw(in_depth)
+        else:
+            r = draw(st.floats(0.3, 2.0))
+            depth = draw({"in view": in_depth,
+                          "behind the near plane": st.floats(0.2, 0.49)
+                          | st.floats(0.5, 0.5 + reach).map(lambda d: -d),
+                          "past the far plane": st.floats(40.01, 40.0 + reach)}[where])
+        return camera_point((view[0] + r * math.cos(a), view[1] + r * math.sin(a)), depth)
+
+    outside = st.sampled_from(["behind the near plane", "past the far plane",
+                               "beyond the guard band"])
+    wheres = [draw(outside), draw(st.sampled_from(["in view"]) | outside)]
+    pts = [camera_point(view, draw(in_depth))] + [corner(a, w) for a, w in
+                                                  zip(directions, wheres)]
     order = draw(st.permutations(range(3)))
     return [tuple(CAMERA_CLIP @ (*pts[i], 1.0)) for i in order]
 
 
+@mostly_exercised()
 @settings(max_examples=examples(200), deadline=None)
 @given(crossing_triangles())
 def test_near_far_and_guard_band_clipping_match_the_exact_reference(corners):
     pieces, frag = clip_and_raster([corners], HW, HH)
+    # Exercised: clipping had something to cut, and what is left covers a sample.
+    exercised(frag.any() and outside_a_plane(corners, HW, HH))
     assert (pieces[..., 3] > 0).all()
     assert (frag == pieces_reference(pieces, HW, HH)).all()
     assert frag.max() <= 1
