@@ -99,13 +99,23 @@ def test_size_samples_and_shading_overrides(scene, tmp_path):
 
 
 def test_set_overrides_in_order(scene, tmp_path):
-    out = tmp_path / "o.exr"
-    r = invoke("render", scene, "-o", out, "--set", "lights[0].color=[0.0, 1.0, 0.0]",
+    # A white light, and the same light made green by --set: with no red or blue in the
+    # light, those channels hold the ambient term alone, 0.1 x k_a (1) x colour, at every
+    # covered pixel, while green is lit exactly as before. Of two --set of one key the last
+    # wins: 30 then 32 wide, against the white render's --width 32 (the file says 40).
+    white, green = tmp_path / "white.exr", tmp_path / "green.exr"
+    assert invoke("render", scene, "-o", white, "--width", 32, "-q").exit_code == 0
+    r = invoke("render", scene, "-o", green, "--set", "lights[0].color=[0.0, 1.0, 0.0]",
                "--set", "render.width=30", "--set", "render.width=32", "-q")
     assert r.exit_code == 0, r.output
-    img, _, _ = read(out)
-    assert img.shape[1] == 32
-    assert img[..., 1].max() > img[..., 0].max() * 0 + 0.3    # the light is green now
+    lit, img = read(white)[0], read(green)[0]
+    assert img.shape == lit.shape == (30, 32, 4)
+    covered = img[..., 3] > 0
+    assert covered.sum() > 100 and (img[..., 3] == lit[..., 3]).all()
+    np.testing.assert_allclose(img[..., 0][covered], 0.1 * 0.9, rtol=1e-6)
+    np.testing.assert_allclose(img[..., 2][covered], 0.1 * 0.2, rtol=1e-6)
+    np.testing.assert_allclose(img[..., 1], lit[..., 1], rtol=1e-6, atol=1e-7)
+    assert lit[..., 0].max() > 0.5                  # the white light does light the red
 
 
 def test_aovs_in_exr_and_beside_png(scene, tmp_path):
@@ -166,14 +176,43 @@ def test_bad_output_path(scene, tmp_path, target):
     assert r.exit_code == 2 and r.stderr.startswith("error:"), r.output
 
 
+def folder_bytes(folder):
+    """Every file under `folder`, hidden ones too, by relative path: its bytes."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
 def test_existing_file_survives_a_failed_render(scene, tmp_path):
     out = tmp_path / "keep.png"
     out.write_bytes(b"precious")
+    before = folder_bytes(tmp_path)
     r = invoke("render", scene, "-o", out, "--set", "render.width=-1")
     assert r.exit_code == 2
-    assert out.read_bytes() == b"precious"
-    assert os.listdir(tmp_path) == sorted(os.listdir(tmp_path))   # and nothing else appeared
-    assert set(os.listdir(tmp_path)) == {"scene.toml", "keep.png"}
+    assert folder_bytes(tmp_path) == before           # the same files, the same bytes
+
+
+def test_a_render_failing_while_writing_leaves_no_temporary_and_the_old_file(scene, tmp_path,
+                                                                             monkeypatch):
+    # The disk fills up once the image's temporary has been written: the old file keeps its
+    # bytes and the temporary is removed (no file appears, hidden or not).
+    import errno
+
+    from renderer import output
+    write_one = output._write_one
+    written = []
+
+    def write_then_fail(final, temp, *args, **kwargs):
+        write_one(final, temp, *args, **kwargs)
+        written.append(temp)
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), temp)
+    monkeypatch.setattr(output, "_write_one", write_then_fail)
+    out = tmp_path / "keep.png"
+    out.write_bytes(b"precious")
+    before = folder_bytes(tmp_path)
+    r = invoke("render", scene, "-o", out, "-q")
+    assert r.exit_code == 2 and r.stderr.startswith("error:") and "keep.png" in r.stderr
+    assert len(written) == 1 and os.path.dirname(written[0]) == str(tmp_path)
+    assert folder_bytes(tmp_path) == before
 
 
 def test_too_large_for_memory_is_refused(scene, tmp_path):
