@@ -176,6 +176,12 @@ def write_image(path, rgba, *, bits=8, half=False, aovs=None, metadata=None):
             plan.append((f"{stem}.{name}.exr", aovs[name], chans, [oiio.FLOAT] * len(chans),
                          [("compression", "zip")]))
 
+    # Refuse a final name a folder holds (an AOV's too) before writing: renaming onto it
+    # would fail only after the files renamed before it had replaced theirs.
+    for final, *_ in plan:
+        if os.path.isdir(final):
+            raise OutputError(final, "is a directory")
+
     # Write every file to its temporary; on any failure remove them all and leave finals alone.
     temps = []
     try:

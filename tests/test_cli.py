@@ -215,6 +215,20 @@ def test_a_render_failing_while_writing_leaves_no_temporary_and_the_old_file(sce
     assert folder_bytes(tmp_path) == before
 
 
+def test_a_render_whose_aov_file_cannot_be_written_leaves_the_image_alone(scene, tmp_path):
+    # out.png and out.depth.exr are written together: when the AOV's place is taken by a
+    # folder, the earlier out.png must not have been replaced either.
+    out = tmp_path / "keep.png"
+    out.write_bytes(b"precious")
+    (tmp_path / "keep.depth.exr").mkdir()
+    before = folder_bytes(tmp_path)
+    r = invoke("render", scene, "-o", out, "--aov", "depth", "-q")
+    assert r.exit_code == 2, r.output
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error:") and "keep.depth.exr" in lines[0]
+    assert folder_bytes(tmp_path) == before and (tmp_path / "keep.depth.exr").is_dir()
+
+
 def test_too_large_for_memory_is_refused(scene, tmp_path):
     r = invoke("render", scene, "-o", tmp_path / "x.exr", "--width", 200000, "--height",
                200000)
