@@ -13,14 +13,15 @@ AOVS = click.Choice(["depth", "normal", "fragments"])
 
 class Progress:
     """A one-line progress display on stderr, shown only for renders longer than ~1 s, only
-    on a terminal, and never with -q."""
+    on a terminal, and never with -q. `clock` (seconds) may be replaced, for tests."""
 
     DELAY = 1.0
 
-    def __init__(self, enabled):
+    def __init__(self, enabled, clock=time.perf_counter):
         self.enabled = enabled and sys.stderr.isatty()
+        self.clock = clock
         self.stage = "starting"
-        self.started = time.perf_counter()
+        self.started = clock()
         self.shown = False
         self._done = threading.Event()
         self._thread = None
@@ -36,11 +37,15 @@ class Progress:
 
     def _run(self):
         while not self._done.wait(0.2):
-            elapsed = time.perf_counter() - self.started
-            if elapsed >= self.DELAY:
-                sys.stderr.write(f"\rshadeline: {self.stage:<10} {elapsed:6.1f} s")
-                sys.stderr.flush()
-                self.shown = True
+            self.tick()
+
+    def tick(self):
+        """Show the stage and the time so far, once DELAY has passed (the thread's step)."""
+        elapsed = self.clock() - self.started
+        if self.enabled and elapsed >= self.DELAY:
+            sys.stderr.write(f"\rshadeline: {self.stage:<10} {elapsed:6.1f} s")
+            sys.stderr.flush()
+            self.shown = True
 
     def __exit__(self, *exc):
         self._done.set()

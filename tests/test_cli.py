@@ -269,38 +269,76 @@ def test_python_dash_m_cli(scene, tmp_path):
 
 
 class _Terminal:
-    """A stand-in stderr that says it is a terminal."""
+    """A stand-in stderr that says it is a terminal (or not)."""
 
-    def __init__(self):
+    def __init__(self, tty=True):
+        import threading
         self.text = ""
+        self.tty = tty
+        self.written = threading.Event()
 
     def isatty(self):
-        return True
+        return self.tty
 
     def write(self, s):
         self.text += s
+        self.written.set()
 
     def flush(self):
         pass
 
 
+class _Clock:
+    """A clock that moves only when told to."""
+
+    def __init__(self):
+        self.now = 1000.0
+
+    def __call__(self):
+        return self.now
+
+
 def test_progress_shows_on_a_terminal_only_after_the_delay(monkeypatch):
-    import time
     from cli import render as render_module
-    term = _Terminal()
+    term, clock = _Terminal(), _Clock()
     monkeypatch.setattr(render_module.sys, "stderr", term)
-    monkeypatch.setattr(render_module.Progress, "DELAY", 0.1)
-    with render_module.Progress(enabled=True) as progress:
+    progress = render_module.Progress(enabled=True, clock=clock)
+    progress("raster")
+    clock.now += 0.75
+    progress.tick()
+    assert term.text == ""                               # a fast render shows nothing
+    clock.now += 0.75                                    # past the delay of 1 s
+    progress.tick()
+    assert term.text == "\rshadeline: raster        1.5 s"
+    progress("shade")
+    clock.now += 2.0
+    progress.tick()
+    assert term.text.endswith("\rshadeline: shade         3.5 s")
+    progress.__exit__(None, None, None)
+    assert term.text.endswith("3.5 s\r" + " " * 40 + "\r")     # the line is wiped at the end
+
+
+@pytest.mark.parametrize("enabled, tty", [(False, True), (True, False)])
+def test_progress_never_shows_with_quiet_or_off_a_terminal(monkeypatch, enabled, tty):
+    from cli import render as render_module
+    term, clock = _Terminal(tty), _Clock()
+    monkeypatch.setattr(render_module.sys, "stderr", term)
+    with render_module.Progress(enabled=enabled, clock=clock) as progress:
         progress("raster")
-        time.sleep(0.5)
-    assert "shadeline: raster" in term.text
-    assert term.text.endswith("\r")                      # the line is wiped at the end
-    quiet = _Terminal()
-    monkeypatch.setattr(render_module.sys, "stderr", quiet)
-    with render_module.Progress(enabled=False):
-        time.sleep(0.3)
-    assert quiet.text == ""
-    monkeypatch.setattr(render_module.Progress, "DELAY", 10.0)
-    with render_module.Progress(enabled=True):
-        time.sleep(0.3)                                  # a fast render shows nothing
-    assert quiet.text == ""
+        clock.now += 100.0
+        progress.tick()
+    assert term.text == ""
+
+
+def test_progress_thread_shows_the_line_by_itself(monkeypatch):
+    # Entered on a terminal with the clock past the delay, the display's own thread writes
+    # the line (waiting for it, however long that takes), and leaving wipes it.
+    from cli import render as render_module
+    term, clock = _Terminal(), _Clock()
+    monkeypatch.setattr(render_module.sys, "stderr", term)
+    with render_module.Progress(enabled=True, clock=clock) as progress:
+        progress("shade")
+        clock.now += 5.0
+        assert term.written.wait(timeout=120)
+    assert term.text.startswith("\rshadeline: shade         5.0 s")
+    assert term.text.endswith("\r" + " " * 40 + "\r")
