@@ -9,7 +9,6 @@ only outcomes allowed are an image (exit 0) or exit 2 with one `error:` line.
 """
 import math
 import os
-import time
 
 import numpy as np
 import pytest
@@ -276,18 +275,33 @@ def assert_one_error_line(result, words):
     assert "Traceback" not in result.output and result.stdout == ""
 
 
+def forbid_rendering(monkeypatch):
+    """Make the rasterizer's triangle lists and frame buffers refuse to be made; returns the
+    list of what was attempted (empty when the input was refused before rendering)."""
+    from renderer import raster
+    attempted = []
+
+    def refuse(name):
+        def made(*args, **kwargs):
+            attempted.append(name)
+            raise AssertionError(f"bad input reached raster.{name}: it should be refused first")
+        return made
+    for name in ("Triangles", "SampleBuffer"):
+        monkeypatch.setattr(getattr(raster, name), "__init__", refuse(name))
+    return attempted
+
+
 @pytest.mark.parametrize("text, files, args, target, words", CASES)
 def test_bad_input_is_one_error_line_exit_2_and_nothing_lost(tmp_path, monkeypatch, text, files,
                                                              args, target, words):
     prepare(tmp_path, text, files, target, monkeypatch)
     before = snapshot(tmp_path)
-    started = time.perf_counter()
+    attempted = forbid_rendering(monkeypatch)
     result = CliRunner().invoke(cli, ["render", str(tmp_path / "scene.toml"), "-o",
                                       str(tmp_path / target), *args])
-    elapsed = time.perf_counter() - started
+    assert attempted == []                # refused before anything is allocated or rendered
     assert_one_error_line(result, words)
     assert snapshot(tmp_path) == before
-    assert elapsed < 10.0                 # refused before anything is allocated or rendered
 
 
 def test_validate_reports_the_same_problems_without_rendering(tmp_path):
