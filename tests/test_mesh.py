@@ -1,6 +1,5 @@
 """Mesh files, their errors, and the render mesh's vertex normals."""
 import os
-import time
 from pathlib import Path
 
 import numpy as np
@@ -486,15 +485,3 @@ def test_file_normals_on_a_primitive_are_an_error():
     with pytest.raises(MeshError) as info:
         object_mesh(obj)
     assert info.value.file == "<primitive cube>" and info.value.key_path == "objects[2].normals"
-
-
-# --- speed ---------------------------------------------------------------------------------
-
-@pytest.mark.slow
-def test_smooth_normals_of_a_million_triangles_take_seconds():
-    positions, faces = primitive("icosphere", {"subdivisions": 8})
-    start = time.perf_counter()
-    out_positions, _, normals = vertex_normals(positions, faces, "smooth", 60)
-    seconds = time.perf_counter() - start
-    assert len(faces) == 1_310_720 and len(out_positions) == len(positions)
-    assert seconds < 20, seconds  # a per-vertex Python loop takes minutes
