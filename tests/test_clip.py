@@ -27,17 +27,17 @@ def on_ray(ndc_x, ndc_y, depth):
 
 # Camera-space points in front of, beside and behind the eye, projected to clip space.
 clip_vertex = st.tuples(num, num, num).map(to_clip)
+ndc = st.floats(-1.5, 1.5)
 #: inside every plane, not on one: a depth between 0.55 and 39.5, NDC within +-1.5
-inside = st.builds(on_ray, st.floats(-1.5, 1.5), st.floats(-1.5, 1.5),
-                   st.floats(0.55, 39.5)).map(to_clip)
+inside = st.builds(on_ray, ndc, ndc, st.floats(0.55, 39.5)).map(to_clip)
 #: outside one plane (or more): nearer than near or behind the eye, past far, or beyond the
 #: guard band (NDC 1e5 to 1e9 out; the band is at 65535 across, 87380 up and down)
-band = st.floats(5.0, 9.0).map(lambda e: 10.0 ** e)
-band, ndc, depth = band | band.map(lambda x: -x), st.floats(-1.5, 1.5), st.floats(0.5, 40.0)
+far_out = st.floats(5.0, 9.0).map(lambda e: 10.0 ** e)
+beyond_band, in_depth = far_out | far_out.map(lambda x: -x), st.floats(0.5, 40.0)
 outside = st.one_of(st.tuples(num, num, st.floats(-0.49, 50.0)),
                     st.tuples(num, num, st.floats(-1000.0, -40.01)),
-                    st.builds(on_ray, band, ndc, depth),
-                    st.builds(on_ray, ndc, band, depth)).map(to_clip)
+                    st.builds(on_ray, beyond_band, ndc, in_depth),
+                    st.builds(on_ray, ndc, beyond_band, in_depth)).map(to_clip)
 
 
 @st.composite
