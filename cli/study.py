@@ -3,7 +3,8 @@
 A thin command over `renderer.study`: every combination of the varied keys is rendered,
 timed (median of --repeat warm runs, the warm-up reported apart) and measured against a
 reference; DIR gets study.csv, study.json, pareto.png and sheet.png, and the table is
-printed on standard output.
+printed on standard output. DIR is checked before anything renders; a varied key that
+changes nothing rendered is a `warning:` line on stderr (even with -q).
 """
 import sys
 import time
@@ -39,7 +40,7 @@ METRIC_CHOICES = ["rmse", "rmse_interior", "max_abs", "silhouette_pixels", "cove
 @click.option("--threads", type=click.IntRange(min=1), help="Worker threads (default: all).")
 @click.option("-o", "--output", "folder", required=True, type=click.Path(file_okay=False),
               help="Folder for the tables and plots (created when missing).")
-@click.option("-q", "--quiet", is_flag=True, help="Nothing on stderr but errors.")
+@click.option("-q", "--quiet", is_flag=True, help="Nothing on stderr but errors and warnings.")
 def study(scene, varies, reference, repeat, reference_samples, overrides, metric, timing,
           images, no_plots, threads, folder, quiet):
     """Render every combination of the --vary keys of SCENE, time each and measure its error
@@ -54,11 +55,13 @@ def study(scene, varies, reference, repeat, reference_samples, overrides, metric
             click.echo(f"study: {time.perf_counter() - started:7.1f} s  {message}", err=True)
 
     parsed = lib.parse_varies(varies)
+    lib.check_output_folder(folder)
     if threads:
         jit.set_threads(threads)
     result = lib.run_study(scene, parsed, reference=reference, repeat=repeat,
                            overrides=overrides, reference_samples=reference_samples,
-                           progress=progress)
+                           progress=progress,
+                           warn=lambda message: click.echo(f"warning: {message}", err=True))
     progress("writing tables" + ("" if no_plots else " and plots"))
     paths = lib.write_all(result, folder, metric=metric, plots=not no_plots, images=images,
                           timing=timing)

@@ -25,8 +25,12 @@ Timing: each combination is rendered once to warm up (compiling or loading kerne
 Numba's cache, filling the icosphere cache), then `repeat` more times; `seconds` is the
 median of those warm runs of `pipeline.render` (mesh building included, image writing not);
 `frame_seconds` the median of the same runs without the load stage (building and packing the
-meshes: what every further image of the scene costs); `warmup_seconds` is the first run's
-time minus the median.
+meshes: what every further image of the scene costs); `warmup_seconds` is what the first
+run took beyond the fastest warm run, never below 0 (a first run inside the warm runs'
+noise warms up nothing).
+
+A varied key whose values change nothing the render uses (`render.shading` where every
+object sets its own, a material no object uses) gets a warning: its rows measure one scene.
 
 Shadow-map settings (`shadow_map_size`, `shadow_filter`, `shadow_bias`) do not matter to the
 analytic reference, whose shadows are exact; the converged reference doubles the largest
@@ -41,13 +45,15 @@ import math
 import os
 import platform
 import statistics
+import tempfile
 import time
+from contextlib import contextmanager
 from types import MappingProxyType
 
 import numpy as np
 
 from . import metrics
-from .errors import ShadelineError
+from .errors import OutputError, ShadelineError
 from .scene_file import parse_value
 
 REFERENCE_KINDS = ("analytic", "converged")
@@ -329,24 +335,31 @@ def choose_reference(spec, scenes):
 # -------------------------------------------------------------------------------------------
 # Running a study
 
-def time_render(scene, repeat):
-    """Render once to warm up, then `repeat` times: (timing dict, last RenderResult)."""
-    from . import pipeline
-    t = time.perf_counter()
-    result = pipeline.render(scene)
-    first = time.perf_counter() - t
+def warmup_seconds(first, warm):
+    """What the first run took beyond the fastest of the `warm` runs, at least 0."""
+    return max(0.0, first - min(warm))
+
+
+def time_render(scene, repeat, render=None, clock=time.perf_counter):
+    """Render once to warm up, then `repeat` times: (timing dict, last RenderResult).
+    `render` (default `pipeline.render`) and `clock` are parameters for the tests."""
+    if render is None:
+        from .pipeline import render
+    t = clock()
+    result = render(scene)
+    first = clock() - t
     times, stages = [], []
     for _ in range(repeat):
-        t = time.perf_counter()
-        result = pipeline.render(scene)
-        times.append(time.perf_counter() - t)
+        t = clock()
+        result = render(scene)
+        times.append(clock() - t)
         stages.append(result.stats["seconds"])
     median = statistics.median(times)
     timing = {
         "seconds": median,
         "seconds_min": min(times),
         "seconds_max": max(times),
-        "warmup_seconds": first - median,
+        "warmup_seconds": warmup_seconds(first, times),
         "first_seconds": first,
         # The frame: the render without building the meshes (what every further image of
         # the same scene costs).
@@ -370,6 +383,7 @@ class Study:
     images: list = field(default_factory=list)          # (H, W, 4) float32 per row
     reference_images: list = field(default_factory=list)  # (H, W, 4) float64 per row
     references: list = field(default_factory=list)      # info dict per distinct reference
+    warnings: list = field(default_factory=list)        # one line each, without "warning: "
     started: float = 0.0
     seconds: float = 0.0
 
@@ -387,10 +401,55 @@ def load_combinations(scene_path, varies, overrides=()):
     return scenes
 
 
+def rendered_settings(scene):
+    """What the render of `scene` depends on, as comparable text: its effective settings
+    with each object's shading resolved (so [render].shading drops out where every object
+    sets its own) and only the materials some object uses."""
+    from .scene import effective_settings
+    settings = effective_settings(scene)
+    used = {obj.material for obj in scene.objects}
+    settings["materials"] = {k: v for k, v in settings["materials"].items() if k in used}
+    del settings["render"]["shading"]
+    for obj, entry in zip(scene.objects, settings["objects"]):
+        entry["shading"] = scene.shading_of(obj)
+    return json.dumps(settings, sort_keys=True, default=str)
+
+
+def unchanged_key_warnings(varies, scenes):
+    """A warning for each varied key (of two values or more) whose values, whatever the
+    other keys are set to, all give the same rendered settings."""
+    settings = [rendered_settings(scene) for _, scene in scenes]
+    warnings = []
+    for i, (key, values) in enumerate(varies):
+        if len(set(values)) < 2:
+            continue
+        groups = {}
+        for (combo, _), text in zip(scenes, settings):
+            others = tuple(v for j, (_, v) in enumerate(combo) if j != i)
+            groups.setdefault(others, set()).add(text)
+        if all(len(texts) == 1 for texts in groups.values()):
+            warnings.append(f"--vary {key}: no value changes what is rendered"
+                            f"{_why_unchanged(key, scenes[0][1])}; its rows measure the same "
+                            "scene")
+    return warnings
+
+
+def _why_unchanged(key, scene):
+    """The likely reason a varied key changes nothing, as ' (...)', or ''."""
+    if key == "render.shading" and scene.objects and all(o.shading for o in scene.objects):
+        return " (every object sets its own shading)"
+    if key.startswith("materials."):
+        name = key.split(".")[1]
+        if name not in {obj.material for obj in scene.objects}:
+            return f" (no object uses materials.{name})"
+    return ""
+
+
 def run_study(scene_path, varies, reference="auto", repeat=3, overrides=(),
-              reference_samples=None, progress=None):
+              reference_samples=None, progress=None, warn=None):
     """Render, time and measure every combination. `varies` is [(key, [value texts])];
-    `progress(message)` is told what happens. Returns a Study."""
+    `progress(message)` is told what happens, `warn(message)` each warning (before anything
+    renders; they are kept in Study.warnings too). Returns a Study."""
     say = progress or (lambda message: None)
     started = time.perf_counter()
     scenes = load_combinations(scene_path, varies, overrides)
@@ -401,7 +460,9 @@ def run_study(scene_path, varies, reference="auto", repeat=3, overrides=(),
                                                    reference_samples),
                     largest=largest_params(only))
     study = Study(scene_path=str(scene_path), varies=varies, reference=ref, repeat=repeat,
-                  started=time.time())
+                  started=time.time(), warnings=unchanged_key_warnings(varies, scenes))
+    for warning in study.warnings:
+        (warn or say)(warning)
     seen = set()
     for i, (combo, scene) in enumerate(scenes):
         ref_image, has_alpha, info = ref.image_for(scene, say)
@@ -463,22 +524,61 @@ def to_json(study):
                     "silhouette_pixels": "pixels with alpha > 0 in exactly one image",
                     "coverage_error": "sum of |alpha - alpha_ref| (pixels)"},
         "seconds": "median of repeat warm runs of pipeline.render; warmup_seconds = first "
-                   "run - median; frame_seconds = the same without building the meshes",
+                   "run - fastest warm run, at least 0; frame_seconds = the median without "
+                   "building the meshes",
+        "warnings": study.warnings,
         "machine": _machine(),
         "study_seconds": study.seconds,
         "rows": rows,
     }
 
 
+@contextmanager
+def _atomic(path):
+    """Yield a temporary name beside `path` (same extension) and rename it to `path` once
+    the block is done; on any failure, or Ctrl-C, remove it and leave `path` as it was. An
+    OSError is an OutputError naming `path`."""
+    folder, name = os.path.split(path)
+    temp = None
+    try:
+        fd, temp = tempfile.mkstemp(dir=folder or ".", prefix=f".{name}.tmp-",
+                                    suffix=os.path.splitext(name)[1])
+        os.close(fd)
+        yield temp
+        os.replace(temp, path)
+    except BaseException as e:
+        if temp is not None and os.path.exists(temp):
+            os.remove(temp)
+        if isinstance(e, OSError):
+            raise OutputError(path, e.strerror or str(e)) from e
+        raise
+
+
+def check_output_folder(folder):
+    """Raise OutputError unless `folder` is a folder files can be written in, or one that can
+    be created. Run before the study renders. The check makes (and removes) a temporary
+    folder in the nearest existing one, so it refuses wherever writing would, permission
+    bits or not (root in /proc, a read-only mount)."""
+    parent = os.path.abspath(folder)
+    while not os.path.exists(parent):
+        parent = os.path.dirname(parent)
+    if not os.path.isdir(parent):
+        raise OutputError(folder, f"{parent} is a file, not a folder")
+    try:
+        os.rmdir(tempfile.mkdtemp(dir=parent, prefix=".shadeline-check-"))
+    except OSError as e:
+        raise OutputError(folder, f"cannot write in {parent}: {e.strerror or e}") from e
+
+
 def write_json(study, path):
-    with open(path, "w") as f:
+    with _atomic(path) as temp, open(temp, "w") as f:
         json.dump(to_json(study), f, indent=2, allow_nan=False, default=str)
         f.write("\n")
 
 
 def write_csv(study, path):
     keys = [k for k, _ in study.varies]
-    with open(path, "w", newline="") as f:
+    with _atomic(path) as temp, open(temp, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(keys + list(CSV_TIMING) + list(metrics.METRICS))
         for row in study.rows:
@@ -557,9 +657,62 @@ def _pyplot():
     return plt
 
 
+#: where a point's label may go, in points from the point, tried in order: beside it, then
+#: further off with a leader line
+LABEL_OFFSETS = ([(4, 3), (4, -3), (-4, 3), (-4, -3)]
+                 + [(dx, dy) for r in (11, 20, 30, 42) for dx, dy in
+                    ((6, r), (6, -r), (-6, r), (-6, -r))])
+LABEL_FONT_SIZE = 6.5
+MARKER_HALF_POINTS = 4.0        # half the side of the box a marker keeps clear of labels
+
+
+def _overlap_area(a, b):
+    """The area two display boxes share (0 when they only touch)."""
+    return (max(0.0, min(a.x1, b.x1) - max(a.x0, b.x0))
+            * max(0.0, min(a.y1, b.y1) - max(a.y0, b.y0)))
+
+
+def _place_labels(fig, ax, points, labels):
+    """Label each point (data coordinates) where the label overlaps no other label, marker
+    or the legend and stays inside the axes: the first free place of LABEL_OFFSETS, else the
+    one that overlaps least. Run once the layout is final."""
+    from matplotlib.transforms import Bbox
+    renderer = fig.canvas.get_renderer()
+    area = ax.get_window_extent(renderer)
+    half = MARKER_HALF_POINTS * fig.dpi / 72.0
+    taken = [Bbox.from_extents(x - half, y - half, x + half, y + half)
+             for x, y in ax.transData.transform(points)]
+    if ax.get_legend() is not None:
+        taken.append(ax.get_legend().get_window_extent(renderer))
+    for point, text in zip(points, labels):
+        best = None
+        for dx, dy in LABEL_OFFSETS:
+            far = abs(dy) > 3
+            label = ax.annotate(
+                text, point, xytext=(dx, dy), textcoords="offset points",
+                ha="left" if dx > 0 else "right", va="bottom" if dy > 0 else "top",
+                fontsize=LABEL_FONT_SIZE, color="#333333",
+                arrowprops=dict(arrowstyle="-", lw=0.5, color="#999999", shrinkA=0,
+                                shrinkB=3) if far else None)
+            box = label.get_window_extent(renderer)
+            inside = _overlap_area(box, area)
+            clash = (sum(_overlap_area(box, t) for t in taken)
+                     + (box.width * box.height - inside))
+            if best is None or clash < best[0]:
+                if best is not None:
+                    best[1].remove()
+                best = (clash, label, box)
+            else:
+                label.remove()
+            if clash == 0:
+                break
+        taken.append(best[2])
+
+
 def plot_pareto(study, path, metric="rmse", timing="total"):
-    """Time against error, log-log, every combination labelled, the Pareto front marked.
-    `timing` "total" plots the whole render, "frame" the render without mesh building."""
+    """Time against error, log-log, every combination labelled (no label over another),
+    the Pareto front marked. `timing` "total" plots the whole render, "frame" the render
+    without mesh building."""
     plt = _pyplot()
     column = TIME_COLUMNS[timing]
     pts = [(r[column], r[metric]) for r in study.rows]
@@ -575,20 +728,26 @@ def plot_pareto(study, path, metric="rmse", timing="total"):
         ax.scatter([pts[i][0] * 1e3 for i in front], [pts[i][1] for i in front], s=46,
                    facecolors="none", edgecolors="#d62728", lw=1.5, zorder=3,
                    label="Pareto front")
-    for i in ok:
-        ax.annotate(study.rows[i]["label"], (pts[i][0] * 1e3, pts[i][1]), fontsize=6.5,
-                    xytext=(3, 3), textcoords="offset points", color="#333333")
     ax.set_xscale("log")
     ax.set_yscale("log")
+    ax.margins(0.12)                       # room for the labels of the outermost points
     ax.set_xlabel("render time, ms (median of warm runs)" if timing == "total" else
                   "frame time, ms (median of warm runs, mesh building excluded)")
     ax.set_ylabel(metric.replace("_", " "))
     ax.set_title(f"{os.path.basename(study.scene_path)}: {metric} against time "
                  f"(reference: {study.reference.kind})", fontsize=9)
     ax.grid(True, which="both", alpha=0.25)
-    ax.legend(fontsize=8)
+    # Fix the layout, then the legend where it hides fewest points, then the labels.
     fig.tight_layout()
-    fig.savefig(path)
+    legend = ax.legend(fontsize=8, loc="best")
+    fig.canvas.draw()
+    corner = ax.transAxes.inverted().transform(legend.get_window_extent().p0)
+    legend.remove()
+    ax.legend(fontsize=8, loc=tuple(corner))
+    _place_labels(fig, ax, [(pts[i][0] * 1e3, pts[i][1]) for i in ok],
+                  [study.rows[i]["label"] for i in ok])
+    with _atomic(path) as temp:
+        fig.savefig(temp)
     plt.close(fig)
 
 
@@ -612,8 +771,9 @@ def plot_sheet(study, path, pairs_per_row=3):
     rows = math.ceil(cells / cols)
     h, w = study.images[0].shape[:2]
     panel = 2.2
-    fig, axes = plt.subplots(rows, 2 * cols, figsize=(2 * cols * panel + 1.0,
-                                                      rows * (panel * h / w + 0.3)),
+    # The colour bar goes under the panels, across them, so that its label always fits.
+    fig, axes = plt.subplots(rows, 2 * cols, figsize=(2 * cols * panel + 0.4,
+                                                      rows * (panel * h / w + 0.3) + 0.8),
                              dpi=100, squeeze=False, layout="constrained")
     for ax in axes.ravel():
         ax.axis("off")
@@ -629,9 +789,13 @@ def plot_sheet(study, path, pairs_per_row=3):
                                           interpolation="nearest")
         axes[r, 2 * c + 1].set_title(f"rmse {study.rows[i]['rmse']:.2e}", fontsize=7)
     if image is not None:
-        fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.6, pad=0.01,
-                     label="|error| (linear, max channel), clipped", extend="max")
-    fig.savefig(path)
+        bar = fig.colorbar(image, ax=axes.ravel().tolist(), location="bottom", shrink=0.5,
+                           aspect=40, pad=0.02, extend="max")
+        bar.set_label("|error| (linear, max channel; clipped at the 99th percentile)",
+                      fontsize=8)
+        bar.ax.tick_params(labelsize=7)
+    with _atomic(path) as temp:
+        fig.savefig(temp)
     plt.close(fig)
 
 
@@ -649,20 +813,24 @@ def write_images(study, folder):
 
 
 def write_all(study, folder, metric="rmse", plots=True, images=False, timing="total"):
-    """study.csv, study.json, pareto.png and sheet.png (and images/ when asked) in `folder`;
-    returns the paths written."""
-    os.makedirs(folder, exist_ok=True)
-    paths = [os.path.join(folder, "study.csv"), os.path.join(folder, "study.json")]
-    write_csv(study, paths[0])
-    write_json(study, paths[1])
-    if plots:
-        paths.append(os.path.join(folder, "pareto.png"))
-        plot_pareto(study, paths[-1], metric, timing)
-        paths.append(os.path.join(folder, "sheet.png"))
-        plot_sheet(study, paths[-1])
-    if images:
-        write_images(study, os.path.join(folder, "images"))
-        paths.append(os.path.join(folder, "images"))
+    """study.csv, study.json, pareto.png and sheet.png (and images/ when asked) in `folder`,
+    each written whole or not at all; returns the paths written. A folder or file that
+    cannot be written is an OutputError naming it."""
+    try:
+        os.makedirs(folder, exist_ok=True)
+        paths = [os.path.join(folder, "study.csv"), os.path.join(folder, "study.json")]
+        write_csv(study, paths[0])
+        write_json(study, paths[1])
+        if plots:
+            paths.append(os.path.join(folder, "pareto.png"))
+            plot_pareto(study, paths[-1], metric, timing)
+            paths.append(os.path.join(folder, "sheet.png"))
+            plot_sheet(study, paths[-1])
+        if images:
+            write_images(study, os.path.join(folder, "images"))
+            paths.append(os.path.join(folder, "images"))
+    except OSError as e:
+        raise OutputError(e.filename or folder, e.strerror or str(e)) from e
     return paths
 
 

@@ -232,3 +232,150 @@ def test_analytic_reference_refused_for_a_cube(tmp_path):
     assert ok.exit_code == 0, ok.output            # auto: converged
     assert json.loads((tmp_path / "y" / "study.json").read_text())["reference"]["kind"] == \
         "converged"
+
+
+# ---- what the study warns about, the warm-up, the plots ---------------------------------------
+
+MODES = SCENE.replace('material = "m"\n', 'material = "m"\nshading = "flat"\n') + """
+[[objects]]
+primitive = "icosphere"
+subdivisions = 1
+translate = [1.5, 0.0, 0.0]
+material = "m"
+shading = "phong"
+[materials.unused]
+shininess = 10.0
+"""
+
+
+def test_a_varied_key_that_changes_no_scene_is_warned_about(tmp_path):
+    p = tmp_path / "modes.toml"
+    p.write_text(MODES)
+    # Every object sets its own shading: render.shading changes nothing rendered.
+    varies = lib.parse_varies(["render.shading=flat,gouraud,phong",
+                               "objects[0].subdivisions=1,2"])
+    scenes = lib.load_combinations(p, varies)
+    assert lib.unchanged_key_warnings(varies, scenes) == [
+        "--vary render.shading: no value changes what is rendered (every object sets its own "
+        "shading); its rows measure the same scene"]
+    # Two spellings of one value are one scene; an unused material changes nothing.
+    varies = lib.parse_varies(["render.exposure=2,2.0", "materials.unused.shininess=5,50",
+                               "materials.m.shininess=5,50"])
+    warned = lib.unchanged_key_warnings(varies, lib.load_combinations(p, varies))
+    assert len(warned) == 2
+    assert warned[0].startswith("--vary render.exposure: no value changes")
+    assert "(no object uses materials.unused)" in warned[1]
+    # Where an object follows [render].shading, the key matters.
+    varies = lib.parse_varies(["render.shading=flat,phong"])
+    plain = tmp_path / "plain.toml"
+    plain.write_text(SCENE)
+    scenes = lib.load_combinations(plain, varies)
+    assert lib.unchanged_key_warnings(varies, scenes) == []
+
+
+def test_study_prints_the_warning_and_keeps_it_in_the_json(tmp_path):
+    p = tmp_path / "modes.toml"
+    p.write_text(MODES)
+    r = invoke("study", p, "--vary", "render.shading=flat,phong", "--repeat", "1",
+               "--no-plots", "-q", "-o", tmp_path / "s")
+    assert r.exit_code == 0, r.output
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("warning: --vary render.shading:"), r.stderr
+    data = json.loads((tmp_path / "s" / "study.json").read_text())
+    assert data["warnings"] == [lines[0][len("warning: "):]]
+
+
+class _Clock:
+    """A fake clock that returns the scripted durations, one per render, in order."""
+
+    def __init__(self, durations):
+        self.now, self.durations = 0.0, list(durations)
+
+    def __call__(self):
+        return self.now
+
+    def render(self, scene):
+        from types import SimpleNamespace
+        self.now += self.durations.pop(0)
+        return SimpleNamespace(stats={"seconds": {"load": 0.001}, "triangles": 1,
+                                      "pixels_shaded": 1})
+
+
+@pytest.mark.parametrize("durations, warmup", [
+    ((0.5, 0.1, 0.12, 0.11), 0.4),        # a slow first run: what it took beyond the fastest
+    ((0.1, 0.1, 0.3, 0.2), 0.0),          # a first run faster than the median is no warm-up
+    ((0.09, 0.1, 0.3, 0.2), 0.0),         # nor one faster than every warm run
+])
+def test_warmup_is_the_first_run_beyond_the_fastest_warm_run_never_negative(durations,
+                                                                           warmup):
+    clock = _Clock(durations)
+    timing, _ = lib.time_render(None, 3, render=clock.render, clock=clock)
+    assert timing["warmup_seconds"] == pytest.approx(warmup, abs=1e-12)
+    assert timing["warmup_seconds"] >= 0
+    assert timing["seconds"] == pytest.approx(sorted(durations[1:])[1])
+    assert timing["first_seconds"] == pytest.approx(durations[0])
+
+
+def _fake_study(points, shape=(24, 80)):
+    """A Study of rows at (seconds, rmse) `points`, with images of `shape`."""
+    rows, images = [], []
+    for i, (t, e) in enumerate(points):
+        rows.append({"label": f"gouraud, subdivisions={i}", "seconds": t, "frame_seconds": t,
+                     "rmse": e})
+        images.append(np.full(shape + (4,), 0.1 * (i % 5), dtype=np.float32))
+    study = lib.Study(scene_path="modes.toml", varies=[("render.shading", ["flat"])],
+                      reference=lib.Reference(kind="analytic"), repeat=1, rows=rows,
+                      images=images, reference_images=[np.zeros(shape + (4,))] * len(rows))
+    return study
+
+
+@pytest.fixture
+def saved_figures(monkeypatch):
+    """Every matplotlib figure saved while the test runs."""
+    from matplotlib.figure import Figure
+    figures, save = [], Figure.savefig
+
+    def savefig(self, *args, **kwargs):
+        out = save(self, *args, **kwargs)
+        figures.append((self, self.canvas.get_renderer()))    # before pyplot closes it
+        return out
+
+    monkeypatch.setattr(Figure, "savefig", savefig)
+    return figures
+
+
+def _inside(box, outer):
+    return (box.x0 >= outer.x0 - 0.5 and box.y0 >= outer.y0 - 0.5
+            and box.x1 <= outer.x1 + 0.5 and box.y1 <= outer.y1 + 0.5)
+
+
+# The timings and errors of a real 12-row study (shading x subdivisions 1-4, tiny.toml),
+# where four labels overlapped, plus three rows at one point (a key that changes nothing).
+CLUSTERED = [(9.0e-3, 5.4e-2), (11.9e-3, 2.46e-2), (16.0e-3, 1.36e-2), (23.9e-3, 6.7e-3),
+             (9.2e-3, 4.6e-2), (10.7e-3, 2.44e-2), (11.9e-3, 9.5e-3), (23.8e-3, 4.2e-3),
+             (9.0e-3, 3.9e-2), (11.9e-3, 1.6e-2), (20.2e-3, 6.7e-3), (31.2e-3, 3.3e-3),
+             (15.0e-3, 2.0e-2), (15.1e-3, 2.0e-2), (15.2e-3, 2.0e-2)]
+
+
+def test_pareto_labels_do_not_overlap_each_other_or_the_legend(tmp_path, saved_figures):
+    lib.plot_pareto(_fake_study(CLUSTERED), tmp_path / "p.png")
+    ((fig, renderer),) = saved_figures
+    (ax,) = fig.axes
+    boxes = [t.get_window_extent(renderer) for t in ax.texts]
+    assert len(boxes) == len(CLUSTERED)
+    boxes.append(ax.get_legend().get_window_extent(renderer))
+    for i, a in enumerate(boxes):
+        assert _inside(a, fig.bbox), i
+        for j, b in enumerate(boxes[:i]):
+            assert not a.overlaps(b), (i, j)
+
+
+@pytest.mark.parametrize("rows, shape", [(3, (32, 90)), (12, (24, 32)), (1, (60, 40))])
+def test_sheet_labels_and_titles_lie_inside_the_figure(tmp_path, saved_figures, rows, shape):
+    lib.plot_sheet(_fake_study(CLUSTERED[:rows], shape), tmp_path / "s.png")
+    ((fig, renderer),) = saved_figures
+    texts = [t for ax in fig.axes for t in (ax.xaxis.label, ax.yaxis.label, ax.title)
+             if t.get_text()]
+    assert any("error" in t.get_text() for t in texts)           # the colour bar's label
+    for t in texts:
+        assert _inside(t.get_window_extent(renderer), fig.bbox), t.get_text()
