@@ -2,9 +2,11 @@
 
 Library errors (`ShadelineError`) become one `error:` line and their exit code (2 for bad
 input, 1 for a failure that is not the input's fault); usage errors exit 2; anything else is
-an internal error, exit 1. `--debug` shows the traceback.
+an internal error, exit 1; Ctrl-C exits 130 without a word. `--debug` (before or after
+the command name) adds the traceback and changes nothing else.
 """
 import sys
+import traceback
 
 import click
 
@@ -28,10 +30,31 @@ class Group(click.Group):
     the console script, `python -m cli` and click's CliRunner all behave alike."""
 
     def main(self, args=None, prog_name=None, standalone_mode=True, **extra):
-        args = sys.argv[1:] if args is None else list(args)
-        sys.exit(_run(lambda: super(Group, self).main(args, prog_name or "shadeline",
-                                                      standalone_mode=False, **extra),
-                      debug="--debug" in args))
+        args, debug = debug_flag(sys.argv[1:] if args is None else list(args))
+        prog_name = "shadeline"              # the console script, `python -m cli` and tests alike
+        if not args:
+            sys.exit(_usage_help(self, prog_name))
+        if debug:
+            args = ["--debug"] + args
+        sys.exit(_run(lambda: super(Group, self).main(args, prog_name, standalone_mode=False,
+                                                      **extra),
+                      debug=debug))
+
+
+def debug_flag(args):
+    """(args without any `--debug` before a `--`, whether there was one): `--debug` is
+    accepted before or after the command name."""
+    end = args.index("--") if "--" in args else len(args)
+    kept = [a for a in args[:end] if a != "--debug"] + args[end:]
+    return kept, len(kept) < len(args)
+
+
+def _usage_help(group, prog_name):
+    """Bare `shadeline`: the help on stderr and exit 2 (a usage error: no command), whatever
+    click's version does."""
+    with group.make_context(prog_name, [], resilient_parsing=True) as ctx:
+        click.echo(ctx.get_help(), err=True)
+    return 2
 
 
 def one_line(message):
@@ -40,39 +63,39 @@ def one_line(message):
 
 
 def _run(call, debug):
-    """Call `call`; return the exit status, printing one `error:` line for any failure."""
+    """Call `call`; return the exit status, printing one `error:` line for any failure (after
+    its traceback with `debug`: the status is the same either way)."""
+    def fail(message, status):
+        if debug:
+            traceback.print_exc()
+        if message is not None:
+            click.echo(f"error: {one_line(message)}", err=True)
+        return status
+
     try:
         status = call()           # with standalone_mode=False click returns Exit's code
     except click.exceptions.Exit as e:
         return e.exit_code
-    except click.exceptions.Abort:
-        click.echo("error: aborted", err=True)
-        return 1
-    except click.ClickException as e:
-        if debug:
-            raise
-        click.echo(f"error: {one_line(e.format_message())}", err=True)
-        return 2
-    except ShadelineError as e:
-        if debug:
-            raise
-        click.echo(f"error: {one_line(str(e))}", err=True)
-        return e.exit_code
+    except click.exceptions.Abort as e:
+        # click turns Ctrl-C into Abort: exit 130 without a word (the shell shows ^C).
+        if isinstance(e.__cause__, KeyboardInterrupt):
+            return fail(None, 130)
+        return fail("aborted", 1)
     except KeyboardInterrupt:
-        click.echo("error: interrupted", err=True)
-        return 130
+        return fail(None, 130)
+    except click.ClickException as e:
+        return fail(e.format_message(), 2)
+    except ShadelineError as e:
+        return fail(str(e), e.exit_code)
     except Exception as e:  # a bug: say so in one line, exit 1
-        if debug:
-            raise
-        click.echo(f"error: internal error: {type(e).__name__}: {one_line(str(e))} (run with "
-                   "--debug for a traceback)", err=True)
-        return 1
+        return fail(f"internal error: {type(e).__name__}: {e}"
+                    + ("" if debug else " (run with --debug for a traceback)"), 1)
     return status if isinstance(status, int) else 0
 
 
 @click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"]})
 @click.version_option(package_name="shadeline", prog_name="shadeline")
-@click.option("--debug", is_flag=True, help="Show a traceback for every error.")
+@click.option("--debug", is_flag=True, help="Show a traceback for every error (also accepted after the command name).")
 @click.pass_context
 def cli(ctx, debug):
     """shadeline: render scene files with the classic illumination and shading model."""

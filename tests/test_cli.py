@@ -202,7 +202,7 @@ def test_validate_checks_meshes(tmp_path):
 
 def test_debug_shows_a_traceback(scene, tmp_path):
     r = CliRunner().invoke(cli, ["--debug", "render", str(scene), "--set", "render.width=0"])
-    assert r.exception is not None and not isinstance(r.exception, SystemExit)
+    assert r.exit_code == 2 and "Traceback" in r.stderr     # exit status as without --debug
 
 
 def test_python_dash_m_cli(scene, tmp_path):
