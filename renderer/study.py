@@ -538,16 +538,13 @@ def _atomic(path):
     """Yield a temporary name beside `path` (same extension) and rename it to `path` once
     the block is done; on any failure, or Ctrl-C, remove it and leave `path` as it was. An
     OSError is an OutputError naming `path`."""
-    folder, name = os.path.split(path)
-    temp = None
+    from .output import _temp_name
+    temp = _temp_name(path)
     try:
-        fd, temp = tempfile.mkstemp(dir=folder or ".", prefix=f".{name}.tmp-",
-                                    suffix=os.path.splitext(name)[1])
-        os.close(fd)
         yield temp
         os.replace(temp, path)
     except BaseException as e:
-        if temp is not None and os.path.exists(temp):
+        if os.path.exists(temp):
             os.remove(temp)
         if isinstance(e, OSError):
             raise OutputError(path, e.strerror or str(e)) from e

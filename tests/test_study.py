@@ -283,6 +283,13 @@ def test_study_prints_the_warning_and_keeps_it_in_the_json(tmp_path):
     assert len(lines) == 1 and lines[0].startswith("warning: --vary render.shading:"), r.stderr
     data = json.loads((tmp_path / "s" / "study.json").read_text())
     assert data["warnings"] == [lines[0][len("warning: "):]]
+    # Written through a temporary and renamed, with the permissions the umask gives.
+    import os
+    umask = os.umask(0)
+    os.umask(umask)
+    for name in ("study.json", "study.csv"):
+        assert (tmp_path / "s" / name).stat().st_mode & 0o777 == 0o666 & ~umask
+    assert sorted(os.listdir(tmp_path / "s")) == ["study.csv", "study.json"]
 
 
 class _Clock:
