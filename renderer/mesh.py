@@ -8,6 +8,7 @@
 
 Everything is vectorized numpy; a 1.3M-triangle mesh takes a few seconds, not minutes.
 """
+import io
 from pathlib import Path
 
 import numpy as np
@@ -21,6 +22,8 @@ FALLBACK_NORMAL = (0.0, 0.0, 1.0)
 #: a face is "zero-area" when its cross product, edges scaled to a largest component of 1, is
 #: at most this long: exactly degenerate, or collinear up to rounding
 _DEGENERATE = 1e-12
+#: formats whose text trimesh decodes as UTF-8 (all of an OBJ or OFF, an ASCII STL, a PLY's header)
+_TEXT_FORMATS = ("obj", "off", "stl", "ply")
 #: slack on the crease test so coplanar faces share a normal despite rounding
 _CREASE_SLACK = 1e-12
 
@@ -65,13 +68,48 @@ def _trimesh_scene(path, key_path):
     """trimesh's Scene of the file, vertex order kept; any failure of its loaders is a MeshError."""
     import trimesh  # heavy: only when a scene has mesh files
     try:
-        return trimesh.load_scene(str(path), process=False)
+        recoded = _utf8_text(path)
+        if recoded is None:
+            return trimesh.load_scene(str(path), process=False)
+        return trimesh.load_scene(io.BytesIO(recoded), file_type=path.suffix.lstrip(".").lower(),
+                                  resolver=trimesh.resolvers.FilePathResolver(str(path)),
+                                  process=False)
     except Exception as exc:  # trimesh raises anything on a broken file: report, no traceback
         kind = path.suffix.lstrip(".").upper() or "a mesh"
         detail = str(exc) or type(exc).__name__
         if isinstance(exc, ImportError):  # trimesh's last resort, decoding garbage as text
             detail = f"not valid {kind} data; decoding it as text failed: {detail}"
         raise MeshError(path, f"cannot be read as {kind} ({detail})", key_path) from None
+
+
+def _utf8_text(path):
+    """The file's bytes with its text re-encoded as UTF-8, or None when nothing needs it.
+
+    trimesh decodes the text of OBJ, OFF and ASCII STL files (and PLY headers) as UTF-8 and
+    otherwise guesses the encoding with charset_normalizer, which is not installed with it:
+    a Latin-1 comment would refuse the file. Text that is not UTF-8 is read as Latin-1 here
+    (every byte is a Latin-1 character), so trimesh sees UTF-8. Binary data is left as it is."""
+    kind = path.suffix.lstrip(".").lower()
+    if kind not in _TEXT_FORMATS:
+        return None
+    data = path.read_bytes()
+    # The text part: a PLY's header (its body may be binary); an STL's whole file unless binary.
+    if kind == "ply":
+        end = data.find(b"end_header")
+        if end < 0:
+            return None
+        end = data.find(b"\n", end)
+        text_end = len(data) if end < 0 else end + 1
+    elif kind == "stl" and len(data) >= 84 and (
+            84 + 50 * int.from_bytes(data[80:84], "little") == len(data)):
+        return None                          # binary STL: trimesh reads its header itself
+    else:
+        text_end = len(data)
+    try:
+        data[:text_end].decode("utf-8")
+        return None
+    except UnicodeDecodeError:
+        return data[:text_end].decode("latin-1").encode("utf-8") + data[text_end:]
 
 
 def _merged(scene, path, key_path):

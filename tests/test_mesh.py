@@ -52,6 +52,53 @@ def test_formats_load_with_their_counts(tmp_path, ext, vertices):
     np.testing.assert_allclose(positions[faces], sphere.vertices[sphere.faces], atol=1e-6)
 
 
+# Latin-1 text (a comment, a solid or header name) in files that are otherwise fine: read as
+# Latin-1 where it is not UTF-8, without trimesh's charset detection (not a dependency).
+LATIN1 = "caf\xe9 \xa9 ma\xf1ana".encode("latin-1")
+
+
+def test_latin1_comment_in_an_obj_is_read(tmp_path):
+    path = tmp_path / "cafe.obj"
+    path.write_bytes(b"# " + LATIN1 + b"\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    positions, faces, _ = load_mesh_file(path)
+    assert positions.tolist() == [[0, 0, 0], [1, 0, 0], [0, 1, 0]] and faces.tolist() == [[0, 1, 2]]
+
+
+def test_latin1_comment_in_an_off_is_read(tmp_path):
+    path = tmp_path / "cafe.off"
+    path.write_bytes(b"OFF\n# " + LATIN1 + b"\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+    positions, faces, _ = load_mesh_file(path)
+    assert len(positions) == 3 and faces.tolist() == [[0, 1, 2]]
+
+
+def test_latin1_in_a_binary_ply_header_is_read(tmp_path):
+    sphere = ico(1)
+    data = sphere.export(file_type="ply", encoding="binary")
+    first_line_end = data.index(b"\n") + 1
+    path = tmp_path / "cafe.ply"
+    path.write_bytes(data[:first_line_end] + b"comment " + LATIN1 + b"\n" + data[first_line_end:])
+    positions, faces, _ = load_mesh_file(path)
+    assert positions.shape == (42, 3) and faces.shape == (80, 3)
+    np.testing.assert_allclose(positions[faces], sphere.vertices[sphere.faces], atol=1e-6)
+
+
+@pytest.mark.parametrize("encoding", ["binary", "ascii"])
+def test_latin1_in_an_stl_name_is_read(tmp_path, encoding):
+    sphere = ico(1)
+    data = sphere.export(file_type="stl" if encoding == "binary" else "stl_ascii")
+    if isinstance(data, str):
+        data = data.encode("ascii")
+    if encoding == "binary":     # the 80-byte header
+        data = (LATIN1 + b" " * 80)[:80] + data[80:]
+    else:                        # solid NAME ... endsolid NAME
+        data = b"solid " + LATIN1 + data[data.index(b"\n"):]
+    path = tmp_path / "cafe.stl"
+    path.write_bytes(data)
+    positions, faces, _ = load_mesh_file(path)
+    assert faces.shape == (80, 3)
+    np.testing.assert_allclose(positions[faces], sphere.vertices[sphere.faces], atol=1e-6)
+
+
 def test_obj_vertex_order_is_kept(tmp_path):
     path = tmp_path / "quad.obj"
     path.write_text("v 1 1 0\nv 0 0 0\nv 1 0 0\nv 0 1 0\nf 2 3 1 4\n")
