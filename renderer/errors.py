@@ -24,14 +24,25 @@ class SceneError(ShadelineError):
 
 
 class MeshError(ShadelineError):
-    """A mesh file that is missing, unreadable, empty or holds non-finite coordinates."""
+    """A mesh file that is missing, unreadable, empty or holds non-finite coordinates.
 
-    def __init__(self, file, message, key_path=None):
+    Within a scene (`in_scene`) the message names the scene file, the key path and the mesh:
+    `scene.toml: objects[0].mesh: bunny.obj: file not found`."""
+
+    def __init__(self, file, message, key_path=None, scene=None):
         self.file = str(file)
         self.key_path = key_path
         self.message = message
-        where = f"{self.file} ({key_path})" if key_path else self.file
+        self.scene = None if scene is None else str(scene)
+        if self.scene is not None:
+            where = ": ".join(w for w in (self.scene, key_path, self.file) if w)
+        else:
+            where = f"{self.file} ({key_path})" if key_path else self.file
         super().__init__(f"{where}: {message}")
+
+    def in_scene(self, scene):
+        """The same error, its message naming the scene file `scene` first."""
+        return MeshError(self.file, self.message, self.key_path, scene)
 
 
 class OutputError(ShadelineError):

@@ -15,8 +15,6 @@ AOV_CHANNELS = {"depth": ("Z",), "normal": ("N.X", "N.Y", "N.Z"), "fragments": (
 
 # OpenImageIO format names (not extensions) with a 16-bit integer form we offer.
 SIXTEEN_BIT_FORMATS = ("png", "tiff")
-# Formats that write linear floats; --bits does not apply to them.
-FLOAT_FORMATS = ("openexr", "hdr")
 # Writers OpenImageIO lists that produce no image file.
 NOT_FILES = ("null", "term")
 COMMON_EXTENSIONS = ("exr", "png", "tif", "hdr", "jpg")
@@ -66,10 +64,15 @@ def check_output_path(path, bits=8, half=False):
     # Check the depth, the format and the depth the format can hold.
     if bits not in (8, 16):
         raise OutputError(path, f"--bits must be 8 or 16, not {bits}")
+    # A depth option the format has no use for is refused, never ignored.
     fmt = _format_name(path)
-    if bits == 16 and fmt not in SIXTEEN_BIT_FORMATS + FLOAT_FORMATS:
-        raise OutputError(path, f"format '{os.path.splitext(path)[1]}' has no 16-bit form "
-                                "(--bits 16 is for png and tif)")
+    ext = os.path.splitext(path)[1]
+    if bits == 16 and fmt not in SIXTEEN_BIT_FORMATS:
+        hint = " (--half gives 16-bit half floats in an EXR)" if fmt == "openexr" else ""
+        raise OutputError(path, f"format '{ext}' has no 16-bit integer form: --bits 16 is for "
+                                f"png and tif{hint}")
+    if half and fmt != "openexr":
+        raise OutputError(path, f"format '{ext}' has no half floats: --half is for exr")
     # Check the place: not a directory, in an existing, writable folder.
     if os.path.isdir(path):
         raise OutputError(path, "is a directory")
@@ -108,14 +111,20 @@ def _write_one(final, temp, pixels, channels, formats, metadata, attributes=()):
     for key, value in (metadata or {}).items():
         # Only EXR keeps typed values; elsewhere strings are what survive (PNG text chunks).
         spec.attribute(key, value if exr or isinstance(value, str) else str(value))
-    # Write and close, turning any OpenImageIO failure into an OutputError.
+    # Write and close, turning any OpenImageIO failure into an OutputError about `final`.
     if not out.open(temp, spec):
-        raise OutputError(final, out.geterror() or oiio.geterror())
+        raise OutputError(final, _about(final, temp, out.geterror() or oiio.geterror()))
     ok = out.write_image(np.ascontiguousarray(pixels))
     message = out.geterror()
     ok = out.close() and ok
     if not ok:
-        raise OutputError(final, message or out.geterror() or oiio.geterror() or "write failed")
+        raise OutputError(final, _about(final, temp, message or out.geterror()
+                                        or oiio.geterror() or "write failed"))
+
+
+def _about(final, temp, message):
+    """A writer's message with the temporary file's name replaced by the target's."""
+    return (message or "cannot be written").replace(temp, final)
 
 
 def _check_array(name, array, hw, channels):
@@ -190,9 +199,10 @@ def write_image(path, rgba, *, bits=8, half=False, aovs=None, metadata=None):
         for temp in temps:
             try:
                 os.remove(temp)
-            except FileNotFoundError:
+            except OSError:          # never created (or already gone): nothing to remove
                 pass
         if isinstance(exc, OSError):
-            raise OutputError(path, exc.strerror or str(exc)) from exc
+            final = next((f for (f, *_), t in zip(plan, temps) if exc.filename in (t, f)), path)
+            raise OutputError(final, exc.strerror or str(exc).replace(exc.filename or "", final)) from exc
         raise
     return [final for final, *_ in plan]

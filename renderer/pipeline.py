@@ -77,9 +77,14 @@ def exposure_gain(exposure):
 
 
 def load_meshes(scene):
-    """Object-space render meshes (positions, faces, unit normals), one per object."""
+    """Object-space render meshes (positions, faces, unit normals), one per object; a
+    MeshError names the scene file, the object's key path and the mesh."""
+    from .errors import MeshError
     from .mesh import object_mesh
-    return [object_mesh(obj) for obj in scene.objects]
+    try:
+        return [object_mesh(obj) for obj in scene.objects]
+    except MeshError as e:
+        raise e.in_scene(scene.path) from None
 
 
 def render(scene, *, aovs=(), meshes=None, progress=None, effects=None):

@@ -217,6 +217,13 @@ CASES = [
     case("output is a folder", "folder.png", "directory", files={"folder.png/": None},
          target="folder.png"),
     case("--bits 16 for a JPEG", "out.jpg", "16-bit", args=["--bits", "16"], target="out.jpg"),
+    # --- depth options the format cannot take: refused like --bits 16 for a JPEG
+    case("--bits 16 for an EXR", "out.exr", "--bits 16", "--half", args=["--bits", "16"],
+         target="out.exr"),
+    case("--bits 16 for an HDR", "out.hdr", "--bits 16", args=["--bits", "16"], target="out.hdr"),
+    case("--half for a PNG", "out.png", "--half", "exr", args=["--half"], target="out.png"),
+    case("--half for a TIFF", "out.tif", "--half", "exr", args=["--half"], target="out.tif"),
+    case("--half for a JPEG", "out.jpg", "--half", "exr", args=["--half"], target="out.jpg"),
 ]
 
 
@@ -301,6 +308,25 @@ def test_validate_reports_the_same_problems_without_rendering(tmp_path):
     lines = result.stderr.splitlines()
     assert len(lines) == 2 and all(line.startswith("error: ") for line in lines)
     assert "camera.fov" in lines[0] and "m.obj" in lines[1] and "objects[0].mesh" in lines[1]
+
+
+@pytest.mark.parametrize("files, words", [
+    ({"m.obj": ""}, "empty file"),
+    ({"m.obj": "v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"}, "non-finite"),
+    ({"m.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\n"}, "no triangle faces"),
+], ids=["empty", "nan", "no faces"])
+@pytest.mark.parametrize("command", ["render", "validate"])
+def test_a_mesh_error_names_the_scene_file_the_key_and_the_mesh(tmp_path, files, words, command):
+    # scene.toml: objects[0].mesh: .../m.obj: what is wrong, in that order.
+    (tmp_path / "scene.toml").write_text(scene())
+    for name, content in files.items():
+        (tmp_path / name).write_text(content)
+    args = ["-o", str(tmp_path / "out.png")] if command == "render" else []
+    result = CliRunner().invoke(cli, [command, str(tmp_path / "scene.toml"), *args])
+    assert_one_error_line(result, [words])
+    line = result.stderr.strip()
+    assert line.startswith(f"error: {tmp_path / 'scene.toml'}: objects[0].mesh: "
+                           f"{tmp_path / 'm.obj'}: "), line
 
 
 # ---------------------------------------------------------------------------------------

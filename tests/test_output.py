@@ -1,5 +1,6 @@
 """Tests of renderer.output: round trips through OpenImageIO, sRGB encoding, atomic writes, paths."""
 import os
+import re
 
 import numpy as np
 import pytest
@@ -245,8 +246,26 @@ def test_success_replaces_and_leaves_no_temps(tmp_path, rgba):
 
 def test_good_paths_pass(tmp_path):
     for name, bits in [("a.png", 8), ("a.png", 16), ("a.tif", 16), ("a.tiff", 16),
-                       ("a.exr", 16), ("a.hdr", 16), ("a.jpg", 8), ("A.PNG", 8)]:
+                       ("a.exr", 8), ("a.hdr", 8), ("a.jpg", 8), ("A.PNG", 8)]:
         check_output_path(tmp_path / name, bits)
+    check_output_path(tmp_path / "a.exr", half=True)
+
+
+@pytest.mark.parametrize("name, bits, half, words", [
+    ("a.exr", 16, False, "--bits 16 is for png and tif (--half"),
+    ("a.hdr", 16, False, "--bits 16 is for png and tif"),
+    ("a.jpg", 16, False, "--bits 16 is for png and tif"),
+    ("a.png", 8, True, "--half is for exr"),
+    ("a.tif", 16, True, "--half is for exr"),
+    ("a.hdr", 8, True, "--half is for exr"),
+])
+def test_a_depth_the_format_cannot_take_is_refused_not_ignored(tmp_path, name, bits, half, words):
+    # One rule for every pairing: --bits 16 needs png or tif, --half needs exr.
+    with pytest.raises(OutputError, match=re.escape(words)):
+        check_output_path(tmp_path / name, bits=bits, half=half)
+    with pytest.raises(OutputError, match=re.escape(words)):
+        write_image(tmp_path / name, np.zeros((2, 2, 4), np.float32), bits=bits, half=half)
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_missing_folder(tmp_path):
@@ -300,3 +319,20 @@ def test_message_names_path_and_folder(tmp_path):
     with pytest.raises(OutputError) as err:
         check_output_path(os.path.join("out_missing", "x.png"))
     assert str(err.value) == f"{os.path.join('out_missing', 'x.png')}: folder does not exist: out_missing"
+
+
+def test_a_target_that_cannot_be_written_is_named_not_its_temporary(tmp_path, monkeypatch):
+    # A name the folder takes but whose hidden temporary is too long for the file system.
+    longest = os.pathconf(tmp_path, "PC_NAME_MAX")
+    target = tmp_path / ("x" * (longest - 4) + ".png")
+    with pytest.raises(OutputError) as info:
+        write_image(target, np.zeros((2, 2, 4), np.float32))
+    assert info.value.path == str(target) and ".tmp-" not in str(info.value)
+    # A writer that fails to open its file: the message is about the target too.
+    monkeypatch.setattr(output, "_temp_name",
+                        lambda path: os.path.join(tmp_path, "gone", ".out.png.tmp-0.png"))
+    with pytest.raises(OutputError) as info:
+        write_image(tmp_path / "out.png", np.zeros((2, 2, 4), np.float32))
+    assert info.value.path == str(tmp_path / "out.png") and ".tmp-" not in str(info.value)
+    assert str(tmp_path / "out.png") in str(info.value)
+    assert list(tmp_path.iterdir()) == []
