@@ -1,4 +1,5 @@
 """`shadeline render SCENE`: load, render, write; every option of CLI.md."""
+import contextlib
 import json
 import os
 import sys
@@ -13,41 +14,63 @@ AOVS = click.Choice(["depth", "normal", "fragments"])
 
 class Progress:
     """A one-line progress display on stderr, shown only for renders longer than ~1 s, only
-    on a terminal, and never with -q."""
+    on a terminal, and never with -q. While Numba compiles kernels (a cold first run) the
+    line says so instead of the stage."""
 
     DELAY = 1.0
+    COMPILING = "compiling kernels (first run)…"
 
     def __init__(self, enabled):
         self.enabled = enabled and sys.stderr.isatty()
         self.stage = "starting"
         self.started = time.perf_counter()
         self.shown = False
+        self.compiling = 0               # kernels being compiled now (nested)
+        self._width = 0                  # the longest line shown
         self._done = threading.Event()
         self._thread = None
+        self._watch = contextlib.ExitStack()
 
     def __call__(self, stage):
         self.stage = stage
 
+    def line(self, elapsed):
+        """The text of the display `elapsed` seconds in."""
+        what = self.COMPILING if self.compiling else self.stage
+        return f"shadeline: {what:<10} {elapsed:6.1f} s"
+
     def __enter__(self):
         if self.enabled:
+            from renderer.jit import watching_compiles
+            self._watch.enter_context(watching_compiles(self._compile_started,
+                                                        self._compile_ended))
             self._thread = threading.Thread(target=self._run, daemon=True)
             self._thread.start()
         return self
+
+    def _compile_started(self):
+        self.compiling += 1
+
+    def _compile_ended(self):
+        self.compiling = max(self.compiling - 1, 0)
 
     def _run(self):
         while not self._done.wait(0.2):
             elapsed = time.perf_counter() - self.started
             if elapsed >= self.DELAY:
-                sys.stderr.write(f"\rshadeline: {self.stage:<10} {elapsed:6.1f} s")
+                text = self.line(elapsed)
+                sys.stderr.write("\r" + text.ljust(self._width))   # over a longer line
                 sys.stderr.flush()
+                self._width = max(self._width, len(text))
                 self.shown = True
 
     def __exit__(self, *exc):
         self._done.set()
         if self._thread is not None:
             self._thread.join()
+        self._watch.close()
         if self.shown:
-            sys.stderr.write("\r" + " " * 40 + "\r")
+            sys.stderr.write("\r" + " " * self._width + "\r")
             sys.stderr.flush()
         return False
 

@@ -6,6 +6,7 @@
 - error_model="numpy": 0/0 gives NaN inside a kernel instead of raising; kernels guard it.
 - nogil: kernels release the GIL, so the progress display keeps ticking.
 """
+import contextlib
 import os
 import pickle
 from pathlib import Path
@@ -28,6 +29,24 @@ inline_kernel = numba.njit(inline="always", **_FLAGS)
 parallel_kernel = numba.njit(parallel=True, **_FLAGS)
 
 prange = numba.prange
+
+
+@contextlib.contextmanager
+def watching_compiles(on_start, on_end):
+    """Within the block, call on_start() as Numba begins compiling a kernel and on_end() as
+    it finishes (nested for the kernels a kernel calls). A kernel loaded from the on-disk
+    cache, or already compiled in this process, calls neither: only a cold run compiles."""
+    from numba.core import event
+
+    class Listener(event.Listener):
+        def on_start(self, _event):
+            on_start()
+
+        def on_end(self, _event):
+            on_end()
+
+    with event.install_listener("numba:compile", Listener()):
+        yield
 
 
 def set_threads(n):
