@@ -106,7 +106,6 @@ def render(scene, output, bits, half, width, height, shading, samples, overrides
     """Render one SCENE file to an image."""
     import renderer
     from renderer import jit, pipeline
-    from renderer.output import check_output_path
     from renderer.scene import effective_settings
     from renderer.scene_file import override_shading
 
@@ -118,8 +117,8 @@ def render(scene, output, bits, half, width, height, shading, samples, overrides
     if shading:
         loaded = override_shading(loaded, shading)
     output = output or default_output(scene)
-    check_output_path(output, bits=int(bits), half=half)
     aovs = tuple(dict.fromkeys(aovs))
+    pipeline.preflight(loaded, aovs, output, bits=int(bits), half=half)
     if threads:
         jit.set_threads(threads)
     parse_seconds = time.perf_counter() - started

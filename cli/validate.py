@@ -1,29 +1,52 @@
-"""`shadeline validate SCENE...`: check scene files against the contract without rendering."""
+"""`shadeline validate SCENE...`: check scene files against the contract without rendering.
+
+Every check `render` makes before rendering is made here too (`pipeline.preflight`: the
+frame fits in memory, and with -o the image can be written), with the same options."""
 import click
 
 from renderer.errors import ShadelineError
+
+from .render import AOVS
 
 
 @click.command()
 @click.argument("scenes", nargs=-1, required=True, type=click.Path(dir_okay=False))
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
               help="Override a scene key by its dotted path before validating (repeatable).")
-def validate(scenes, overrides):
-    """Check SCENES (and the meshes they name); exit 0 when all are valid, else 2."""
+@click.option("--width", type=click.IntRange(min=1), help="Check with this [render] width.")
+@click.option("--height", type=click.IntRange(min=1), help="Check with this [render] height.")
+@click.option("--samples", type=click.IntRange(min=1), help="Check with these [render] samples.")
+@click.option("--aov", "aovs", multiple=True, type=AOVS,
+              help="Check the memory with this extra channel set (repeatable).")
+@click.option("-o", "--output", type=click.Path(dir_okay=False),
+              help="Also check that this image path can be written (as render would).")
+@click.option("--bits", type=click.Choice(["8", "16"]), default="8", show_default=True,
+              help="With -o: the integer depth to check the format for.")
+@click.option("--half", is_flag=True, help="With -o: check the format takes half floats.")
+def validate(scenes, overrides, width, height, samples, aovs, output, bits, half):
+    """Check SCENES (and the meshes they name) as render would before rendering; exit 0
+    when all are valid, else 2."""
+    from renderer.pipeline import load_meshes, preflight
     from renderer.scene_file import check_scene, load_scene
-    from renderer.pipeline import load_meshes
 
     from .main import one_line
 
+    overrides = list(overrides) + [f"render.{k}={v}" for k, v in
+                                   (("width", width), ("height", height), ("samples", samples))
+                                   if v is not None]
     problems = 0
     for path in scenes:
         errors = check_scene(path, overrides)
         if not errors:
-            # The meshes are part of the scene: load them to find bad files.
-            try:
-                load_meshes(load_scene(path, overrides))
-            except ShadelineError as e:
-                errors = [e]
+            scene = load_scene(path, overrides)
+            # What render checks before rendering, then the meshes (part of the scene).
+            for check in (lambda: preflight(scene, tuple(dict.fromkeys(aovs)), output,
+                                            bits=int(bits), half=half),
+                          lambda: load_meshes(scene)):
+                try:
+                    check()
+                except ShadelineError as e:
+                    errors.append(e)
         for e in errors:
             click.echo(f"error: {one_line(str(e))}", err=True)
         problems += len(errors)

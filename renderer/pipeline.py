@@ -71,6 +71,19 @@ def check_resources(scene, aovs=()):
             f"needs {need / 2**30:.1f} GiB of frame buffers; {have / 2**30:.1f} GiB available")
 
 
+def preflight(scene, aovs=(), output=None, bits=8, half=False):
+    """Every check made before a render: the frame's buffers fit (`check_resources`) and,
+    when `output` is given, the image can be written there at that depth. `shadeline render`
+    and `shadeline validate` both call this, so validate passes nothing render refuses."""
+    unknown = set(aovs) - set(AOV_NAMES)
+    if unknown:
+        raise ValueError(f"unknown AOV {sorted(unknown)}; known: {AOV_NAMES}")
+    check_resources(scene, aovs)
+    if output is not None:
+        from .output import check_output_path
+        check_output_path(output, bits=bits, half=half)
+
+
 def exposure_gain(exposure):
     """2^exposure, as a float64 that cannot overflow (float32's range is applied later)."""
     return math.inf if exposure >= 1024 else 2.0 ** exposure

@@ -297,6 +297,37 @@ def test_bad_input_is_one_error_line_exit_2_and_nothing_lost(tmp_path, monkeypat
     assert elapsed < 10.0                 # refused before anything is allocated or rendered
 
 
+@pytest.mark.parametrize("text, files, args, target, words", CASES)
+def test_validate_refuses_everything_render_refuses(tmp_path, monkeypatch, text, files, args,
+                                                    target, words):
+    # The same scene, files and options: render's one error line is among validate's.
+    prepare(tmp_path, text, files, target, monkeypatch)
+    before = snapshot(tmp_path)
+    command = [str(tmp_path / "scene.toml"), "-o", str(tmp_path / target), *args]
+    rendered = CliRunner().invoke(cli, ["render", *command])
+    validated = CliRunner().invoke(cli, ["validate", *command])
+    assert rendered.exit_code == validated.exit_code == 2, validated.output
+    assert rendered.stderr.strip() in validated.stderr.splitlines(), validated.stderr
+    assert all(line.startswith("error: ") for line in validated.stderr.splitlines())
+    assert "Traceback" not in validated.output and validated.stdout == ""
+    assert snapshot(tmp_path) == before
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--set", "render.width=1000000000"], ["render.width", "1048576"]),
+    (["--width", "60000", "--height", "60000"], ["render.width", "GiB"]),
+    (["--set", "render.width=60000", "--set", "render.height=60000"], ["render.width", "GiB"]),
+    (["--samples", "64", "--width", "40000", "--height", "40000"], ["render.width", "GiB"]),
+])
+def test_validate_refuses_a_frame_render_cannot_hold(tmp_path, args, words):
+    # No output named: the frame's size is still checked, as render checks it first.
+    (tmp_path / "scene.toml").write_text(scene())
+    (tmp_path / "m.obj").write_text(GOOD_OBJ)
+    result = CliRunner().invoke(cli, ["validate", str(tmp_path / "scene.toml"), *args])
+    assert_one_error_line(result, [str(tmp_path / "scene.toml")] + words)
+    assert CliRunner().invoke(cli, ["validate", str(tmp_path / "scene.toml")]).exit_code == 0
+
+
 def test_validate_reports_the_same_problems_without_rendering(tmp_path):
     # `shadeline validate` on a few of the same files: exit 2, one line per problem.
     (tmp_path / "m.obj").write_text("v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
