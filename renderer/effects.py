@@ -5,10 +5,21 @@ attenuation [1, 0, 0], a specular coefficient of 0 on every material in use, fog
 0, a light of intensity 0 casting shadows, and so on. The names are the contract's (CLI.md,
 `--stats`). `analyse` says for each effect whether it is on, which lights and materials turn
 it on, and otherwise why it is off; `without` gives the scene with one effect removed.
+
+A light that reaches nothing is not a light either, and a shadow that can fall on nothing
+is not an effect: `light_reach` tests each light against the objects' world-space bounding
+boxes (`object_bounds`), conservatively — a light is dropped only when it provably lights
+nothing (an area light whose emitting side holds no box, a spot cone that misses every
+box's bounding sphere), its shadows only when nothing can stand between it and a receiver
+(one convex object, or no box in the way of another). `as_rendered` is the scene the
+kernels get: dropped lights are not packed, so they cost no shadow map and no light loop.
 """
 import dataclasses
+import itertools
 import math
 from dataclasses import dataclass
+
+import numpy as np
 
 EFFECT_NAMES = ("ambient", "diffuse", "specular", "fresnel", "attenuation", "spot", "area",
                 "shadows", "transparency", "emission", "fog")
@@ -31,12 +42,20 @@ def _lit(light):
     return light.intensity > 0 and max(light.color) > 0
 
 
-def analyse(scene):
-    """effect name -> Finding, for every effect of EFFECT_NAMES."""
+def analyse(scene, meshes=None, reach=None):
+    """effect name -> Finding, for every effect of EFFECT_NAMES. `reach` is `light_reach`'s
+    answer (computed from `meshes`, loaded when not given, when it is None)."""
+    if reach is None:
+        reach = light_reach(scene, object_bounds(scene, meshes))
     mats = used_materials(scene)
-    lights = [light for light in scene.lights if _lit(light)]
+    shining = [(light, reach[i]) for i, light in enumerate(scene.lights) if _lit(light)]
+    lights = [light for light, r in shining if r.lights]
+    dropped = [(light, r.why) for light, r in shining if not r.lights]
     light_paths = tuple(light.key_path for light in lights)
     found = {}
+
+    def reasons(pairs):
+        return "; ".join(f"{light.key_path}: {why}" for light, why in pairs)
 
     def material_paths(test):
         return tuple(f"materials.{name}" for name, m in mats if test(m))
@@ -53,7 +72,9 @@ def analyse(scene):
     diffuse_mats = material_paths(lambda m: m.diffuse > 0 and max(m.color) > 0)
     specular_mats = material_paths(lambda m: m.specular > 0 and max(m.specular_color) > 0)
     for name, mats_on in (("diffuse", diffuse_mats), ("specular", specular_mats)):
-        if not lights:
+        if not lights and dropped:
+            found[name] = Finding(False, why=f"no light reaches an object: {reasons(dropped)}")
+        elif not lights:
             found[name] = Finding(False, why="no light of intensity > 0")
         elif not mats_on:
             coefficient = "k_d" if name == "diffuse" else "k_s"
@@ -77,14 +98,20 @@ def analyse(scene):
                             Finding(False, why="every light has attenuation [1, 0, 0]"))
     for name in ("spot", "area"):
         paths = tuple(light.key_path for light in lights if light.type == name)
+        gone = [(light, why) for light, why in dropped if light.type == name]
         found[name] = (Finding(True, paths) if paths else
+                       Finding(False, why=reasons(gone)) if gone else
                        Finding(False, why=f"no {name} light of intensity > 0"))
-    # Shadows: only lights that do light something.
-    casting = tuple(light.key_path for light in lights if light.shadows)
-    if not casting:
+    # Shadows: only lights that do light something, and only where a shadow can fall.
+    with_shadows = [(light, r) for light, r in shining if r.lights and light.shadows]
+    casting = tuple(light.key_path for light, r in with_shadows if r.shadows)
+    if not with_shadows:
         found["shadows"] = Finding(False, why="no light of intensity > 0 has shadows = true")
     elif not (found["diffuse"].on or found["specular"].on):
         found["shadows"] = Finding(False, why="no diffuse or specular light to block")
+    elif not casting:
+        found["shadows"] = Finding(False, why=reasons((light, r.why)
+                                                      for light, r in with_shadows))
     else:
         found["shadows"] = Finding(True, casting)
     transparent = material_paths(lambda m: m.opacity < 1)
@@ -102,9 +129,9 @@ def analyse(scene):
     return found
 
 
-def scene_effects(scene):
-    """The sorted list of effects `scene` turns on."""
-    return sorted(name for name, f in analyse(scene).items() if f.on)
+def scene_effects(scene, meshes=None, reach=None):
+    """The sorted list of effects `scene` turns on (see `analyse`)."""
+    return sorted(name for name, f in analyse(scene, meshes, reach).items() if f.on)
 
 
 def _fog_visible(fog, camera, render):
@@ -160,3 +187,178 @@ def without(scene, effect):
     if effect == "fog":
         return replace(scene, fog=None)
     raise ValueError(f"unknown effect {effect!r}")
+
+
+# ---------------------------------------------------------------------------------------------
+# Which lights reach something, from the objects' bounding boxes (every test conservative)
+
+#: primitives that are convex solids or flat: one cannot stand between a light and itself
+CONVEX_PRIMITIVES = ("sphere", "icosphere", "cube", "plane", "cylinder")
+#: slack of the plane and sphere tests, relative to the scene's extent (the kernels shade
+#: float32 positions: 1e-4 is hundreds of their rounding errors)
+RELATIVE_SLACK = 1e-4
+#: slack of the cone tests, in radians
+ANGLE_SLACK = 1e-3
+
+
+@dataclass(frozen=True)
+class Reach:
+    """What one light can do to the scene's objects."""
+    lights: bool = True           # it can light some object
+    shadows: bool = True          # with shadows = true: a shadow of it can fall on an object
+    why: str = ""                 # why it lights nothing, or why no shadow of it can fall
+    #                               (to follow "lights[N]: ")
+
+
+def object_bounds(scene, meshes=None):
+    """Each object's world-space box (lo, hi), float64 (3,) arrays: the 8 corners of its
+    object-space box taken through world_from_object. `meshes` as pipeline.load_meshes
+    gives them (loaded here when None)."""
+    from . import transform
+    if meshes is None:
+        from .pipeline import load_meshes
+        meshes = load_meshes(scene)
+    boxes = []
+    for obj, (positions, _, _) in zip(scene.objects, meshes):
+        corners = np.array(list(itertools.product(*zip(positions.min(axis=0),
+                                                       positions.max(axis=0)))))
+        world = transform.apply_points(transform.world_from_object(
+            obj.translate, obj.rotate_degrees, obj.scale), corners)
+        boxes.append((world.min(axis=0), world.max(axis=0)))
+    return boxes
+
+
+def light_reach(scene, bounds):
+    """light index -> Reach, for every light that shines; `bounds` from `object_bounds`
+    (None: nothing is known, every light reaches everything and may shadow it)."""
+    return {i: (Reach() if bounds is None else _reach(scene, light, bounds))
+            for i, light in enumerate(scene.lights) if _lit(light)}
+
+
+def as_rendered(scene, reach):
+    """The scene the kernels get: a light that reaches nothing made dark (so it is not
+    packed: no light row, no shadow map) and shadows off where none can fall."""
+    replace = dataclasses.replace
+
+    def fate(i, light):
+        r = reach.get(i)
+        if r is None:
+            return light
+        if not r.lights:
+            return replace(light, intensity=0.0, shadows=False)
+        if light.shadows and not r.shadows:
+            return replace(light, shadows=False)
+        return light
+    return replace(scene, lights=tuple(fate(i, light) for i, light in enumerate(scene.lights)))
+
+
+def _unit(v):
+    v = np.asarray(v, dtype=np.float64)
+    return v / np.linalg.norm(v)
+
+
+def _reach(scene, light, bounds):
+    if not bounds:
+        return Reach(False, False, "there is no object to light")
+    lo = np.array([b[0] for b in bounds])
+    hi = np.array([b[1] for b in bounds])
+    extent = max(float(np.abs(lo).max()), float(np.abs(hi).max()),
+                 *(float(np.abs(v).max()) for v in (light.position, light.edge1, light.edge2)
+                   if v is not None))
+    slack = RELATIVE_SLACK * max(extent, 1e-30)
+    if light.type == "area":
+        # Its samples emit on the side of edge1 x edge2 only: some box corner must be there.
+        normal = _unit(np.cross(light.edge1, light.edge2))
+        corners = np.stack([np.where(np.array(bits, dtype=bool), hi, lo)
+                            for bits in itertools.product((0, 1), repeat=3)], axis=1)
+        if ((corners - np.asarray(light.position)) @ normal).max() <= -slack:
+            return Reach(False, False, "it emits away from every object (no bounding box is "
+                                       "on the side of edge1 × edge2)")
+    centres, radii = (lo + hi) / 2, np.linalg.norm(hi - lo, axis=1) / 2 + slack
+    if light.type == "spot":
+        # The cone against each box's bounding sphere.
+        hit = _in_cone(centres, radii, np.asarray(light.position), np.asarray(light.direction),
+                       math.radians(light.cutoff_degrees))
+        if not hit.any():
+            return Reach(False, False, f"its {light.cutoff_degrees:g}° cone misses every "
+                                       "object's bounding box")
+    if not light.shadows:
+        return Reach()
+    why = _nothing_to_shadow(scene, light, centres, radii)
+    return Reach(True, why is None, "" if why is None else f"nothing to shadow: {why}")
+
+
+def _in_cone(centres, radii, apex, axis, half_angle):
+    """Whether each sphere may meet the cone (apex, unit axis, half-angle)."""
+    v = centres - apex
+    dist = np.linalg.norm(v, axis=1)
+    inside = dist <= radii
+    safe = np.where(inside, 1.0, dist)
+    alpha = np.arccos(np.clip(v @ axis / safe, -1.0, 1.0))
+    beta = np.arcsin(np.clip(radii / safe, 0.0, 1.0))
+    return inside | (alpha <= half_angle + beta + ANGLE_SLACK)
+
+
+def _nothing_to_shadow(scene, light, centres, radii):
+    """Why no shadow of `light` can fall on any object, or None when one may.
+
+    A convex object cannot shadow itself where N·L > 0 (the formula zeroes the rest), unless
+    back faces are drawn (cull_backfaces = false shows a closed solid's inside); between two
+    objects, the occluder's bounding sphere, grown by the shadow map's filter footprint, must
+    meet the region between the light and the receiver's sphere (a cone from a point or spot
+    light, a cylinder towards a directional one, a capsule to an area light's rectangle)."""
+    solids_only = scene.render.cull_backfaces
+    own = [obj.key_path for obj in scene.objects
+           if obj.primitive not in CONVEX_PRIMITIVES or (obj.primitive != "plane"
+                                                         and not solids_only)]
+    if own:
+        return None                       # a torus, a mesh file, an inside that shows
+    if len(centres) == 1:
+        return f"one convex {scene.objects[0].primitive} cannot shadow itself"
+    # The filter's footprint: (filter + 1) texels beside the receiver's own, doubled.
+    taps = 2.0 * (light.shadow_filter + 2) / light.map_size
+    count = len(centres)
+    others = ~np.eye(count, dtype=bool)
+    if light.type == "directional":
+        # Towards the light from the receiver: an infinite cylinder of its radius.
+        scene_radius = float(np.linalg.norm((centres + radii[:, None]).max(axis=0)
+                                            - (centres - radii[:, None]).min(axis=0))) / 2
+        grown = radii + taps * 2.0 * scene_radius
+        towards = -_unit(light.direction)
+        offset = centres[:, None, :] - centres[None, :, :]       # occluder i - receiver j
+        along = offset @ towards
+        across = np.linalg.norm(offset - along[..., None] * towards, axis=2)
+        reach = grown[:, None] + radii[None, :]
+        between = (along > -reach) & (across < reach)
+    elif light.type == "area":
+        # From the rectangle's bounding sphere to the receiver's: a capsule.
+        e1, e2 = np.asarray(light.edge1), np.asarray(light.edge2)
+        centre = np.asarray(light.position) + (e1 + e2) / 2
+        light_radius = max(float(np.linalg.norm(e1 + e2)), float(np.linalg.norm(e1 - e2))) / 2
+        far = np.linalg.norm(centres - centre, axis=1) + radii + light_radius
+        grown = radii + taps * 2.0 * far
+        segment = centres - centre                                # receiver j's axis
+        length2 = np.maximum((segment ** 2).sum(axis=1), 1e-300)
+        rel = centres[:, None, :] - centre                         # occluder i from the light
+        t = np.clip((rel * segment[None, :, :]).sum(axis=2) / length2[None, :], 0.0, 1.0)
+        gap = np.linalg.norm(rel - t[..., None] * segment[None, :, :], axis=2)
+        between = gap < grown[:, None] + np.maximum(radii[None, :], light_radius)
+    else:
+        # Point and spot lights: the cone from the light around the receiver's sphere,
+        # up to its far side. Maps up to 90° per face (a spot's may be wider: 2 cutoff + 2).
+        apex = np.asarray(light.position)
+        narrow = light.type == "spot" and light.cutoff_degrees <= 60
+        widest = max(1.0, math.tan(math.radians(light.cutoff_degrees + 1))) if narrow else 1.0
+        v = centres - apex
+        dist = np.linalg.norm(v, axis=1)
+        grown = radii + taps * 2.0 * widest * (dist + radii)
+        safe = np.maximum(dist, 1e-300)
+        direction = v / safe[:, None]
+        angle = np.arccos(np.clip(direction @ direction.T, -1.0, 1.0))   # [i, j]
+        receiver_half = np.where(dist > radii, np.arcsin(np.clip(radii / safe, 0, 1)), math.pi)
+        occluder_half = np.where(dist > grown, np.arcsin(np.clip(grown / safe, 0, 1)), math.pi)
+        between = ((angle <= occluder_half[:, None] + receiver_half[None, :] + ANGLE_SLACK)
+                   & ((dist - grown)[:, None] < (dist + radii)[None, :]))
+    if (between & others).any():
+        return None
+    return "no object's bounding box lies between it and another object"

@@ -3,7 +3,7 @@
 Every default filled in, only the terms that are on, and which lights and materials turn
 each on (and why the others are off).
 """
-from .effects import EFFECT_NAMES, analyse, used_materials
+from .effects import EFFECT_NAMES, analyse, light_reach, object_bounds, used_materials
 from .variants import variant_name
 
 
@@ -65,7 +65,7 @@ def _material_line(name, m):
     return f"  materials.{name}: " + ", ".join(parts)
 
 
-def _light_line(light):
+def _light_line(light, reach=None):
     parts = [light.type, f"Il = {light.intensity:g} × {_vec(light.color)}"]
     if light.position is not None:
         parts.append(f"at {_vec(light.position)}")
@@ -78,14 +78,18 @@ def _light_line(light):
         parts.append(f"cutoff {light.cutoff_degrees:g}°, S = cos^{light.exponent:g}")
     if light.type == "area":
         parts.append(f"edges {_vec(light.edge1)} {_vec(light.edge2)}, {light.samples} samples")
-    if light.shadows:
-        parts.append("shadows")
+    if reach is not None and not reach.lights:
+        parts.append(f"dropped: {reach.why}")
+    elif light.shadows:
+        parts.append("shadows" if reach is None or reach.shadows else
+                     f"shadows dropped: {reach.why}")
     return f"  {light.key_path}: " + ", ".join(parts)
 
 
 def explain(scene):
-    """The report, as a string."""
-    found = analyse(scene)
+    """The report, as a string (the scene's meshes are loaded for their bounding boxes)."""
+    reach = light_reach(scene, object_bounds(scene))
+    found = analyse(scene, reach=reach)
     on = sorted(name for name, f in found.items() if f.on)
     out = [f"{scene.path}", f"effects on: {', '.join(on) or 'none'}",
            f"kernel variant: {variant_name(on)}", ""]
@@ -99,5 +103,6 @@ def explain(scene):
             "materials in use:"]
     out += [_material_line(name, m) for name, m in used_materials(scene)]
     out.append("lights:")
-    out += [_light_line(light) for light in scene.lights] or ["  (none)"]
+    out += [_light_line(light, reach.get(i)) for i, light in enumerate(scene.lights)] \
+        or ["  (none)"]
     return "\n".join(out)

@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from . import transform
-from .effects import scene_effects
+from .effects import as_rendered, light_reach, object_bounds, scene_effects
 from .errors import ResourceError
 
 AOV_NAMES = ("depth", "normal", "fragments")
@@ -100,15 +100,17 @@ def load_meshes(scene):
         raise e.in_scene(scene.path) from None
 
 
-def render(scene, *, aovs=(), meshes=None, progress=None, effects=None):
+def render(scene, *, aovs=(), meshes=None, progress=None, effects=None, drop=True):
     """Render `scene`. `meshes` may pass already loaded object meshes; `progress(stage)` is
-    called as each stage starts; `effects` overrides the analysis (for tests and `cost`).
-    A corrupt entry in Numba's on-disk cache is dropped and its kernels compiled again."""
+    called as each stage starts; `effects` overrides the analysis (for tests and `cost`);
+    `drop=False` keeps the lights and shadows the analysis finds reach nothing (for tests:
+    the image is the same). A corrupt entry in Numba's on-disk cache is dropped and its
+    kernels compiled again."""
     from .jit import retry_on_corrupt_cache
-    return retry_on_corrupt_cache(lambda: _render(scene, aovs, meshes, progress, effects))
+    return retry_on_corrupt_cache(lambda: _render(scene, aovs, meshes, progress, effects, drop))
 
 
-def _render(scene, aovs, meshes, progress, effects):
+def _render(scene, aovs, meshes, progress, effects, drop):
     from . import clip, raster, shadows, variants
     from .pack import FLAT, GOURAUD, M_OPACITY, pack_scene, to_float32
 
@@ -117,16 +119,16 @@ def _render(scene, aovs, meshes, progress, effects):
             progress(name)
         return time.perf_counter()
 
-    unknown = set(aovs) - set(AOV_NAMES)
-    if unknown:
-        raise ValueError(f"unknown AOV {sorted(unknown)}; known: {AOV_NAMES}")
-    check_resources(scene, aovs)
+    preflight(scene, aovs)
     seconds = {}
     t = stage("load")
-    effects = scene_effects(scene) if effects is None else sorted(effects)
-    shade = variants.load(effects)
     if meshes is None:
         meshes = load_meshes(scene)
+    # The effects the scene turns on, without the lights that reach nothing.
+    reach = light_reach(scene, object_bounds(scene, meshes) if drop else None)
+    effects = scene_effects(scene, reach=reach) if effects is None else sorted(effects)
+    scene = as_rendered(scene, reach)
+    shade = variants.load(effects)
     packed = pack_scene(scene, meshes)
     seconds["load"] = time.perf_counter() - t
 

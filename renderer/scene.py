@@ -75,6 +75,11 @@ class Material:
     opacity: float = 1.0
 
 
+# Texels per side of a shadow map when a light gives no shadow_map_size.
+DEFAULT_SHADOW_MAP_SIZE = 1024
+DEFAULT_AREA_SHADOW_MAP_SIZE = 256       # each area-light sample's cube map
+
+
 @dataclass(frozen=True)
 class Light:
     type: str                           # one of LIGHT_TYPES
@@ -98,6 +103,12 @@ class Light:
     def radiance(self) -> Vec3:
         """Il = intensity x color."""
         return tuple(self.intensity * c for c in self.color)
+
+    @property
+    def map_size(self) -> int:
+        """Texels per side of each of its shadow maps (shadow_map_size, or the default)."""
+        return self.shadow_map_size or (DEFAULT_AREA_SHADOW_MAP_SIZE if self.type == "area"
+                                        else DEFAULT_SHADOW_MAP_SIZE)
 
 
 @dataclass(frozen=True)

@@ -13,12 +13,12 @@ import numpy as np
 
 from . import clip, raster, transform
 from .pack import (L_POSITION, L_SHADOW_COUNT, L_SHADOW_FIRST, L_SOURCE, L_TYPE,
-                   LIGHT_AREA_SAMPLE, LIGHT_DIRECTIONAL, LIGHT_SPOT, S_BIAS, S_CLIP_FROM_WORLD,
+                   LIGHT_DIRECTIONAL, LIGHT_SPOT, S_BIAS, S_CLIP_FROM_WORLD,
                    S_COLUMNS, S_FAR, S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC, S_RESOLUTION,
                    S_SCALE)
+from .scene import DEFAULT_AREA_SHADOW_MAP_SIZE as DEFAULT_AREA_SIZE  # noqa: F401
+from .scene import DEFAULT_SHADOW_MAP_SIZE as DEFAULT_SIZE  # noqa: F401
 
-DEFAULT_SIZE = 1024
-DEFAULT_AREA_SIZE = 256
 CUBE_FACES = (((1, 0, 0), (0, -1, 0)), ((-1, 0, 0), (0, -1, 0)), ((0, 1, 0), (0, 0, 1)),
               ((0, -1, 0), (0, 0, -1)), ((0, 0, 1), (0, -1, 0)), ((0, 0, -1), (0, -1, 0)))
 NO_MAPS = (np.zeros(1, dtype=np.float32), np.zeros((1, S_COLUMNS), dtype=np.float64))
@@ -93,8 +93,7 @@ def build(scene, packed):
         if not light.shadows:
             continue
         kind = int(row[L_TYPE])
-        res = light.shadow_map_size or (DEFAULT_AREA_SIZE if kind == LIGHT_AREA_SAMPLE
-                                        else DEFAULT_SIZE)
+        res = light.map_size
         row[L_SHADOW_FIRST] = len(infos)
         for clip_from_world, ortho, near, far, scale in _views(kind, row, light, centre,
                                                                radius):
@@ -122,9 +121,9 @@ def map_bytes(scene):
         if not light.shadows:
             continue
         if light.type == "area":
-            total += 6 * light.samples * (light.shadow_map_size or DEFAULT_AREA_SIZE) ** 2
+            total += 6 * light.samples * light.map_size ** 2
         else:
             faces = 1 if light.type == "directional" or (
                 light.type == "spot" and light.cutoff_degrees <= 60) else 6
-            total += faces * (light.shadow_map_size or DEFAULT_SIZE) ** 2
+            total += faces * light.map_size ** 2
     return total * 20        # the map, plus the sample buffer it is rendered through

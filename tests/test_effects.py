@@ -431,7 +431,10 @@ def test_no_op_parameters_turn_no_effect_on_and_change_nothing():
      "spot"),
     ('[[lights]]\ntype = "area"\nposition = [0.0, 3.0, 0.0]\nedge1 = [1.0, 0.0, 0.0]\n'
      'edge2 = [0.0, 0.0, 1.0]\n', "area"),
-    ('[[lights]]\ntype = "point"\nposition = [0.0, 3.0, 0.0]\nshadows = true\n', "shadows"),
+    # A shadow needs something to fall on: the ball's, on a floor beneath it.
+    ('[[lights]]\ntype = "point"\nposition = [0.0, 3.0, 0.0]\nshadows = true\n'
+     '[[objects]]\nprimitive = "plane"\nsize = 6.0\ntranslate = [0.0, -1.5, 0.0]\n'
+     'material = "m"\n', "shadows"),
 ])
 def test_each_effect_is_detected(snippet, effect):
     text = BASE.replace("[materials.m]\ncolor = [0.8, 0.5, 0.2]\ndiffuse = 0.7\n", "")

@@ -33,8 +33,8 @@ shadow_map_size = 64
 [[lights]]
 type = "area"
 position = [-1.0, 2.0, 2.0]
-edge1 = [1.0, 0.0, 0.0]
-edge2 = [0.0, 0.0, -1.0]
+edge1 = [0.0, 0.0, -1.0]
+edge2 = [1.0, 0.0, 0.0]
 samples = 4
 [fog]
 mode = "exp"
@@ -42,6 +42,11 @@ density = 0.05
 [[objects]]
 primitive = "icosphere"
 subdivisions = 1
+material = "m"
+[[objects]]
+primitive = "plane"
+size = 8.0
+translate = [0.0, -1.5, 0.0]
 material = "m"
 """
 
