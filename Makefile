@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test scenes bench clean
+.PHONY: demo test scenes bench accuracy docs-images clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -36,6 +36,13 @@ bench: $(STAMP)
 
 accuracy: $(STAMP)
 	$(PY) bench/accuracy.py
+
+# Every picture of README.md and docs/images/, each from one shadeline command (the
+# docs/accuracy/ plots come from `make accuracy`); tests/test_docs.py re-runs these commands
+# and compares. Run after changing a scene or what the renderer draws.
+docs-images: $(STAMP)
+	$(VENV)/bin/shadeline render scenes/shading_modes.toml -o docs/images/shading_modes.jpg -q
+	$(VENV)/bin/shadeline render scenes/effects.toml -o docs/images/effects.jpg -q
 
 clean:
 	rm -rf out demo.png .pytest_cache .hypothesis
