@@ -1,4 +1,5 @@
 """`shadeline render SCENE`: load, render, write; every option of CLI.md."""
+import contextlib
 import json
 import os
 import sys
@@ -13,9 +14,11 @@ AOVS = click.Choice(["depth", "normal", "fragments"])
 
 class Progress:
     """A one-line progress display on stderr, shown only for renders longer than ~1 s, only
-    on a terminal, and never with -q. `clock` (seconds) may be replaced, for tests."""
+    on a terminal, and never with -q. While Numba compiles kernels (a cold first run) the
+    line says so instead of the stage. `clock` (seconds) may be replaced, for tests."""
 
     DELAY = 1.0
+    COMPILING = "compiling kernels (first run)…"
 
     def __init__(self, enabled, clock=time.perf_counter):
         self.enabled = enabled and sys.stderr.isatty()
@@ -23,36 +26,57 @@ class Progress:
         self.stage = "starting"
         self.started = clock()
         self.shown = False
+        self.compiling = 0               # kernels being compiled now (nested)
+        self._width = 0                  # the longest line shown
         self._done = threading.Event()
         self._thread = None
+        self._watch = contextlib.ExitStack()
 
     def __call__(self, stage):
         self.stage = stage
 
+    def line(self, elapsed):
+        """The text of the display `elapsed` seconds in."""
+        what = self.COMPILING if self.compiling else self.stage
+        return f"shadeline: {what:<10} {elapsed:6.1f} s"
+
     def __enter__(self):
         if self.enabled:
+            from renderer.jit import watching_compiles
+            self._watch.enter_context(watching_compiles(self._compile_started,
+                                                        self._compile_ended))
             self._thread = threading.Thread(target=self._run, daemon=True)
             self._thread.start()
         return self
+
+    def _compile_started(self):
+        self.compiling += 1
+
+    def _compile_ended(self):
+        self.compiling = max(self.compiling - 1, 0)
 
     def _run(self):
         while not self._done.wait(0.2):
             self.tick()
 
     def tick(self):
-        """Show the stage and the time so far, once DELAY has passed (the thread's step)."""
+        """Show the stage (or that kernels compile) and the time so far, once DELAY has
+        passed (the thread's step)."""
         elapsed = self.clock() - self.started
         if self.enabled and elapsed >= self.DELAY:
-            sys.stderr.write(f"\rshadeline: {self.stage:<10} {elapsed:6.1f} s")
+            text = self.line(elapsed)
+            sys.stderr.write("\r" + text.ljust(self._width))   # over a longer line
             sys.stderr.flush()
+            self._width = max(self._width, len(text))
             self.shown = True
 
     def __exit__(self, *exc):
         self._done.set()
         if self._thread is not None:
             self._thread.join()
+        self._watch.close()
         if self.shown:
-            sys.stderr.write("\r" + " " * 40 + "\r")
+            sys.stderr.write("\r" + " " * self._width + "\r")
             sys.stderr.flush()
         return False
 
@@ -88,7 +112,6 @@ def render(scene, output, bits, half, width, height, shading, samples, overrides
     """Render one SCENE file to an image."""
     import renderer
     from renderer import jit, pipeline
-    from renderer.output import check_output_path
     from renderer.scene import effective_settings
     from renderer.scene_file import override_shading
 
@@ -100,8 +123,8 @@ def render(scene, output, bits, half, width, height, shading, samples, overrides
     if shading:
         loaded = override_shading(loaded, shading)
     output = output or default_output(scene)
-    check_output_path(output, bits=int(bits), half=half)
     aovs = tuple(dict.fromkeys(aovs))
+    pipeline.preflight(loaded, aovs, output, bits=int(bits), half=half)
     if threads:
         jit.set_threads(threads)
     parse_seconds = time.perf_counter() - started

@@ -11,7 +11,7 @@ import time
 import numpy as np
 
 from . import transform
-from .effects import scene_effects
+from .effects import as_rendered, light_reach, object_bounds, scene_effects
 from .errors import ResourceError
 
 AOV_NAMES = ("depth", "normal", "fragments")
@@ -71,26 +71,46 @@ def check_resources(scene, aovs=()):
             f"needs {need / 2**30:.1f} GiB of frame buffers; {have / 2**30:.1f} GiB available")
 
 
+def preflight(scene, aovs=(), output=None, bits=8, half=False):
+    """Every check made before a render: the frame's buffers fit (`check_resources`) and,
+    when `output` is given, the image can be written there at that depth. `shadeline render`
+    and `shadeline validate` both call this, so validate passes nothing render refuses."""
+    unknown = set(aovs) - set(AOV_NAMES)
+    if unknown:
+        raise ValueError(f"unknown AOV {sorted(unknown)}; known: {AOV_NAMES}")
+    check_resources(scene, aovs)
+    if output is not None:
+        from .output import check_output_path
+        check_output_path(output, bits=bits, half=half)
+
+
 def exposure_gain(exposure):
     """2^exposure, as a float64 that cannot overflow (float32's range is applied later)."""
     return math.inf if exposure >= 1024 else 2.0 ** exposure
 
 
 def load_meshes(scene):
-    """Object-space render meshes (positions, faces, unit normals), one per object."""
+    """Object-space render meshes (positions, faces, unit normals), one per object; a
+    MeshError names the scene file, the object's key path and the mesh."""
+    from .errors import MeshError
     from .mesh import object_mesh
-    return [object_mesh(obj) for obj in scene.objects]
+    try:
+        return [object_mesh(obj) for obj in scene.objects]
+    except MeshError as e:
+        raise e.in_scene(scene.path) from None
 
 
-def render(scene, *, aovs=(), meshes=None, progress=None, effects=None):
+def render(scene, *, aovs=(), meshes=None, progress=None, effects=None, drop=True):
     """Render `scene`. `meshes` may pass already loaded object meshes; `progress(stage)` is
-    called as each stage starts; `effects` overrides the analysis (for tests and `cost`).
-    A corrupt entry in Numba's on-disk cache is dropped and its kernels compiled again."""
+    called as each stage starts; `effects` overrides the analysis (for tests and `cost`);
+    `drop=False` keeps the lights and shadows the analysis finds reach nothing (for tests:
+    the image is the same). A corrupt entry in Numba's on-disk cache is dropped and its
+    kernels compiled again."""
     from .jit import retry_on_corrupt_cache
-    return retry_on_corrupt_cache(lambda: _render(scene, aovs, meshes, progress, effects))
+    return retry_on_corrupt_cache(lambda: _render(scene, aovs, meshes, progress, effects, drop))
 
 
-def _render(scene, aovs, meshes, progress, effects):
+def _render(scene, aovs, meshes, progress, effects, drop):
     from . import clip, raster, shadows, variants
     from .pack import FLAT, GOURAUD, M_OPACITY, pack_scene, to_float32
 
@@ -99,16 +119,16 @@ def _render(scene, aovs, meshes, progress, effects):
             progress(name)
         return time.perf_counter()
 
-    unknown = set(aovs) - set(AOV_NAMES)
-    if unknown:
-        raise ValueError(f"unknown AOV {sorted(unknown)}; known: {AOV_NAMES}")
-    check_resources(scene, aovs)
+    preflight(scene, aovs)
     seconds = {}
     t = stage("load")
-    effects = scene_effects(scene) if effects is None else sorted(effects)
-    shade = variants.load(effects)
     if meshes is None:
         meshes = load_meshes(scene)
+    # The effects the scene turns on, without the lights that reach nothing.
+    reach = light_reach(scene, object_bounds(scene, meshes) if drop else None)
+    effects = scene_effects(scene, reach=reach) if effects is None else sorted(effects)
+    scene = as_rendered(scene, reach)
+    shade = variants.load(effects)
     packed = pack_scene(scene, meshes)
     seconds["load"] = time.perf_counter() - t
 
