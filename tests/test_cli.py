@@ -315,7 +315,8 @@ def test_progress_shows_on_a_terminal_only_after_the_delay(monkeypatch):
     progress.tick()
     assert term.text.endswith("\rshadeline: shade         3.5 s")
     progress.__exit__(None, None, None)
-    assert term.text.endswith("3.5 s\r" + " " * 40 + "\r")     # the line is wiped at the end
+    # The line is wiped at the end, as wide as the widest line shown.
+    assert term.text.endswith("3.5 s\r" + " " * len("shadeline: shade         3.5 s") + "\r")
 
 
 @pytest.mark.parametrize("enabled, tty", [(False, True), (True, False)])
@@ -341,4 +342,4 @@ def test_progress_thread_shows_the_line_by_itself(monkeypatch):
         clock.now += 5.0
         assert term.written.wait(timeout=120)
     assert term.text.startswith("\rshadeline: shade         5.0 s")
-    assert term.text.endswith("\r" + " " * 40 + "\r")
+    assert term.text.endswith("\r" + " " * len("shadeline: shade         5.0 s") + "\r")
