@@ -9,10 +9,11 @@ Shapes share their vertices wherever the surface is continuous (no seam duplicat
 closed shapes are watertight; `mesh.vertex_normals` decides per crease angle where normals
 split. Quads are cut into triangles so that unweighted smooth normals come out symmetric: in a
 checkerboard on the grids (sphere bands, cylinder side, torus, plane) and along a tetrahedron
-of diagonals on the cube (8 shared corners). Everything is numpy except the icosphere, which is trimesh's, cached on disk because
-importing trimesh costs more than a whole fast render.
+of diagonals on the cube (8 shared corners). Everything is numpy. The icosphere is trimesh's
+(the scene format says so), made by a numpy copy of trimesh's algorithm that gives the same
+arrays bit for bit (tests/test_primitives.py checks it against trimesh), so a scene of
+primitives never imports trimesh (0.2 s, more than a whole fast render); it is cached on disk.
 """
-import importlib.metadata
 import os
 import tempfile
 from pathlib import Path
@@ -204,15 +205,27 @@ _BUILDERS = {
 
 
 # ---------------------------------------------------------------------------------------------
-# The icosphere cache: trimesh's arrays, stored once per (subdivisions, trimesh version).
+# The icosphere: trimesh's arrays (`trimesh.creation.icosphere`), made here and cached on disk.
+
+#: trimesh's icosahedron (trimesh/resources/creation.json), the icosphere's level 0
+_ICOSAHEDRON_VERTICES = (
+    (-0.5257311121191336, 0.85065080835204, 0.0), (0.5257311121191336, 0.85065080835204, 0.0),
+    (-0.5257311121191336, -0.85065080835204, 0.0), (0.5257311121191336, -0.85065080835204, 0.0),
+    (0.0, -0.5257311121191336, 0.85065080835204), (0.0, 0.5257311121191336, 0.85065080835204),
+    (0.0, -0.5257311121191336, -0.85065080835204), (0.0, 0.5257311121191336, -0.85065080835204),
+    (0.85065080835204, 0.0, -0.5257311121191336), (0.85065080835204, 0.0, 0.5257311121191336),
+    (-0.85065080835204, 0.0, -0.5257311121191336), (-0.85065080835204, 0.0, 0.5257311121191336),
+)
+_ICOSAHEDRON_FACES = (
+    (0, 11, 5), (0, 5, 1), (0, 1, 7), (0, 7, 10), (0, 10, 11), (1, 5, 9), (5, 11, 4),
+    (11, 10, 2), (10, 7, 6), (7, 1, 8), (3, 9, 4), (3, 4, 2), (3, 2, 6), (3, 6, 8), (3, 8, 9),
+    (4, 9, 5), (2, 4, 11), (6, 2, 10), (8, 6, 7), (9, 8, 1),
+)
+
 
 def icosphere_cache_path(subdivisions: int) -> Path:
-    """Where the unit icosphere of `subdivisions` made by the installed trimesh is cached."""
-    try:
-        version = importlib.metadata.version("trimesh")
-    except importlib.metadata.PackageNotFoundError:
-        version = "unknown"
-    return cache_dir() / "primitives" / f"icosphere-{subdivisions}-trimesh-{version}.npz"
+    """Where the unit icosphere of `subdivisions` is cached."""
+    return cache_dir() / "primitives" / f"icosphere-{subdivisions}.npz"
 
 
 def _unit_icosphere(subdivisions):
@@ -221,12 +234,40 @@ def _unit_icosphere(subdivisions):
     cached = _read_icosphere(path, subdivisions)
     if cached is not None:
         return cached
-    import trimesh  # only on a cache miss: the import costs more than a fast render
-    mesh = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
-    positions = np.asarray(mesh.vertices, dtype=np.float64)
-    faces = np.asarray(mesh.faces, dtype=np.int32)
+    positions, faces = _trimesh_icosphere(subdivisions)
     _write_atomically(path, positions=positions, faces=faces)
     return positions, faces
+
+
+def _trimesh_icosphere(subdivisions):
+    """`trimesh.creation.icosphere(subdivisions, radius=1)`, step for step in the same numpy
+    operations: split every face in four at its edges' midpoints, push every vertex onto the
+    unit sphere, repeat."""
+    positions = np.array(_ICOSAHEDRON_VERTICES, dtype=np.float64)
+    faces = np.array(_ICOSAHEDRON_FACES, dtype=np.int64)
+    for _ in range(subdivisions):
+        # One midpoint per edge, numbered as trimesh's unique_rows sorts them: by (max, min)
+        edges = np.sort(faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2), axis=1)
+        _, first, inverse = np.unique(edges[:, 0] | (edges[:, 1] << 32),
+                                      return_index=True, return_inverse=True)
+        middle = positions[edges[first]].mean(axis=1)
+        m = inverse.reshape(-1, 3) + len(positions)
+        # Four faces per face, in trimesh.remesh.subdivide's order and winding
+        faces = np.column_stack([faces[:, 0], m[:, 0], m[:, 2], m[:, 0], faces[:, 1], m[:, 1],
+                                 m[:, 2], m[:, 1], faces[:, 2], m[:, 0], m[:, 1], m[:, 2]]).reshape(-1, 3)
+        positions = np.vstack((positions, middle))
+        _onto_unit_sphere(positions)
+    if subdivisions <= 0:
+        _onto_unit_sphere(positions)
+    return positions, faces.astype(np.int32)
+
+
+def _onto_unit_sphere(positions):
+    """Move each vertex along its direction to radius 1, in trimesh's arithmetic (np.dot for
+    the squared length, then v += v / |v| * (1 - |v|)), in place."""
+    length = np.sqrt(np.dot(positions ** 2, [1, 1, 1]))
+    unit = positions / length.reshape(-1, 1)
+    positions += unit * (1.0 - length).reshape(-1, 1)
 
 
 def _read_icosphere(path, subdivisions):

@@ -207,9 +207,9 @@ def test_unknown_primitive_is_refused():
         primitive("teapot", {})
 
 
-# --- icosphere: trimesh's, cached ----------------------------------------------------------
+# --- icosphere: trimesh's, made without trimesh, cached ---------------------------------------
 
-@pytest.mark.parametrize("subdivisions", [0, 1, 2, 3, 4])
+@pytest.mark.parametrize("subdivisions", [0, 1, 2, 3, 4, 5, 6, 7])
 def test_icosphere_is_trimeshs_exactly(subdivisions):
     import trimesh
     expected = trimesh.creation.icosphere(subdivisions=subdivisions, radius=1.0)
@@ -238,11 +238,10 @@ def test_cache_dir_follows_the_environment(monkeypatch, tmp_path):
     assert primitives.cache_dir() == tmp_path / "home" / ".cache" / "shadeline"
 
 
-def test_cache_file_is_keyed_by_subdivisions_and_trimesh_version(private_cache):
-    import importlib.metadata
+def test_cache_file_is_keyed_by_subdivisions(private_cache):
     primitive("icosphere", {"subdivisions": 2})
     files = sorted(p.name for p in (private_cache / "primitives").iterdir())
-    assert files == [f"icosphere-2-trimesh-{importlib.metadata.version('trimesh')}.npz"]
+    assert files == ["icosphere-2.npz"]
     primitive("icosphere", {"subdivisions": 1})
     assert len(list((private_cache / "primitives").iterdir())) == 2  # no temporary files left
 
@@ -255,12 +254,13 @@ def run_python(code, cache):
     return result.stdout.strip()
 
 
-def test_a_cached_icosphere_does_not_import_trimesh(private_cache):
-    code = ("import sys; from renderer.primitives import primitive; "
+def test_an_icosphere_never_imports_trimesh(private_cache):
+    code = ("import sys; from renderer.primitives import primitive, icosphere_cache_path; "
+            "cached = icosphere_cache_path(3).exists(); "
             "p, f = primitive('icosphere', {'subdivisions': 3}); "
-            "print(len(f), 'trimesh' in sys.modules)")
-    assert run_python(code, private_cache) == "1280 True"   # first: made by trimesh
-    assert run_python(code, private_cache) == "1280 False"  # then: from the cache alone
+            "print(cached, len(f), 'trimesh' in sys.modules)")
+    assert run_python(code, private_cache) == "False 1280 False"  # first: made and cached
+    assert run_python(code, private_cache) == "True 1280 False"   # then: from the cache
 
 
 @pytest.mark.parametrize("damage", [b"", b"not a zip file at all", None])
