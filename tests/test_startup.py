@@ -1,0 +1,102 @@
+"""What a process imports and compiles: each command run in a fresh Python, then its modules
+(and, for `render`, Numba's compilations) read back. Behaviour, never time."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+#: the packages that cost a noticeable share of a second to import
+HEAVY = {"numba", "llvmlite", "numpy", "OpenImageIO", "trimesh", "matplotlib"}
+
+# Run the CLI in this process, then write the heavy top-level packages it imported (and, with
+# --count-compiles, how many functions Numba compiled rather than loaded from its cache).
+PROBE = r"""
+import json, sys
+args, report, count = json.loads(sys.argv[1]), sys.argv[2], sys.argv[3] == "count"
+import cli.main                      # picks the kernel cache folder before numba loads
+if count:
+    import renderer.jit
+    from numba.core import event
+    recording = event.install_recorder("numba:compile")
+    recorder = recording.__enter__()
+status = None
+try:
+    cli.main.main(args)
+except SystemExit as e:
+    status = e.code
+compiled = None
+if count:
+    recording.__exit__(None, None, None)
+    compiled = sorted({ev.data["dispatcher"].py_func.__qualname__
+                       for _, ev in recorder.buffer if ev.is_start})
+heavy = sorted({m.split(".")[0] for m in sys.modules} & set(json.loads(sys.argv[4])))
+with open(report, "w") as f:
+    json.dump({"status": status, "heavy": heavy, "compiled": compiled}, f)
+"""
+
+
+def run(args, cache, tmp_path, count=False):
+    """Run `shadeline ARGS` in a fresh interpreter with its own cache folder; return the report."""
+    report = tmp_path / "report.json"
+    env = {k: v for k, v in os.environ.items() if k not in ("NUMBA_CACHE_DIR", "NUMBA_DISABLE_JIT")}
+    env["SHADELINE_CACHE_DIR"] = str(cache)
+    result = subprocess.run(
+        [sys.executable, "-c", PROBE, json.dumps([str(a) for a in args]), str(report),
+         "count" if count else "", json.dumps(sorted(HEAVY))],
+        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0 and report.exists(), result.stderr
+    out = json.loads(report.read_text())
+    out["stdout"], out["stderr"] = result.stdout, result.stderr
+    return out
+
+
+@pytest.mark.parametrize("args", [
+    ["--help"], ["--version"], ["render", "--help"], ["validate", "--help"],
+    ["explain", "--help"], ["cost", "--help"], ["study", "--help"], ["selftest", "--help"],
+])
+def test_help_imports_nothing_heavy(args, tmp_path):
+    r = run(args, tmp_path / "cache", tmp_path)
+    assert r["status"] == 0 and ("Usage" in r["stdout"] or "version" in r["stdout"]), r
+    assert r["heavy"] == []
+
+
+def test_validate_imports_no_numba_and_no_trimesh_for_primitives(tmp_path):
+    # A fresh cache folder: the icosphere is made, not read
+    r = run(["validate", REPO / "scenes" / "default.toml"], tmp_path / "cache", tmp_path)
+    assert r["status"] == 0, r["stderr"]
+    assert set(r["heavy"]) <= {"numpy"}
+
+
+def test_validate_of_a_mesh_file_imports_trimesh(tmp_path):
+    # The control: the probe does see an import when there is one
+    r = run(["validate", REPO / "scenes" / "mesh.toml"], tmp_path / "cache", tmp_path)
+    assert r["status"] == 0, r["stderr"]
+    assert "trimesh" in r["heavy"] and "numba" not in r["heavy"]
+
+
+def test_explain_imports_no_numba(tmp_path):
+    r = run(["explain", REPO / "scenes" / "effects.toml"], tmp_path / "cache", tmp_path)
+    assert r["status"] == 0 and r["stdout"], r["stderr"]
+    assert not set(r["heavy"]) & {"numba", "llvmlite", "OpenImageIO", "trimesh", "matplotlib"}
+
+
+@pytest.mark.slow
+def test_a_second_render_process_compiles_nothing_and_never_imports_trimesh(tmp_path):
+    """Two processes on one fresh cache folder: the first compiles every kernel the scene
+    needs, the second loads them all from Numba's on-disk cache."""
+    cache = tmp_path / "cache"
+    args = ["render", REPO / "scenes" / "default.toml", "-o", tmp_path / "out.png", "-q"]
+    first = run(args, cache, tmp_path, count=True)
+    assert first["status"] == 0, first["stderr"]
+    assert len(first["compiled"]) > 5           # the counter counts: an empty cache compiles
+    assert (cache / "numba").is_dir() and (tmp_path / "out.png").exists()
+    second = run(args, cache, tmp_path, count=True)
+    assert second["status"] == 0, second["stderr"]
+    assert second["compiled"] == []
+    for r in (first, second):
+        assert "trimesh" not in r["heavy"] and "matplotlib" not in r["heavy"]
+        assert "numba" in r["heavy"]             # the kernels did run
