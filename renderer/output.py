@@ -22,6 +22,8 @@ NOT_FILES = ("null", "term")
 COMMON_EXTENSIONS = ("exr", "png", "tif", "hdr", "jpg")
 # Formats whose alpha OpenImageIO treats as straight: unless told, its writer divides colour by A.
 STRAIGHT_ALPHA_FORMATS = ("png", "targa", "webp")
+# Writer settings per format, chosen in bench/bench_write.py (docs/BENCHMARKS.md, "Writing PNG").
+WRITE_SETTINGS = {"png": ()}
 
 
 def srgb_encode(linear):
@@ -159,16 +161,16 @@ def write_image(path, rgba, *, bits=8, half=False, aovs=None, metadata=None):
         if fmt == "hdr":
             plan.append((path, rgba[..., :3], ["R", "G", "B"], [oiio.FLOAT] * 3, []))
         else:
-            # Encode colour to sRGB, keep alpha linear, quantize with rounding to nearest.
-            scale, dtype, kind = (65535, np.uint16, oiio.UINT16) if bits == 16 else (255, np.uint8, oiio.UINT8)
-            clamped = np.clip(rgba, 0.0, 1.0)
-            encoded = np.concatenate([srgb_encode(clamped[..., :3]), clamped[..., 3:]], axis=2)
-            quantized = np.rint(encoded * scale).astype(dtype)
+            # Encode colour to sRGB, keep alpha linear, quantize with rounding to nearest
+            # (compiled: renderer/srgb.py; the same integers as srgb_encode in numpy).
+            from .srgb import quantize
+            kind = oiio.UINT16 if bits == 16 else oiio.UINT8
             has_alpha = bool(oiio.ImageOutput.create(path).supports("alpha"))
             names = ["R", "G", "B", "A"] if has_alpha else ["R", "G", "B"]
             # Store the values as they are; stop OpenImageIO dividing colour by alpha.
             keep = [("oiio:UnassociatedAlpha", 1)] if has_alpha and fmt in STRAIGHT_ALPHA_FORMATS else []
-            plan.append((path, quantized[..., :len(names)], names, [kind] * len(names), keep))
+            plan.append((path, quantize(rgba, bits, len(names)), names, [kind] * len(names),
+                         keep + list(WRITE_SETTINGS.get(fmt, ()))))
         # Each AOV goes beside the image as its own float EXR: out.png -> out.depth.exr.
         stem = os.path.splitext(path)[0]
         for name in (n for n in AOV_CHANNELS if n in aovs):
