@@ -33,6 +33,7 @@ scenes: $(STAMP)
 bench: $(STAMP)
 	$(PY) bench/bench_render.py
 	$(PY) bench/bench_effects.py
+	$(PY) bench/bench_write.py
 
 accuracy: $(STAMP)
 	$(PY) bench/accuracy.py

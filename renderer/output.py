@@ -22,8 +22,10 @@ NOT_FILES = ("null", "term")
 COMMON_EXTENSIONS = ("exr", "png", "tif", "hdr", "jpg")
 # Formats whose alpha OpenImageIO treats as straight: unless told, its writer divides colour by A.
 STRAIGHT_ALPHA_FORMATS = ("png", "targa", "webp")
-# Writer settings per format, chosen in bench/bench_write.py (docs/BENCHMARKS.md, "Writing PNG").
-WRITE_SETTINGS = {"png": ()}
+# Writer settings per format, measured by bench/bench_write.py (docs/BENCHMARKS.md, "Writing
+# PNG"): libpng's filter "none" (8) at the default level 6 wrote rendered 1080p frames in half
+# the time of its adaptive filter, into files 20-25 % smaller.
+WRITE_SETTINGS = {"png": (("png:filter", 8),)}
 
 
 def srgb_encode(linear):

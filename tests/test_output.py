@@ -300,3 +300,33 @@ def test_message_names_path_and_folder(tmp_path):
     with pytest.raises(OutputError) as err:
         check_output_path(os.path.join("out_missing", "x.png"))
     assert str(err.value) == f"{os.path.join('out_missing', 'x.png')}: folder does not exist: out_missing"
+
+
+# ---- PNG writer settings (output.WRITE_SETTINGS) ----
+
+def png_rows(path):
+    """The filter byte and the bytes of every row of an 8-bit RGBA PNG, from its IDAT chunks."""
+    import struct
+    import zlib
+    data, at, idat, size = open(path, "rb").read(), 8, b"", None
+    while at < len(data):
+        length, kind = struct.unpack(">I4s", data[at:at + 8])
+        body = data[at + 8:at + 8 + length]
+        if kind == b"IHDR":
+            size = struct.unpack(">II", body[:8])
+            assert body[8:10] == bytes([8, 6])           # 8 bits, RGBA
+        elif kind == b"IDAT":
+            idat += body
+        at += 12 + length
+    w, h = size
+    raw = np.frombuffer(zlib.decompress(idat), np.uint8).reshape(h, 1 + 4 * w)
+    return raw[:, 0], raw[:, 1:].reshape(h, w, 4)
+
+
+def test_png_rows_are_unfiltered_and_hold_the_encoded_bytes(tmp_path, rgba):
+    from renderer.srgb import quantize
+    assert dict(output.WRITE_SETTINGS["png"]) == {"png:filter": 8}
+    write_image(tmp_path / "o.png", rgba)
+    filters, pixels = png_rows(tmp_path / "o.png")
+    assert (filters == 0).all()                            # filter type 0: None, every row
+    assert np.array_equal(pixels, quantize(rgba, 8, 4))
