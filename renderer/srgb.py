@@ -5,11 +5,11 @@ float64 (`output.srgb_encode`), scale 255 or 65535, rounded to nearest even; alp
 linear, clamped and rounded the same way; NaN gives 0. These are the integers numpy gave
 (tests/test_srgb.py checks them against that code at every rounding boundary).
 
-16-bit evaluates the formula per value (`_encoded_level`). 8-bit looks the levels up, 4-5x
-faster than a `pow` per value: the level only steps up at 255 inputs, so `steps[k]` holds the
-smallest float32 (as its bit pattern) whose level is >= k, and `starts[i]` the level of the
-first float32 of each run of 2^16 bit patterns, both made once per process from
-`output.srgb_encode` itself. An input's level is its run's start, counted up past each step it
+16-bit evaluates the formula per value (`_encoded_level`), in parallel over rows. 8-bit looks
+the levels up, 4-5x faster than a `pow` per value: the level only steps up at 255 inputs, so
+`steps[k]` holds the smallest float32 (as its bit pattern) whose level is >= k, and
+`starts[i]` the level of the first float32 of each run of 2^16 bit patterns, both made once
+per process from `output.srgb_encode` itself. An input's level is its run's start, counted up past each step it
 reaches (at most one per run). Non-negative float32 bit patterns order as the values do, so
 the lookup is integer compares.
 """
@@ -22,16 +22,6 @@ from .jit import kernel, parallel_kernel, prange
 _ONE_BITS = 0x3F800000            # 1.0f
 _INF_BITS = 0x7F800000            # +inf: above it (positive NaN) and below 0 (sign) clamp to 0
 _RUN_SHIFT = 16                   # 2^16 bit patterns per run of `starts`
-
-
-@kernel
-def _clamped_bits(b):
-    """The bit pattern of a float32 (given as its int32 bits) clamped to [0, 1]; NaN -> 0."""
-    if b < 0 or b > _INF_BITS:    # negative (-0 too), or NaN
-        return 0
-    if b > _ONE_BITS:             # above 1, +inf too
-        return _ONE_BITS
-    return b
 
 
 @kernel
@@ -54,20 +44,34 @@ def _encoded_level(v, scale):
     return np.rint(e * scale)
 
 
-@parallel_kernel
+@kernel
 def _quantize8(bits, rgba, steps, starts, out):
-    """out (H, W, C) uint8 from rgba (H, W, 4) float32 and its bit patterns `bits` (int32)."""
+    """out (H, W, C) uint8 from rgba (H, W, 4) float32 and its bit patterns `bits` (int32).
+    Serial, in one function: it compiles in a third of the time a parallel loop calling the
+    helpers took (once per machine), and at two threads ran no faster on this machine."""
     h, w, c = out.shape
-    for y in prange(h):
+    for y in range(h):
         for x in range(w):
             for k in range(3):
-                b = _clamped_bits(bits[y, x, k])
+                # Clamp the bit pattern to [0, 1.0f]: negative (-0 too) and NaN -> 0
+                b = bits[y, x, k]
+                if b < 0 or b > _INF_BITS:
+                    b = 0
+                elif b > _ONE_BITS:
+                    b = _ONE_BITS
+                # The run's first level, counted up past the steps b reaches
                 level = np.int64(starts[b >> _RUN_SHIFT])
                 while b >= steps[level + 1]:
                     level += 1
                 out[y, x, k] = level
             if c == 4:
-                out[y, x, 3] = np.uint8(np.rint(_clamped(rgba[y, x, 3]) * 255.0))
+                a = rgba[y, x, 3]
+                if not a > 0:
+                    out[y, x, 3] = 0
+                elif a > 1:
+                    out[y, x, 3] = 255
+                else:
+                    out[y, x, 3] = np.uint8(np.rint(np.float64(a) * 255.0))
 
 
 @parallel_kernel

@@ -103,6 +103,16 @@ def test_every_rounding_boundary(bits):
     assert_same(from_bits(near[near >= 0]), bits)
 
 
+@pytest.mark.parametrize("bits", [8, 16])
+def test_every_alpha_rounding_boundary(bits):
+    # Alpha is rint(scale a): its steps lie at (k + 1/2) / scale; check the float32 values
+    # nearest each one and two neighbours either side
+    scale = 2 ** bits - 1
+    nearest = ((np.arange(scale) + 0.5) / scale).astype(np.float32).view(np.int32).astype(np.int64)
+    image = as_image(from_bits((nearest[:, None] + np.arange(-2, 3)).ravel()))
+    assert np.array_equal(srgb.quantize(image, bits)[..., 3], twin(image, bits)[..., 3])
+
+
 def test_eight_bit_tables_are_the_twins_steps():
     steps, starts = srgb._eight_bit_tables()
     assert np.array_equal(steps[1:256], twin_steps(8)) and steps[0] == 0 and steps[256] > 0x7F800000
