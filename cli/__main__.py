@@ -1,4 +1,4 @@
 """`python -m cli` is `shadeline`."""
-from cli.main import main
+from cli.main import console
 
-main()
+console()

@@ -90,3 +90,35 @@ cli.add_command(study_command.study)
 def main(argv=None):
     """Entry point of the console script and `python -m cli`."""
     cli.main(args=argv, prog_name="shadeline")
+
+
+def console():
+    """The console script and `python -m cli`: `main`, then the end of the process without
+    the interpreter's teardown. Clearing the modules of a process that loaded numba runs the
+    garbage collector over its million objects: 0.3 s of CPU, a third of a warm render.
+    Exit handlers still run and the streams are flushed; a thread still running gets the
+    ordinary exit, which waits for it."""
+    import atexit
+    import os
+    import threading
+
+    try:
+        main()
+        status = 0
+    except SystemExit as e:
+        status = e.code
+    if threading.active_count() > 1:
+        sys.exit(status)
+    atexit._run_exitfuncs()
+    # The exit status as the interpreter would make it: None 0, a message printed and 1
+    if status is None:
+        status = 0
+    elif not isinstance(status, int):
+        print(status, file=sys.stderr)
+        status = 1
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):       # a closed pipe: the interpreter's status 120
+            status = status or 120
+    os._exit(status)

@@ -100,3 +100,51 @@ def test_a_second_render_process_compiles_nothing_and_never_imports_trimesh(tmp_
     for r in (first, second):
         assert "trimesh" not in r["heavy"] and "matplotlib" not in r["heavy"]
         assert "numba" in r["heavy"]             # the kernels did run
+
+
+# The end of the process: `console` (the console script and `python -m cli`) skips the
+# interpreter's teardown, and keeps everything else an exit does.
+
+TEARDOWN_PROBE = r"""
+import atexit, sys
+import cli.main
+atexit.register(lambda: print("exit handler ran", flush=True))
+class Teardown:
+    def __del__(self):
+        print("teardown ran", flush=True)
+kept = Teardown()      # a module global: deleted only when the interpreter clears the modules
+sys.argv = ["shadeline", "--version"]
+getattr(cli.main, ENTRY)()
+"""
+
+
+@pytest.mark.parametrize("entry, teardown", [("console", False), ("main", True)])
+def test_console_runs_exit_handlers_and_skips_the_teardown(entry, teardown, tmp_path):
+    code = TEARDOWN_PROBE.replace("ENTRY", repr(entry))
+    r = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    assert lines[0].startswith("shadeline, version") and "exit handler ran" in lines
+    assert ("teardown ran" in lines) == teardown     # main: the control, torn down as usual
+
+
+def python_m_cli(*args, cwd):
+    return subprocess.run([sys.executable, "-m", "cli", *map(str, args)], cwd=cwd,
+                          capture_output=True, text=True, timeout=600)
+
+
+def test_console_keeps_the_exit_status_and_the_error_line(tmp_path):
+    r = python_m_cli("validate", tmp_path / "missing.toml", cwd=REPO)
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.count("\n") == 1 and r.stderr.startswith("error: ") and "missing.toml" in r.stderr
+    assert python_m_cli("--version", cwd=REPO).returncode == 0
+
+
+def test_console_output_through_a_pipe_is_whole():
+    from click.testing import CliRunner
+    from cli.main import cli
+    scene = REPO / "scenes" / "effects.toml"
+    expected = CliRunner().invoke(cli, ["explain", str(scene)], catch_exceptions=False).output
+    r = python_m_cli("explain", scene, cwd=REPO)
+    assert r.returncode == 0 and len(expected) > 200 and r.stdout == expected
