@@ -88,7 +88,8 @@ cli.add_command(study_command.study)
 
 
 def main(argv=None):
-    """Entry point of the console script and `python -m cli`."""
+    """Run the command line `argv` (default sys.argv[1:]); raises SystemExit with its status.
+    The console script and `python -m cli` call it through `console`."""
     cli.main(args=argv, prog_name="shadeline")
 
 
@@ -118,7 +119,8 @@ def console():
         status = 1
     for stream in (sys.stdout, sys.stderr):
         try:
-            stream.flush()
+            if stream is not None:
+                stream.flush()
         except (OSError, ValueError):       # a closed pipe: the interpreter's status 120
             status = status or 120
     os._exit(status)
