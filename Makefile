@@ -34,6 +34,7 @@ bench: $(STAMP)
 	$(PY) bench/bench_render.py
 	$(PY) bench/bench_effects.py
 	$(PY) bench/bench_mesh.py
+	$(PY) bench/bench_write.py
 
 accuracy: $(STAMP)
 	$(PY) bench/accuracy.py
