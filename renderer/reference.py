@@ -5,8 +5,8 @@ converges to. It intersects one ray per sample with the exact surfaces and evalu
 contract's illumination formula in float64 with the exact normal, under the renderer's own
 conventions, so that the two images can be compared pixel for pixel:
 
-- camera: OpenGL's look-at and perspective (`transform.camera_from_world`, the vertical
-  field of view, aspect = width / height); a sample (x, y) of the sqrt(n) x sqrt(n) grid has
+- camera: OpenGL's look-at and perspective (the vertical field of view, aspect = width /
+  height); a sample (x, y) of the sqrt(n) x sqrt(n) grid has
   its centre at (x + 0.5, y + 0.5) in sample units, row 0 at the top;
 - clipping: a surface point counts when its depth along the view axis lies in [near, far];
 - faces: a point is front-facing when its outward normal (the inverse transpose of the object
@@ -16,6 +16,10 @@ conventions, so that the two images can be compared pixel for pixel:
 - depth: the nearest point wins; at equal depth the earlier object keeps the sample;
 - resolve: each pixel is the box-filtered mean of its samples, the background under the
   uncovered share, times 2^exposure; alpha is the covered share (not exposed).
+
+The object transform (M = T . Rz . Ry . Rx . S) and the look-at frame are written here from
+SCENE_FORMAT.md's text, sharing no code with `transform.py` (which the renderer uses): a bug
+in one is a disagreement between the two, not an agreement.
 
 Shapes: `sphere` and `icosphere` primitives (a sphere of `radius`, translated, rotated and
 scaled by the same factor on every axis; a mirroring scale of equal magnitude is the same
@@ -35,7 +39,6 @@ import math
 
 import numpy as np
 
-from . import transform
 from .errors import SceneError, ShadelineError
 
 ANALYTIC_PRIMITIVES = ("sphere", "icosphere", "plane")
@@ -81,6 +84,49 @@ def analytic_supported(scene):
 
 
 # -------------------------------------------------------------------------------------------
+# The contract's transforms, written independently of transform.py
+
+def _turn(v, axis, degrees):
+    """Rows v (k, 3) turned by `degrees` about the unit `axis`, right-handed (Rodrigues:
+    v cos t + (a x v) sin t + a (a . v)(1 - cos t))."""
+    a = np.asarray(axis, dtype=np.float64)
+    t = math.radians(degrees)
+    return (v * math.cos(t) + np.cross(a, v) * math.sin(t)
+            + np.outer(v @ a, a) * (1.0 - math.cos(t)))
+
+
+def _rotate(obj, v):
+    """The contract's rotation: about the world X axis first, then Y, then Z (Rz . Ry . Rx)."""
+    v = np.atleast_2d(np.asarray(v, dtype=np.float64))
+    for axis, degrees in zip(np.eye(3), obj.rotate_degrees):
+        v = _turn(v, axis, degrees)
+    return v
+
+
+def _world_vector(obj, v):
+    """An object-space direction through R . S (no translation)."""
+    return _rotate(obj, np.asarray(v, dtype=np.float64) * np.asarray(obj.scale, dtype=np.float64))
+
+
+def _world_normal(obj, n):
+    """An object-space normal through the inverse transpose of R . S, which is R . S^-1."""
+    return _rotate(obj, np.asarray(n, dtype=np.float64) / np.asarray(obj.scale, dtype=np.float64))
+
+
+def _camera_axes(cam):
+    """The camera's right, up and backward unit axes in world space: it looks down its -Z
+    towards look_at, its up is the given up made perpendicular to the view (Gram-Schmidt),
+    and right = up x backward (a right-handed frame)."""
+    eye = np.asarray(cam.position, dtype=np.float64)
+    back = eye - np.asarray(cam.look_at, dtype=np.float64)
+    back /= np.linalg.norm(back)
+    up = np.asarray(cam.up, dtype=np.float64)
+    up = up - (up @ back) * back
+    up /= np.linalg.norm(up)
+    return np.cross(up, back), up, back
+
+
+# -------------------------------------------------------------------------------------------
 # The ray cast
 
 def _camera_rays(scene, per_axis, y0, y1):
@@ -96,15 +142,14 @@ def _camera_rays(scene, per_axis, y0, y1):
     ndc_y = 1.0 - 2.0 * (sy + 0.5) / hs
     cx = np.broadcast_to(ndc_x[None, :] * aspect * tan_half, (len(sy), ws)).ravel()
     cy = np.broadcast_to(ndc_y[:, None] * tan_half, (len(sy), ws)).ravel()
-    rot = transform.camera_from_world(cam.position, cam.look_at, cam.up)[:3, :3]
-    # camera-space direction (cx, cy, -1); world = rot^T @ camera
-    return cx[:, None] * rot[0] + cy[:, None] * rot[1] - rot[2]
+    right, up, back = _camera_axes(cam)
+    # camera-space direction (cx, cy, -1) in world space
+    return cx[:, None] * right + cy[:, None] * up - back
 
 
 class _Sphere:
     def __init__(self, obj):
-        m = transform.world_from_object(obj.translate, obj.rotate_degrees, obj.scale)
-        self.centre = m[:3, 3]
+        self.centre = np.asarray(obj.translate, dtype=np.float64)   # M applied to the origin
         self.radius = obj.params["radius"] * abs(obj.scale[0])
 
     def roots(self, origin, d):
@@ -137,24 +182,25 @@ class _Sphere:
 
 class _Plane:
     def __init__(self, obj):
-        m = transform.world_from_object(obj.translate, obj.rotate_degrees, obj.scale)
-        self.inverse = np.linalg.inv(m)
-        n = transform.normal_from_object(m) @ np.array([0.0, 1.0, 0.0])
+        # The square's centre, the world images of its object X and Z axes, and its normal.
+        self.centre = np.asarray(obj.translate, dtype=np.float64)
+        u = _world_vector(obj, (1.0, 0.0, 0.0))[0]
+        w = _world_vector(obj, (0.0, 0.0, 1.0))[0]
+        self.to_x, self.to_z = u / (u @ u), w / (w @ w)     # world offset -> object x, z
+        n = _world_normal(obj, (0.0, 1.0, 0.0))[0]
         self.unit_normal = n / np.linalg.norm(n)
         self.half = obj.params["size"] / 2.0
 
     def hit(self, origin, d):
         """Ray parameter of the hit with the square, inf where missed (edge-on misses)."""
-        inv = self.inverse
-        o = origin @ inv[:3, :3].T + inv[:3, 3]
-        do = d @ inv[:3, :3].T
-        oy = o[..., 1]
+        rel = origin - self.centre
+        d_n = d @ self.unit_normal
         with np.errstate(divide="ignore", invalid="ignore"):
-            t = -oy / do[:, 1]
-            px = o[..., 0] + t * do[:, 0]
-            pz = o[..., 2] + t * do[:, 2]
+            t = -(rel @ self.unit_normal) / d_n
+            at = rel + t[:, None] * d
+        px, pz = at @ self.to_x, at @ self.to_z
         inside = np.isfinite(t) & (np.abs(px) <= self.half) & (np.abs(pz) <= self.half)
-        return np.where(inside & (d @ self.unit_normal != 0.0), t, np.inf)
+        return np.where(inside & (d_n != 0.0), t, np.inf)
 
     def candidates(self, eye, d):
         return [(self.hit(eye, d), d @ self.unit_normal > 0.0)]

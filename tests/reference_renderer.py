@@ -4,9 +4,10 @@ It shares no code with the kernels (clip.py, raster.py, shade.py, pack.py): it t
 from `parse_scene` and its object-space meshes from `pipeline.load_meshes` (so the mesh and
 its vertex normals are the same), and draws them the slow, obvious way:
 
-- world positions through M = T . Rz . Ry . Rx . S (transform.world_from_object), normals
-  through the inverse transpose, the face winding reversed when det M < 0;
-- OpenGL look-at and perspective projection (aspect = width / height), every triangle
+- world positions through M = T . Rz . Ry . Rx . S, normals through the inverse transpose
+  (R . S^-1), the face winding reversed when det M < 0; written here from the contract's
+  text, coordinate by coordinate, sharing no code with renderer/transform.py;
+- OpenGL look-at (its own camera frame, below) and perspective projection (aspect = width / height), every triangle
   asserted to lie entirely between the near and far planes (no clipping here);
 - per triangle, the samples of its bounding box at the regular sqrt(n) x sqrt(n) grid inside
   each pixel (the pixel centre for n = 1): screen-space barycentrics in float64, *not*
@@ -39,8 +40,6 @@ from dataclasses import dataclass
 import math
 
 import numpy as np
-
-from renderer import transform
 
 #: half-width of the band (in cosines) around a discontinuity of the illumination formula
 #: that float32 rounding alone may cross
@@ -139,19 +138,58 @@ def illuminate(N, P, V, material, lights, ambient):
 
 
 # Geometry -------------------------------------------------------------------------------------
+def rotate_xyz(v, rotate_degrees):
+    """Rows v (k, 3) rotated as the contract says: about X, then Y, then Z (M = ... Rz Ry Rx),
+    each right-handed: a positive angle about X turns +Y towards +Z, about Y +Z towards +X,
+    about Z +X towards +Y."""
+    v = np.asarray(v, dtype=np.float64)
+    x, y, z = v[:, 0], v[:, 1], v[:, 2]
+    ax, ay, az = (math.radians(a) for a in rotate_degrees)
+    y, z = math.cos(ax) * y - math.sin(ax) * z, math.sin(ax) * y + math.cos(ax) * z
+    z, x = math.cos(ay) * z - math.sin(ay) * x, math.sin(ay) * z + math.cos(ay) * x
+    x, y = math.cos(az) * x - math.sin(az) * y, math.sin(az) * x + math.cos(az) * y
+    return np.stack([x, y, z], axis=1)
+
+
+def object_to_world(obj, points, normals):
+    """World positions (scale, rotate, translate), unit world normals (the inverse transpose
+    of R . S is R . S^-1), and whether the transform mirrors (an odd number of negative
+    scale factors: det M < 0)."""
+    s = np.asarray(obj.scale, dtype=np.float64)
+    world = rotate_xyz(np.asarray(points, dtype=np.float64) * s, obj.rotate_degrees)
+    world += np.asarray(obj.translate, dtype=np.float64)
+    n = _unit(rotate_xyz(np.asarray(normals, dtype=np.float64) / s, obj.rotate_degrees))
+    return world, n, bool(np.prod(np.sign(s)) < 0)
+
+
+def camera_frame(cam):
+    """The camera's right, up and backward unit axes in world space: the camera looks down
+    its -Z, so backward runs from look_at to the eye; right = up x backward; the true up =
+    backward x right."""
+    back = _unit(np.asarray(cam.position, dtype=np.float64)
+                 - np.asarray(cam.look_at, dtype=np.float64))
+    right = _unit(np.cross(np.asarray(cam.up, dtype=np.float64), back))
+    return right, np.cross(back, right), back
+
+
+def to_camera(cam, positions):
+    """World points (k, 3) in camera coordinates (right, up, backward: depth = -z)."""
+    right, up, back = camera_frame(cam)
+    rel = np.asarray(positions, dtype=np.float64) - np.asarray(cam.position, dtype=np.float64)
+    return np.stack([rel @ right, rel @ up, rel @ back], axis=1)
+
+
 def world_geometry(scene, meshes):
     """World positions (V, 3), unit world vertex normals (V, 3), faces (F, 3) wound
     counter-clockwise seen from the front, per-face material names and shading modes."""
     positions, normals, faces, materials, modes = [], [], [], [], []
     offset = 0
     for obj, (p, f, n) in zip(scene.objects, meshes):
-        m = transform.world_from_object(obj.translate, obj.rotate_degrees, obj.scale)
-        linear = m[:3, :3]
-        p = np.asarray(p, dtype=np.float64)
-        positions.append(p @ linear.T + m[:3, 3])
-        normals.append(_unit(np.asarray(n, dtype=np.float64) @ np.linalg.inv(linear)))
+        world, world_normals, mirrored = object_to_world(obj, p, n)
+        positions.append(world)
+        normals.append(world_normals)
         f = np.asarray(f, dtype=np.int64)
-        if np.linalg.det(linear) < 0:
+        if mirrored:
             f = f[:, [0, 2, 1]]             # a mirror turns the winding inside out: undo it
         faces.append(f + offset)
         materials += [obj.material] * len(f)
@@ -165,8 +203,7 @@ def project(scene, positions):
     """World points -> (pixel x, pixel y with row 0 at the top, camera depth d = -z_camera)."""
     cam = scene.camera
     r = scene.render
-    view = transform.camera_from_world(cam.position, cam.look_at, cam.up)
-    pc = positions @ view[:3, :3].T + view[:3, 3]
+    pc = to_camera(cam, positions)
     depth = -pc[:, 2]
     f = 1.0 / math.tan(math.radians(cam.fov_y_degrees) / 2.0)
     aspect = r.width / r.height
