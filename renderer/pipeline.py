@@ -72,8 +72,10 @@ def check_resources(scene, aovs=()):
 
 
 def exposure_gain(exposure):
-    """2^exposure, as a float64 that cannot overflow (float32's range is applied later)."""
-    return math.inf if exposure >= 1024 else 2.0 ** exposure
+    """2^exposure as a finite float64 (float32's range is applied after multiplying: 2^128 is
+    no float32, 0.3 x 2^129 is). Capped at 2^1023, which takes any non-zero float32 colour past
+    float32's range, and keeps 0 x gain = 0."""
+    return 2.0 ** min(exposure, 1023.0)
 
 
 def load_meshes(scene):
@@ -195,7 +197,7 @@ def _render(scene, aovs, meshes, progress, effects):
                         packed.positions_world, packed.positions_world.astype(np.float32),
                         packed.normals_world, packed.faces, packed.face_material,
                         packed.face_mode, vertex_colors, face_colors, *lighting,
-                        to_float32(r.background), to_float32(exposure_gain(r.exposure)),
+                        to_float32(r.background), exposure_gain(r.exposure),
                         shadow_maps, shadow_info, packed.fog,
                         layers.start, layers.q, layers.id, layers.b1, layers.b2, want_aovs,
                         rgba, depth, normal, covered)

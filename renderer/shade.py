@@ -418,7 +418,8 @@ def shade_samples(depth_q, sample_id, sample_b1, sample_b2, width, height, per_a
                   gain, shadow_maps, shadow_info, fog, frag_start, frag_q, frag_id, frag_b1,
                   frag_b2, want_aovs, rgba, depth_out, normal_out, covered_out):
     """Shade every sample; box-filter each per_axis x per_axis group into one output pixel
-    (background under what is not covered, alpha = covered share, times gain). Transparent
+    (background under what is not covered, alpha = covered share, times gain: a float64, so
+    that the product, not the gain, is clamped to float32's range). Transparent
     fragments (frag_start: each sample's slice of the frag_* lists) are composited over the
     opaque colour from the farthest to the nearest."""
     width_samples = width * per_axis

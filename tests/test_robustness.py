@@ -799,9 +799,23 @@ subdivisions = 1
 """
 
 
-def test_a_large_finite_exposure_gives_a_finite_image():
-    res = pipeline.render(parse_scene(EXPOSURE_SCENE.format(exposure=128.0)))
-    assert np.isfinite(res.rgba).all()
+FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+@pytest.mark.parametrize("exposure", [128.0, 129.0, 200.0, -140.0])
+def test_a_large_finite_exposure_gives_a_finite_image(exposure):
+    # The final colour times 2^exposure, then float32's range: every channel is exactly
+    # min(c 2^e, FLOAT32_MAX) of the exposure-0 image c (a power of two scales a float
+    # exactly: one rounding, at float32's ends only), alpha unchanged. 2^128 and beyond are not
+    # float32 numbers, but 0.3 x 2^129 = 2.0e38 is; 2^-140 is a subnormal.
+    base = pipeline.render(parse_scene(EXPOSURE_SCENE.format(exposure=0.0))).rgba
+    res = pipeline.render(parse_scene(EXPOSURE_SCENE.format(exposure=exposure))).rgba
+    want = np.minimum(base[..., :3].astype(np.float64) * 2.0 ** exposure, FLOAT32_MAX)
+    assert (res[..., :3] == want.astype(np.float32)).all()
+    assert (res[..., 3] == base[..., 3]).all() and (base[..., 3] > 0).sum() > 20
+    # Beyond 2^128 some channels reach float32's largest value (at 129 not all: c < 1/2).
+    lit = base[..., :3] > 0
+    assert (res[..., :3][lit] == FLOAT32_MAX).any() == (exposure > 128)
 
 
 @pytest.mark.parametrize("overrides", [["lights[0].intensity=1e39"],
