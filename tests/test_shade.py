@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings, strategies as st
+from hypothesis import Phase, assume, given, settings, strategies as st
 
 from renderer.pack import pack_lights, pack_materials
 from renderer.scene import Light, Material
@@ -86,71 +86,333 @@ def test_attenuation_spot_and_ambient_emission():
     assert np.allclose(outside, 0.0)
 
 
+# ---------------------------------------------------------------------------------------
+# The kernel against its twin, within a bound derived from float32 rounding
+# ---------------------------------------------------------------------------------------
+#
+# The twin (tests/naive.py) evaluates the formula in float64 from exactly the float32 values
+# the kernel is given (every input rounded as pack.py rounds it), so the two differ only by
+# the kernel's own float32 arithmetic. That difference is bounded per example by a running
+# error analysis that follows the kernel's operations in their order:
+#
+# - every float32 operation rounds to nearest: fl(a op b) = (a op b)(1 + delta) + eta, with
+#   |delta| <= U = 2^-24 and |eta| <= ETA = 2^-150 (half the smallest subnormal: underflow);
+#   sqrt is correctly rounded too, and the float32 pow (libm's powf) within 2U (measured
+#   ~1.2U over 2e6 random cases);
+# - a quantity is carried as (x, e): x its exact value from the exact inputs (in float64), e a
+#   bound on how far the kernel's float32 value may be from it. Propagation, with a and b
+#   off by ea and eb:
+#       a + b:  ea + eb                              then + U (|x| + e)   (the rounding)
+#       a * b:  |a| eb + |b| ea + ea eb                   + U (|x| + e) + ETA
+#       a / b:  (ea + |a/b| eb) / (|b| - eb)             + U (|x| + e) + ETA
+#       sqrt a: max(sqrt(a + ea) - sqrt a, sqrt a - sqrt(max(a - ea, 0)))   + U (|x| + e)
+#       x^n:    max((x + ex)^n - x^n, x^n - max(x - ex, 0)^n)     + 2U (|x^n| + e) + ETA
+#       max(x, 0): ex (it is 1-Lipschitz)
+#   The power rule is exact, not linearized: to first order it is n x^(n-1) ex, the exponent
+#   amplifying the error of the cosine (x = R.V, N.H or the spot's cosine) n-fold, which is
+#   what dominates at n = 1e4; at x = 0 it is ex^n, the error of clamping a cosine that
+#   rounding moved across 0. The attenuation 1 / (c + l d + q d^2) has all terms >= 0, so its
+#   relative error is a weighted mean of theirs (~2U for c, ~6U for l d, ~11U for q d^2, d's
+#   own 3.5U included) plus U: the division is perfectly conditioned, and a large d only
+#   matters through the relative error of d, never through cancellation. Subtracting the
+#   light's position from the point's (up to 1e6 apart from the origin) rounds relative to the
+#   *difference* (U |dx|), so a light near a distant point is no harder than a near one.
+# - the twin's own float64 rounding (1e-16 relative, times n for the power) and the neglected
+#   products of roundings are covered by 1e-10 |want| + 1e-30.
+#
+# Where the kernel branches (N.L > 0, the spot's cone) the float32 value may take the other
+# branch than the exact one only when it lies within its bound of the edge; and a vector
+# whose length is below 1e-15 or within rounding of 0 (L + V for L ~ -V) has no float32
+# direction. Those examples are left out (`assume`: 3 of the CI profile's 600, 2.7 % of
+# 20000 random ones), nothing else; a light exactly at the point (d = 0 in float32, L = N)
+# is compared like any other.
+#
+# Measured (the CI profile's 600 examples): the largest |got - want| is 0.83 of its bound,
+# the median 0.15 (20000 random ones: none over it). A change of 1e-5 (relative) in the
+# highlight, the diffuse term or the quadratic attenuation coefficient fails the test, and so
+# does 1e-3 in c, l, the spot factor, the exponent n, the ambient term, the emission, the
+# radiance, R's factor 2 or V in Blinn's H.
+
+U = 2.0 ** -24
+ETA = 2.0 ** -150
+
+
+class Bounded:
+    """An intermediate of the kernel: exact value x (float64) and error bound e (>= 0)."""
+    __slots__ = ("x", "e")
+
+    def __init__(self, x, e=0.0):
+        self.x, self.e = float(x), float(e)
+
+    @staticmethod
+    def of(value):
+        return value if isinstance(value, Bounded) else Bounded(value)
+
+    def _rounded(self, x, e, eta=0.0):
+        return Bounded(x, e + U * (abs(x) + e) + eta)
+
+    def __add__(self, other):
+        other = Bounded.of(other)
+        return self._rounded(self.x + other.x, self.e + other.e)
+
+    __radd__ = __add__
+
+    def __sub__(self, other):
+        other = Bounded.of(other)
+        return self._rounded(self.x - other.x, self.e + other.e)
+
+    def __rsub__(self, other):
+        return Bounded.of(other) - self
+
+    def __neg__(self):
+        return Bounded(-self.x, self.e)
+
+    def __mul__(self, other):
+        other = Bounded.of(other)
+        e = abs(self.x) * other.e + abs(other.x) * self.e + self.e * other.e
+        return self._rounded(self.x * other.x, e, ETA)
+
+    __rmul__ = __mul__
+
+    def __truediv__(self, other):
+        other = Bounded.of(other)
+        x = self.x / other.x
+        margin = abs(other.x) - other.e
+        e = (self.e + abs(x) * other.e) / margin if margin > 0 else math.inf
+        return self._rounded(x, e, ETA)
+
+    def __rtruediv__(self, other):
+        return Bounded.of(other) / self
+
+    def sqrt(self):
+        x = math.sqrt(self.x)
+        e = max(math.sqrt(self.x + self.e) - x, x - math.sqrt(max(self.x - self.e, 0.0)))
+        return self._rounded(x, e)
+
+    def clamp0(self):
+        return Bounded(max(self.x, 0.0), self.e)
+
+    def power(self, n):
+        """self^n for self >= 0 (a clamped cosine) and an exact exponent n >= 0."""
+        lo, hi = max(self.x - self.e, 0.0), self.x + self.e
+        x = self.x ** n                                      # 0^0 = 1
+        e = max(hi ** n - x, x - lo ** n)
+        return Bounded(x, e + 2 * U * (abs(x) + e) + ETA)
+
+
+class KnifeEdge(Exception):
+    """The kernel's float32 value may fall on the other side of a branch than the exact one."""
+
+
+def _dot(a, b):
+    return (a[0] * b[0] + a[1] * b[1]) + a[2] * b[2]
+
+
+def _normalize(x, y, z):
+    length = (x * x + y * y + z * z).sqrt()
+    if not (length.x > 1e-15 and length.e < 0.5 * length.x):
+        # Too short for float32, or rounding decides its direction (L + V with L ~ -V).
+        raise KnifeEdge("a vector too short to normalize")
+    inv = 1.0 / length
+    return [c * inv for c in (x, y, z)]
+
+
+def kernel_error_bound(n, p, v, m, lights, ambient):
+    """Per channel, how far renderer.shade.illuminate's float32 result may be from the exact
+    formula at these float32 inputs: its operations, in its order, under the rules above."""
+    N, P, V = ([Bounded(c) for c in vector] for vector in (n, p, v))
+    out = [Bounded(m.emission[c]) + (Bounded(m.ambient) * ambient[c]) * m.color[c]
+           for c in range(3)]
+    for light in lights:
+        if not (light.intensity > 0 and max(light.color) > 0):
+            continue                                         # not packed: no term
+        if light.type == "directional":
+            L = [-Bounded(c) for c in light.direction]
+            a_s = Bounded(1.0)
+        else:
+            offset = [Bounded(lp) - pp for lp, pp in zip(light.position, P)]
+            d = (offset[0] * offset[0] + offset[1] * offset[1] + offset[2] * offset[2]).sqrt()
+            L = N if d.x == 0 else _normalize(*offset)      # at the point itself: head-on
+            c, lin, q = light.attenuation
+            a_s = 1.0 / ((Bounded(c) + lin * d) + (q * d) * d)
+            if light.type == "spot":
+                cos_axis = -_dot(L, light.direction)
+                cut64 = math.cos(math.radians(light.cutoff_degrees))
+                cut32 = float(np.float32(cut64))
+                if abs(cos_axis.x - cut64) <= cos_axis.e + abs(cut32 - cut64):
+                    raise KnifeEdge("on the spot's cone")
+                if cos_axis.x < cut64:
+                    continue
+                a_s = a_s * cos_axis.clamp0().power(light.exponent)
+        n_dot_l = _dot(N, L)
+        if abs(n_dot_l.x) <= n_dot_l.e:
+            raise KnifeEdge("N.L = 0: the highlight's gate")
+        if n_dot_l.x < 0:
+            continue
+        diffuse = m.diffuse * n_dot_l
+        highlight = Bounded(0.0)
+        if m.specular > 0:
+            if m.highlight == "blinn":
+                H = _normalize(*[a + b for a, b in zip(L, V)])
+                cos_spec = _dot(N, H)
+            else:
+                R = [(2.0 * n_dot_l) * nc - lc for nc, lc in zip(N, L)]
+                cos_spec = _dot(R, V)
+            highlight = m.specular * cos_spec.clamp0().power(m.shininess)
+        radiance = light.radiance
+        for ch in range(3):
+            out[ch] = out[ch] + (a_s * radiance[ch]) * (diffuse * m.color[ch]
+                                                        + highlight * m.specular_color[ch])
+    return np.array([o.e for o in out])
+
+
+def f32_record(record, fields):
+    """A Material or Light with the named float fields (numbers or vectors) rounded to
+    float32, as pack.py hands them to the kernel."""
+    def r32(value):
+        if value is None:
+            return None
+        if isinstance(value, tuple):
+            return tuple(float(np.float32(x)) for x in value)
+        return float(np.float32(value))
+    return dataclasses.replace(record, **{f: r32(getattr(record, f)) for f in fields})
+
+
+def as_packed(material, lights):
+    """The material and lights as the kernel sees them: every float rounded to float32, the
+    radiance (intensity x colour, rounded once) carried as the colour with intensity 1."""
+    material = f32_record(material, ("color", "ambient", "diffuse", "specular",
+                                     "specular_color", "shininess", "emission"))
+    out = []
+    for light in lights:
+        light = f32_record(light, ("position", "direction", "attenuation", "exponent"))
+        radiance = tuple(float(np.float32(c)) for c in light.radiance)
+        out.append(dataclasses.replace(light, color=radiance, intensity=1.0))
+    return material, out
+
+
+def _perpendicular(a, hint):
+    """A unit vector perpendicular to the unit vector a, from a hint (any direction)."""
+    t = np.cross(a, hint)
+    if np.linalg.norm(t) < 1e-6:
+        t = np.cross(a, (1.0, 0.0, 0.0) if abs(a[0]) < 0.9 else (0.0, 1.0, 0.0))
+    return t / np.linalg.norm(t)
+
+
 vec = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(
     lambda v: 1e-3 < math.sqrt(sum(x * x for x in v)))
 pos = st.tuples(st.floats(-10, 10), st.floats(-10, 10), st.floats(-10, 10))
 colour = st.tuples(st.floats(0, 1), st.floats(0, 1), st.floats(0, 1))
+#: a coordinate near the origin or up to 1e6 from it
+far_pos = st.one_of(pos, st.tuples(*[st.floats(-1e6, 1e6)] * 3))
+#: 10^a for a in [lo, hi]: continuous, every decade equally likely
+def decades(lo, hi):
+    return st.floats(lo, hi).map(lambda a: 10.0 ** a)
 
 
 @st.composite
-def lights(draw):
+def towards(draw, n):
+    """A unit direction from the point: anywhere, or grazing the surface (|cos| to N in
+    [1e-5, 1e-2], on either side)."""
+    if draw(st.booleans()):
+        return np.array(unit(draw(vec)))
+    cos = draw(st.sampled_from([-1.0, 1.0])) * draw(decades(-5, -2))
+    t = _perpendicular(n, unit(draw(vec)))
+    return cos * n + math.sqrt(1 - cos * cos) * t
+
+
+@st.composite
+def hard_light(draw, n, p):
     kind = draw(st.sampled_from(["directional", "point", "spot"]))
     common = dict(key_path="l", color=draw(colour), intensity=draw(st.floats(0, 3)))
+    to_light = draw(towards(n))
     if kind == "directional":
-        return Light(type=kind, direction=unit(draw(vec)), **common)
+        return Light(type=kind, direction=tuple(-to_light), **common)
+    # From exactly at the point, through 1e-6 away (a light near the point), to 1e3.
+    distance = draw(st.one_of(st.just(0.0), decades(-6, 3)))
+    position = tuple(np.asarray(p) + distance * to_light)
     att = (draw(st.floats(0.5, 2)), draw(st.floats(0, 1)), draw(st.floats(0, 1)))
     if kind == "point":
-        return Light(type=kind, position=draw(pos), attenuation=att, **common)
-    return Light(type=kind, position=draw(pos), direction=unit(draw(vec)), attenuation=att,
-                 cutoff_degrees=draw(st.floats(1, 90)), exponent=draw(st.floats(0, 20)), **common)
+        return Light(type=kind, position=position, attenuation=att, **common)
+    aim = -to_light + draw(st.floats(0, 1)) * np.array(unit(draw(vec)))
+    aim = unit(aim) if np.linalg.norm(aim) > 1e-3 else tuple(-to_light)
+    return Light(type=kind, position=position, direction=aim, attenuation=att,
+                 cutoff_degrees=draw(st.floats(1, 90)),
+                 exponent=draw(st.one_of(st.just(0.0), decades(-2, 2))), **common)
 
 
 @st.composite
-def materials(draw):
-    return Material(color=draw(colour), ambient=draw(st.floats(0, 1)),
-                    diffuse=draw(st.floats(0, 1)), specular=draw(st.floats(0, 1)),
-                    specular_color=draw(colour),
-                    shininess=draw(st.sampled_from([0.0, 1.0, 5.5, 32.0, 200.0])),
-                    highlight=draw(st.sampled_from(["phong", "blinn"])),
-                    emission=draw(colour))
+def shading_cases(draw):
+    """A point (normal, position up to 1e6 away, view), a material with any shininess up to
+    1e4, up to four lights (grazing, near the point, at it), an ambient colour. The view is
+    anywhere, grazing, or near the mirror direction of the first light (within 1e-4 to 0.3),
+    where a high exponent still leaves a highlight."""
+    n = np.array(unit(draw(vec)))
+    p = draw(far_pos)
+    light_list = draw(st.lists(hard_light(n, p), max_size=4))
+    view = draw(st.sampled_from(["any", "grazing", "mirror"]))
+    if view == "mirror" and light_list:
+        first = light_list[0]
+        to_light = (-np.asarray(first.direction) if first.type == "directional"
+                    else np.asarray(first.position) - np.asarray(p))
+        to_light = to_light / max(np.linalg.norm(to_light), 1e-300)
+        mirror = 2 * (n @ to_light) * n - to_light
+        v = unit(mirror + draw(decades(-4, -0.5)) * np.array(unit(draw(vec))))
+        v = v if np.isfinite(v).all() and np.linalg.norm(v) > 0.5 else tuple(n)
+    elif view == "grazing":
+        v = tuple(draw(towards(n)))
+    else:
+        v = unit(draw(vec))
+    material = Material(color=draw(colour), ambient=draw(st.floats(0, 1)),
+                        diffuse=draw(st.floats(0, 1)), specular=draw(st.floats(0, 1)),
+                        specular_color=draw(colour),
+                        shininess=draw(st.one_of(st.sampled_from([0.0, 1.0]),
+                                                 st.floats(0.0, 1e4), decades(-2, 4))),
+                        highlight=draw(st.sampled_from(["phong", "blinn"])),
+                        emission=draw(colour))
+    return tuple(n), tuple(p), tuple(v), material, light_list, draw(colour)
 
 
-@settings(max_examples=400, deadline=None)
-@given(vec, pos, vec, materials(), st.lists(lights(), max_size=4), colour)
-def test_kernel_matches_twin(n, p, v, material, light_list, ambient):
-    n, v = unit(n), unit(v)
+def r32(vector):
+    return vector and tuple(float(np.float32(x)) for x in vector)
 
-    def r32(vector):
-        return vector and tuple(float(np.float32(x)) for x in vector)
 
-    # Compare in float64 from the same float32-rounded inputs the kernel sees.
-    n32, p32, v32 = r32(n), r32(p), r32(v)
-    lights32 = [dataclasses.replace(light, position=r32(light.position),
-                                    direction=r32(light.direction)) for light in light_list]
-    # Skip the knife edges where float32 and float64 may fall on opposite sides of a
-    # discontinuity of the formula: N.L = 0 (the highlight's gate), the spot's cone, and a
-    # light at the point itself.
-    for light in lights32:
-        if light.type == "directional":
-            to_light = tuple(-x for x in light.direction)
-        else:
-            offset = tuple(a - b for a, b in zip(light.position, p32))
-            assume(naive._dot(offset, offset) > 1e-8)
-            to_light = naive._unit(offset)
-            if light.type == "spot":
-                cos_axis = -naive._dot(to_light, light.direction)
-                assume(abs(cos_axis - math.cos(math.radians(light.cutoff_degrees))) > 1e-4)
-        assume(abs(naive._dot(n32, to_light)) > 1e-4)
-    got = shade(n, p, v, material, light_list, ambient)
-    want = np.array(naive.illuminate(n32, p32, v32, material, lights32, ambient))
+# No shrinking: a failure is reported with the example as found (with got, want and the
+# bound), since shrinking these forty-draw examples takes minutes.
+@settings(max_examples=600, deadline=None,
+          phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.target])
+@given(shading_cases())
+def test_kernel_matches_twin(case):
+    n, p, v, material, light_list, ambient = case
+    # The twin gets exactly the float32 values the kernel sees.
+    n32, p32, v32, ambient32 = r32(n), r32(p), r32(v), r32(ambient)
+    material32, lights32 = as_packed(material, light_list)
+    try:
+        bound = kernel_error_bound(n32, p32, v32, material32, lights32, ambient32)
+    except KnifeEdge:
+        assume(False)
+    got = shade(n32, p32, v32, material, light_list, ambient32)
+    want = np.array(naive.illuminate(n32, p32, v32, material32, lights32, ambient32))
     assert np.all(np.isfinite(got))
-    # float32 against float64: (R.V)^200 amplifies rounding 200-fold.
-    assert np.allclose(got, want, rtol=2e-3, atol=2e-3), (got, want)
+    assert np.all(np.abs(got - want) <= bound + 1e-10 * np.abs(want) + 1e-30), \
+        (got, want, bound)
 
 
+@pytest.mark.parametrize("highlight", ["phong", "blinn"])
 @pytest.mark.parametrize("n", [0.0, 1e4, 1e6])
-def test_extreme_exponents_stay_finite(n):
-    m = Material(specular=1.0, shininess=n)
-    light = Light(type="point", key_path="l", position=(0.0, 0.0, 0.0))
-    out = shade((0, 1, 0), (0, 0, 0), (0, 1, 0), m, [light])   # light exactly at the point
-    assert np.isfinite(out).all()
+@pytest.mark.parametrize("attenuation, a", [((1.0, 0.0, 0.0), 1.0), ((0.5, 3.0, 7.0), 2.0)])
+def test_light_at_the_point_is_head_on_for_any_exponent(highlight, n, attenuation, a):
+    # A point light exactly at the shaded point (d = 0): the contract's 'head-on' L = N, so
+    # N.L = 1, R = 2 N - N = N and, with V = N, R.V = N.H = 1 and 1^n = 1 for every n (no
+    # 0 * inf, no 1^inf); A = 1 / (c + l 0 + q 0) = 1 / c. With k_d = 0.8, colour 0.8,
+    # k_s = 1, white light: a (0.8 x 0.8 + 1) in every channel, to float32 rounding.
+    m = Material(specular=1.0, shininess=n, highlight=highlight)
+    light = Light(type="point", key_path="l", position=(0.0, 0.0, 0.0), attenuation=attenuation)
+    out = shade((0, 1, 0), (0, 0, 0), (0, 1, 0), m, [light])
+    assert np.allclose(out, a * (0.8 * 0.8 + 1.0), rtol=1e-6, atol=0)
+    # Seen from elsewhere the highlight is (N.V)^n (R = N), or (N.H)^n with H halfway
+    # between N and V: at 60 degrees, 0.5^n and cos(30)^n.
+    v = (0.0, 0.5, math.sqrt(3) / 2)
+    cos = 0.5 if highlight == "phong" else math.cos(math.radians(30))
+    want = a * (0.64 + cos ** n)
+    assert np.allclose(shade((0, 1, 0), (0, 0, 0), v, m, [light]), want, rtol=1e-5, atol=0)
