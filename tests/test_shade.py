@@ -128,8 +128,9 @@ def test_attenuation_spot_and_ambient_emission():
 # is compared like any other.
 #
 # Measured (the CI profile's 600 examples): the largest |got - want| is 0.83 of its bound,
-# the median 0.15 (20000 random ones: none over it, the largest 0.999999 of it: the bound
-# is attained, as a worst case should be, not loose). A change of 1e-5 (relative) in the
+# the median 0.15 (20000 random ones: none over it, the largest 0.999999 of it: a single
+# rounding of a sum lying near the midpoint of two float32 numbers, the bound's own worst
+# case). A change of 1e-5 (relative) in the
 # highlight, the diffuse term or the quadratic attenuation coefficient fails the test, and so
 # does 1e-3 in c, l, the spot factor, the exponent n, the ambient term, the emission, the
 # radiance, R's factor 2 or V in Blinn's H.
