@@ -6,7 +6,8 @@
   split wherever the normal must differ (faceted faces, creases).
 - `object_mesh(obj)`: both for a `SceneObject`.
 
-Everything is vectorized numpy; a 1.3M-triangle mesh takes a few seconds, not minutes.
+Smooth normals are a few serial kernels (a hash table merges equal positions, a counting sort
+pairs the half-edges, a union-find clusters the corners): 1.3M triangles in about 0.2 s of CPU.
 """
 from pathlib import Path
 
@@ -14,6 +15,7 @@ import numpy as np
 
 from . import primitives
 from .errors import MeshError
+from .jit import kernel
 from .scene import NORMAL_MODES
 
 #: the normal of a vertex whose faces all have zero area (it shades nothing anyway)
@@ -23,6 +25,9 @@ FALLBACK_NORMAL = (0.0, 0.0, 1.0)
 _DEGENERATE = 1e-12
 #: slack on the crease test so coplanar faces share a normal despite rounding
 _CREASE_SLACK = 1e-12
+#: up to this many corners at a vertex, every two are tested for a shared edge; beyond, they
+#: are chained by the vertex across each edge (linear in the corners, whatever the degree)
+_LOCAL_DEGREE = 16
 
 
 # ---------------------------------------------------------------------------------------------
@@ -165,7 +170,7 @@ def vertex_normals(positions, faces, mode, crease_angle_degrees=60.0, file_norma
     A vertex whose normal would be zero (faces that cancel, or only zero-area faces) gets the
     normal of its first adjacent face with nonzero area, else FALLBACK_NORMAL: never NaN."""
     positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    faces = _integer_faces(faces)
     if mode == "faceted":
         return _faceted(positions, faces)
     if mode == "smooth":
@@ -184,16 +189,30 @@ def vertex_normals(positions, faces, mode, crease_angle_degrees=60.0, file_norma
 def face_normals(positions, faces):
     """Unit normal (F, 3) of each face and whether it has nonzero area (F,) bool; zero-area
     faces get a zero normal. Edges are scaled first, so no coordinate overflows or underflows."""
-    first = positions[faces[:, 0]]
-    with np.errstate(invalid="ignore", over="ignore"):  # edges past 1e308: not finite, not valid
-        edge1, edge2 = positions[faces[:, 1]] - first, positions[faces[:, 2]] - first
-        scale = np.maximum(np.abs(edge1).max(axis=1, initial=0.0), np.abs(edge2).max(axis=1, initial=0.0))
-        scale = np.where(scale > 0, scale, 1.0)[:, None]
-        normals = np.cross(edge1 / scale, edge2 / scale)
-        length = np.linalg.norm(normals, axis=1)
-    valid = np.isfinite(length) & (length > _DEGENERATE)
-    normals = np.where(valid[:, None], normals / np.where(valid, length, 1.0)[:, None], 0.0)
+    positions = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3)
+    faces = _kernel_faces(_integer_faces(faces), len(positions))
+    normals = np.empty((len(faces), 3), dtype=np.float64)
+    valid = np.empty(len(faces), dtype=np.bool_)
+    _face_normals_kernel(positions, faces, normals, valid)
     return normals, valid
+
+
+def _integer_faces(faces):
+    """(F, 3) integer indices: int32 as given, anything else as int64."""
+    faces = np.asarray(faces)
+    return (faces if faces.dtype == np.int32 else faces.astype(np.int64)).reshape(-1, 3)
+
+
+def _kernel_faces(faces, vertex_count):
+    """`faces` as the kernels take them, contiguous int32; IndexError (as numpy's indexing would
+    raise) for an index no vertex has. Negative ones count from the end, as in numpy: the
+    kernels index the same way."""
+    if vertex_count > np.iinfo(np.int32).max:
+        raise ValueError(f"{vertex_count} vertices: more than 2^31 - 1")
+    if faces.size and (faces.min() < -vertex_count or faces.max() >= vertex_count):
+        bad = faces.max() if faces.max() >= vertex_count else faces.min()
+        raise IndexError(f"face index {bad} is out of bounds for {vertex_count} vertices")
+    return np.ascontiguousarray(faces, dtype=np.int32)
 
 
 def _faceted(positions, faces):
@@ -218,116 +237,32 @@ def _from_file(positions, faces, file_normals):
 
 def _smooth(positions, faces, crease_angle_degrees):
     """Merge equal positions, cluster the corners around each vertex across smooth edges, and
-    give each cluster the mean of its unit face normals."""
-    # Merge vertices at identical positions; corner i is corner i % 3 of face i // 3
-    unique_positions, merged = merge_positions(positions)
-    merged_faces = merged[faces]
-    normals, valid = face_normals(unique_positions, merged_faces)
-    corner_vertex = merged_faces.ravel()
-
-    # Cluster the corners: one output vertex per (vertex, cluster)
-    first, second = _smooth_corner_pairs(merged_faces, normals, valid, crease_angle_degrees)
-    root_of_corner = _connected_components(3 * len(faces), first, second)
-    is_root = root_of_corner == np.arange(len(root_of_corner))
-    corner_index = np.flatnonzero(is_root)  # a cluster's root is its first corner
-    output_of_corner = (np.cumsum(is_root) - 1)[root_of_corner]
-
-    # Sum the unit normals of each cluster's faces and normalize
-    corner_normals = np.repeat(normals, 3, axis=0)
-    sums = np.stack([np.bincount(output_of_corner, corner_normals[:, k], len(corner_index)) for k in range(3)], axis=1)
-    output_vertex = corner_vertex[corner_index]
-    out_normals = _normalized_or_first_face(sums, output_vertex, merged_faces, normals, valid)
-    out_faces = output_of_corner.reshape(-1, 3).astype(np.int32)
-    return unique_positions[output_vertex], out_faces, out_normals
-
-
-def merge_positions(positions):
-    """Distinct rows of `positions` (exactly equal coordinates, -0.0 = 0.0) and, for each input
-    row, the index of its distinct row. A lexsort: much faster than np.unique(axis=0)."""
+    give each cluster the mean of its unit face normals. Corner i is corner i % 3 of face i // 3;
+    the output vertices are the clusters in the order of their first corner."""
+    faces = _kernel_faces(faces, len(positions))
+    corner_count = faces.size
     canonical = positions + 0.0  # turns -0.0 into 0.0
-    if len(canonical) == 0:
-        return canonical, np.zeros(0, dtype=np.int64)
-    order = np.lexsort(canonical.T[::-1])
-    ordered = canonical[order]
-    starts = np.ones(len(ordered), dtype=bool)
-    starts[1:] = np.any(ordered[1:] != ordered[:-1], axis=1)
-    inverse = np.empty(len(ordered), dtype=np.int64)
-    inverse[order] = np.cumsum(starts) - 1
-    return ordered[starts], inverse
 
+    # Merge vertices at identical positions; face normals from the merged positions
+    corner_vertex = np.empty(corner_count, dtype=np.int32)
+    vertex_count = _merge_kernel(canonical, canonical.view(np.uint64), faces.reshape(-1), corner_vertex)
+    normals = np.empty((len(faces), 3), dtype=np.float64)
+    valid = np.empty(len(faces), dtype=np.bool_)
+    _face_normals_kernel(canonical, faces, normals, valid)
 
-def _smooth_corner_pairs(faces, normals, valid, crease_angle_degrees):
-    """Pairs of corners (at the same vertex, on two faces sharing an edge through it) whose face
-    normals differ by at most the crease angle; zero-area faces pair with nothing."""
-    # Half-edges: corner k of face f runs to corner (k + 1) % 3; group them by undirected edge
-    face_count = len(faces)
-    start = faces.ravel()
-    end = faces[:, [1, 2, 0]].ravel()
-    corner = np.arange(3 * face_count)
-    next_corner = (corner - corner % 3) + (corner % 3 + 1) % 3
-    keep = valid[corner // 3] & (start != end)
-    start, end, corner, next_corner = start[keep], end[keep], corner[keep], next_corner[keep]
-    edge_key = np.minimum(start, end) * (faces.max(initial=0) + 1) + np.maximum(start, end)
-    order = np.argsort(edge_key)
-    edge_key = edge_key[order]
-    same_edge = edge_key[1:] == edge_key[:-1]
-
-    # Pair every two half-edges of a group (two for a manifold edge, more where it is not)
-    i, j = _pairs_within_runs(same_edge, len(edge_key))
-    i, j = order[i], order[j]
-    fi, fj = corner[i] // 3, corner[j] // 3
+    # Cluster the corners across edges whose faces' normals differ by at most the crease angle
     cos_limit = -np.inf if crease_angle_degrees >= 180 else np.cos(np.radians(crease_angle_degrees))
-    smooth = (fi != fj) & (np.einsum("ij,ij->i", normals[fi], normals[fj]) >= cos_limit - _CREASE_SLACK)
-    i, j = i[smooth], j[smooth]
+    output_of_corner = np.empty(corner_count, dtype=np.int32)
+    root_corner = np.empty(corner_count, dtype=np.int32)
+    output_count = _cluster_corners(corner_vertex, vertex_count, normals, valid, float(cos_limit - _CREASE_SLACK),
+                                    output_of_corner, root_corner)
 
-    # Join the corners at each end of the shared edge: start with start when the half-edges run
-    # the same way (inconsistent winding), start with end when they run opposite ways
-    same_way = start[i] == start[j]
-    at_start_j = np.where(same_way, corner[j], next_corner[j])
-    at_end_j = np.where(same_way, next_corner[j], corner[j])
-    first = np.concatenate([corner[i], next_corner[i]])
-    second = np.concatenate([at_start_j, at_end_j])
-    return first, second
-
-
-def _pairs_within_runs(same_as_previous, n):
-    """Index pairs (i, j), i < j, of elements in the same run of a sorted sequence of n, where
-    `same_as_previous[k]` says element k + 1 continues the run of element k."""
-    # Runs of at most two (every edge manifold): each run is one pair
-    if not (same_as_previous[1:] & same_as_previous[:-1]).any():
-        i = np.flatnonzero(same_as_previous)
-        return i, i + 1
-    run_start = np.flatnonzero(np.concatenate([[True], ~same_as_previous]))
-    run_length = np.diff(np.append(run_start, n))
-    # Each element pairs with every later element of its run
-    element_run_end = np.repeat(run_start + run_length, run_length)
-    later = element_run_end - np.arange(n) - 1
-    i = np.repeat(np.arange(n), later)
-    # j = i + 1, i + 2, ...: offsets counted within each element's block of pairs
-    block_start = np.repeat(np.cumsum(later) - later, later)
-    j = i + 1 + (np.arange(len(i)) - block_start)
-    return i, j
-
-
-def _connected_components(count, first, second):
-    """Label of each of `count` nodes: the smallest node of its component under the edges
-    (first[k], second[k]). Vectorized union-find: hook roots onto smaller roots, then jump
-    pointers until every node points at its root; repeat until no edge joins two roots."""
-    parent = np.arange(count)
-    while True:
-        root_a, root_b = parent[first], parent[second]
-        differ = root_a != root_b
-        if not differ.any():
-            return parent
-        low = np.minimum(root_a[differ], root_b[differ])
-        high = np.maximum(root_a[differ], root_b[differ])
-        np.minimum.at(parent, high, low)
-        # Compress: every node points straight at its root
-        while True:
-            grand = parent[parent]
-            if np.array_equal(grand, parent):
-                break
-            parent = grand
+    # Each cluster: its first corner's position and the normalized sum of its faces' normals
+    out_positions = np.empty((output_count, 3), dtype=np.float64)
+    out_normals = np.empty((output_count, 3), dtype=np.float64)
+    _cluster_normals(canonical, faces.reshape(-1), corner_vertex, vertex_count, normals, valid,
+                     output_of_corner, root_corner[:output_count], out_positions, out_normals)
+    return out_positions, output_of_corner.reshape(-1, 3), out_normals
 
 
 def _first_face_normals(vertex_count, faces, normals, valid):
@@ -343,16 +278,265 @@ def _first_face_normals(vertex_count, faces, normals, valid):
     return result
 
 
-def _normalized_or_first_face(sums, vertex, faces, normals, valid):
-    """Each row of `sums` normalized; where it has (next to) no length, the first-face normal of
-    its vertex `vertex[row]` instead (faces that cancel, or only zero-area ones)."""
-    length = np.linalg.norm(sums, axis=1)
-    good = np.isfinite(length) & (length > _DEGENERATE)
-    result = sums / np.where(good, length, 1.0)[:, None]
-    if not good.all():
-        fallback = _first_face_normals(int(faces.max()) + 1, faces, normals, valid)
-        result[~good] = fallback[vertex[~good]]
-    return result
+# ---------------------------------------------------------------------------------------------
+# Normal kernels. Their arithmetic is numpy's, operation for operation, so that they give the
+# vectorized versions' results bit for bit (tests/naive_normals.py): sums of three squares as
+# (x0 + x1) + x2 (np.linalg.norm's reduction), dot products as (x0 + x2) + x1 (np.einsum's
+# two-lane reduction on this build), sums of normals corner by corner from 0.0 (np.bincount).
+
+#: hash mixing constants (odd, 32-bit: every product of a 32-bit half fits in 64 bits, so the
+#: plain-Python execution of the kernels never overflows either)
+_LOW32, _SHIFT32, _SHIFT29 = np.uint64(0xFFFFFFFF), np.uint64(32), np.uint64(29)
+_MIX1, _MIX2, _MIX3, _MIX4 = np.uint64(0x9E3779B1), np.uint64(0x85EBCA77), np.uint64(0xC2B2AE3D), np.uint64(0x27D4EB2F)
+
+
+@kernel
+def _mix(h, word):
+    """Fold a 64-bit word into the hash h (both uint64)."""
+    x = h ^ ((word & _LOW32) * _MIX1) ^ ((word >> _SHIFT32) * _MIX2)
+    x ^= x >> _SHIFT29
+    return ((x & _LOW32) * _MIX3) ^ ((x >> _SHIFT32) * _MIX4) ^ (x >> _SHIFT32)
+
+
+@kernel
+def _merge_kernel(canonical, bits, corner_input, corner_vertex):
+    """Number the distinct rows of `canonical` (V, 3) in order of first occurrence (open
+    addressing on `bits`, its uint64 view; rows compare as floats, so a NaN row is never
+    merged) and write the number of the row at each of `corner_input`'s indices into
+    `corner_vertex`. Returns the number of distinct rows."""
+    # Size the table to a power of two at least twice the rows
+    row_count = canonical.shape[0]
+    size = 2
+    while size < 2 * row_count:
+        size *= 2
+    mask = np.uint64(size - 1)
+    first_row = np.full(size, -1, dtype=np.int32)
+    number = np.empty(row_count, dtype=np.int32)
+
+    # Probe linearly from the row's hash to its equal or to an empty slot
+    count = 0
+    for row in range(row_count):
+        x, y, z = canonical[row, 0], canonical[row, 1], canonical[row, 2]
+        h = _mix(_mix(_mix(np.uint64(0), bits[row, 0]), bits[row, 1]), bits[row, 2])
+        slot = h & mask
+        while True:
+            other = first_row[slot]
+            if other < 0:
+                first_row[slot] = row
+                number[row] = count
+                count += 1
+                break
+            if canonical[other, 0] == x and canonical[other, 1] == y and canonical[other, 2] == z:
+                number[row] = number[other]
+                break
+            slot = (slot + np.uint64(1)) & mask
+
+    # Number each corner by its vertex's row
+    for corner in range(corner_input.shape[0]):
+        corner_vertex[corner] = number[corner_input[corner]]
+    return count
+
+
+@kernel
+def _face_normals_kernel(positions, faces, normals, valid):
+    """np.cross of each face's two edges (scaled by their largest component) normalized, into
+    `normals` (F, 3), and whether its length is finite and above _DEGENERATE into `valid`;
+    zero where it is not. As face_normals computed it in numpy."""
+    for face in range(faces.shape[0]):
+        a, b, c = faces[face, 0], faces[face, 1], faces[face, 2]
+        e1x, e1y, e1z = positions[b, 0] - positions[a, 0], positions[b, 1] - positions[a, 1], positions[b, 2] - positions[a, 2]
+        e2x, e2y, e2z = positions[c, 0] - positions[a, 0], positions[c, 1] - positions[a, 1], positions[c, 2] - positions[a, 2]
+
+        # The largest component, NaN when any is (np.maximum): then, or when 0, a scale of 1
+        scale = max(abs(e1x), abs(e1y), abs(e1z), abs(e2x), abs(e2y), abs(e2z))
+        if not scale > 0.0 or e1x != e1x or e1y != e1y or e1z != e1z or e2x != e2x or e2y != e2y or e2z != e2z:
+            scale = 1.0
+        ax, ay, az = e1x / scale, e1y / scale, e1z / scale
+        bx, by, bz = e2x / scale, e2y / scale, e2z / scale
+
+        # Cross, length, normalize
+        nx = ay * bz - az * by
+        ny = az * bx - ax * bz
+        nz = ax * by - ay * bx
+        length = np.sqrt((nx * nx + ny * ny) + nz * nz)
+        if _DEGENERATE < length < np.inf:
+            normals[face, 0], normals[face, 1], normals[face, 2] = nx / length, ny / length, nz / length
+            valid[face] = True
+        else:
+            normals[face, 0], normals[face, 1], normals[face, 2] = 0.0, 0.0, 0.0
+            valid[face] = False
+
+
+@kernel
+def _root(parent, node):
+    """The root of `node`'s tree, halving the path on the way."""
+    while parent[node] != node:
+        parent[node] = parent[parent[node]]
+        node = parent[node]
+    return node
+
+
+@kernel
+def _join_if_smooth(parent, normals, cos_limit, i, j, face_i, face_j):
+    """Join nodes i and j of the union-find `parent` under the smaller root when the normals of
+    their faces have a dot product of at least cos_limit: every root stays its tree's first node."""
+    dot = ((normals[face_i, 0] * normals[face_j, 0] + normals[face_i, 2] * normals[face_j, 2])
+           + normals[face_i, 1] * normals[face_j, 1])
+    if dot >= cos_limit:
+        root_i, root_j = _root(parent, i), _root(parent, j)
+        parent[max(root_i, root_j)] = min(root_i, root_j)
+
+
+@kernel
+def _cluster_corners(corner_vertex, vertex_count, normals, valid, cos_limit, output_of_corner, root_corner):
+    """Number the clusters of corners in order of their first corner: `output_of_corner` (3F,)
+    gets each corner's cluster, `root_corner` each cluster's first corner; returns how many.
+
+    A cluster is a set of corners at one vertex joined across edges: two faces with nonzero
+    area sharing the edge (v, w) join their corners at v when their normals' dot product is at
+    least cos_limit (and, at w, their corners at w, which w's turn does). Whichever way each
+    face runs along the edge, and however many faces share it: every two of them pair."""
+    corner_count = corner_vertex.shape[0]
+
+    # The corners of each vertex, in increasing order (a counting sort), and the vertices in
+    # the order of their first corners
+    corner_start = np.zeros(vertex_count + 1, dtype=np.int64)
+    visit_order = np.empty(vertex_count, dtype=np.int32)
+    visited = 0
+    for corner in range(corner_count):
+        vertex = corner_vertex[corner]
+        if corner_start[vertex + 1] == 0:
+            visit_order[visited] = vertex
+            visited += 1
+        corner_start[vertex + 1] += 1
+    max_degree = 0
+    for vertex in range(vertex_count):
+        max_degree = max(max_degree, corner_start[vertex + 1])
+        corner_start[vertex + 1] += corner_start[vertex]
+    fill = corner_start[:-1].copy()
+    around = np.empty((corner_count, 3), dtype=np.int32)  # per slot: corner, next vertex, previous vertex
+    for corner in range(corner_count):
+        vertex = corner_vertex[corner]
+        slot = fill[vertex]
+        fill[vertex] += 1
+        base = corner - corner % 3
+        smooth = valid[corner // 3]
+        around[slot, 0] = corner
+        around[slot, 1] = corner_vertex[base + (corner % 3 + 1) % 3] if smooth else -1
+        around[slot, 2] = corner_vertex[base + (corner % 3 + 2) % 3] if smooth else -1
+
+    # Visit the vertices in the order of their first corners, so that the faces around each
+    # are near the faces of the last; join the corners of each vertex in a local union-find
+    parent = np.empty(max_degree, dtype=np.int64)
+    other_vertex = np.empty(2 * max_degree, dtype=np.int64)
+    chain_head = np.full(vertex_count, -1, dtype=np.int64)
+    chain_next = np.empty(2 * max_degree, dtype=np.int64)
+    for visit in range(visited):
+        vertex = visit_order[visit]
+        start, degree = corner_start[vertex], corner_start[vertex + 1] - corner_start[vertex]
+        if degree == 1:
+            output_of_corner[around[start, 0]] = around[start, 0]
+            continue
+
+        # The vertices across each corner's two edges (entry 2k: to the next corner of its face,
+        # 2k + 1: to the previous one); -1 for a face of zero area, which joins nothing
+        for k in range(degree):
+            parent[k] = k
+            other_vertex[2 * k] = around[start + k, 1]
+            other_vertex[2 * k + 1] = around[start + k, 2]
+
+        # Few corners: test every two for a shared edge; many: chain them by the vertex across
+        if degree <= _LOCAL_DEGREE:
+            for i in range(degree):
+                if other_vertex[2 * i] < 0:
+                    continue
+                for j in range(i + 1, degree):
+                    a, b = other_vertex[2 * j], other_vertex[2 * j + 1]
+                    if other_vertex[2 * i] == a or other_vertex[2 * i] == b or other_vertex[2 * i + 1] == a or other_vertex[2 * i + 1] == b:
+                        _join_if_smooth(parent, normals, cos_limit, i, j, around[start + i, 0] // 3, around[start + j, 0] // 3)
+        else:
+            for entry in range(2 * degree):
+                other = other_vertex[entry]
+                if other >= 0:
+                    chain_next[entry] = chain_head[other]
+                    chain_head[other] = entry
+            for entry in range(2 * degree):
+                other = other_vertex[entry]
+                if other < 0 or chain_head[other] < 0:
+                    continue  # a face of zero area, or this edge's chain is done
+                entry_i = chain_head[other]
+                chain_head[other] = -1
+                while entry_i >= 0:
+                    entry_j = chain_next[entry_i]
+                    while entry_j >= 0:
+                        i, j = entry_i // 2, entry_j // 2
+                        _join_if_smooth(parent, normals, cos_limit, i, j, around[start + i, 0] // 3, around[start + j, 0] // 3)
+                        entry_j = chain_next[entry_j]
+                    entry_i = chain_next[entry_i]
+
+        # Each corner's cluster root, the cluster's first corner, for now
+        for k in range(degree):
+            output_of_corner[around[start + k, 0]] = around[start + _root(parent, k), 0]
+
+    # Number the clusters by their first corners, in place: a root precedes its corners
+    count = 0
+    for corner in range(corner_count):
+        root = output_of_corner[corner]
+        if root == corner:
+            output_of_corner[corner] = count
+            root_corner[count] = corner
+            count += 1
+        else:
+            output_of_corner[corner] = output_of_corner[root]
+    return count
+
+
+@kernel
+def _cluster_normals(canonical, corner_input, corner_vertex, vertex_count, normals, valid, output_of_corner,
+                     root_corner, out_positions, out_normals):
+    """Per cluster: the position of its first corner, and the sum of its corners' face normals
+    (from 0.0, corner by corner) normalized; where the sum has (next to) no length, the normal of
+    its vertex's lowest-numbered face of nonzero area, else FALLBACK_NORMAL."""
+    # Sum the normals
+    output_count = root_corner.shape[0]
+    for output in range(output_count):
+        for k in range(3):
+            out_normals[output, k] = 0.0
+    for corner in range(output_of_corner.shape[0]):
+        output, face = output_of_corner[corner], corner // 3
+        for k in range(3):
+            out_normals[output, k] += normals[face, k]
+
+    # Normalize, noting the sums that cannot be
+    short = 0
+    for output in range(output_count):
+        x, y, z = out_normals[output, 0], out_normals[output, 1], out_normals[output, 2]
+        length = np.sqrt((x * x + y * y) + z * z)
+        if _DEGENERATE < length < np.inf:
+            out_normals[output, 0], out_normals[output, 1], out_normals[output, 2] = x / length, y / length, z / length
+        else:
+            out_normals[output, 0] = np.nan
+            short += 1
+        row = corner_input[root_corner[output]]
+        for k in range(3):
+            out_positions[output, k] = canonical[row, k]
+    if short == 0:
+        return
+
+    # Those take their vertex's first face of nonzero area
+    face_count = normals.shape[0]
+    first_face = np.full(vertex_count, face_count, dtype=np.int32)
+    for face in range(face_count):
+        if valid[face]:
+            for k in range(3):
+                vertex = corner_vertex[3 * face + k]
+                if first_face[vertex] == face_count:
+                    first_face[vertex] = face
+    for output in range(output_count):
+        if out_normals[output, 0] != out_normals[output, 0]:
+            face = first_face[corner_vertex[root_corner[output]]]
+            for k in range(3):
+                out_normals[output, k] = normals[face, k] if face < face_count else FALLBACK_NORMAL[k]
 
 
 # ---------------------------------------------------------------------------------------------
