@@ -6,16 +6,19 @@
   split wherever the normal must differ (faceted faces, creases).
 - `object_mesh(obj)`: both for a `SceneObject`.
 
-Smooth normals are a few serial kernels (a hash table merges equal positions, a counting sort
-pairs the half-edges, a union-find clusters the corners): 1.3M triangles in about 0.2 s of CPU.
+Smooth normals are four serial kernels (a hash table merges equal positions, a counting sort
+lists each vertex's corners, a small union-find per vertex joins them across smooth edges, the
+clusters' normals are summed), bit-identical to the vectorized numpy they replaced
+(tests/naive_normals.py): 1.3M triangles in about a quarter of a second of CPU, not 2-3 s.
 """
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
 from . import primitives
 from .errors import MeshError
-from .jit import kernel
+from .jit import inline_kernel, kernel
 from .scene import NORMAL_MODES
 
 #: the normal of a vertex whose faces all have zero area (it shades nothing anyway)
@@ -25,8 +28,8 @@ FALLBACK_NORMAL = (0.0, 0.0, 1.0)
 _DEGENERATE = 1e-12
 #: slack on the crease test so coplanar faces share a normal despite rounding
 _CREASE_SLACK = 1e-12
-#: up to this many corners at a vertex, every two are tested for a shared edge; beyond, they
-#: are chained by the vertex across each edge (linear in the corners, whatever the degree)
+#: up to this many corners at a vertex, the corners across each edge are found by scanning
+#: back; beyond, through a table by vertex (linear in the corners, whatever the degree)
 _LOCAL_DEGREE = 16
 
 
@@ -238,30 +241,74 @@ def _from_file(positions, faces, file_normals):
 def _smooth(positions, faces, crease_angle_degrees):
     """Merge equal positions, cluster the corners around each vertex across smooth edges, and
     give each cluster the mean of its unit face normals. Corner i is corner i % 3 of face i // 3;
-    the output vertices are the clusters in the order of their first corner."""
+    the output vertices are the clusters in the order of their first corner. (The steps are
+    functions of their own so that bench/bench_mesh.py can time each.)"""
+    merged = _merged_corners(positions, faces)
+    normals, valid = _merged_face_normals(merged)
+    output_of_corner, root_corner = _corner_clusters(merged, normals, valid, crease_angle_degrees)
+    return _cluster_vertices(merged, normals, valid, output_of_corner, root_corner)
+
+
+class _Merged(NamedTuple):
+    """Positions merged: what the later steps of _smooth need."""
+    canonical: np.ndarray      # (V, 3) the positions, -0.0 made 0.0
+    faces: np.ndarray          # (F, 3) int32 indices into `canonical`
+    corner_vertex: np.ndarray  # (3F,) int32 each corner's distinct position, numbered by first row
+    corner_start: np.ndarray   # (V' + 1,) int64 where each distinct position's corners start, listed by position
+    visit_order: np.ndarray    # the distinct positions that have corners, by first corner
+    max_degree: int            # the most corners of one
+
+
+def _merged_corners(positions, faces):
+    """Merge vertices at identical positions and count the corners of each."""
     faces = _kernel_faces(faces, len(positions))
-    corner_count = faces.size
     canonical = positions + 0.0  # turns -0.0 into 0.0
+    row_count = len(canonical)
+    corner_vertex = np.empty(faces.size, dtype=np.int32)
+    corner_start = np.zeros(row_count + 1, dtype=np.int64)
+    visit_order = np.empty(row_count, dtype=np.int32)
+    table = np.full(1 << max(1, (2 * row_count - 1).bit_length()), -1, dtype=np.int32)  # a power of two >= 2 V
+    vertex_count, visited, max_degree = _merge_kernel(canonical, canonical.view(np.uint64), faces.reshape(-1), table,
+                                                      np.empty(row_count, dtype=np.int32), corner_vertex,
+                                                      corner_start, visit_order)
+    return _Merged(canonical, faces, corner_vertex, corner_start[:vertex_count + 1], visit_order[:visited], max_degree)
 
-    # Merge vertices at identical positions; face normals from the merged positions
-    corner_vertex = np.empty(corner_count, dtype=np.int32)
-    vertex_count = _merge_kernel(canonical, canonical.view(np.uint64), faces.reshape(-1), corner_vertex)
-    normals = np.empty((len(faces), 3), dtype=np.float64)
-    valid = np.empty(len(faces), dtype=np.bool_)
-    _face_normals_kernel(canonical, faces, normals, valid)
 
-    # Cluster the corners across edges whose faces' normals differ by at most the crease angle
+def _merged_face_normals(merged):
+    """Face normals (F, 3) and nonzero area (F,) from the merged positions."""
+    normals = np.empty((len(merged.faces), 3), dtype=np.float64)
+    valid = np.empty(len(merged.faces), dtype=np.bool_)
+    _face_normals_kernel(merged.canonical, merged.faces, normals, valid)
+    return normals, valid
+
+
+def _corner_clusters(merged, normals, valid, crease_angle_degrees):
+    """Each corner's cluster (3F,) int32, and each cluster's first corner: the corners of a
+    vertex joined across edges whose faces' normals differ by at most the crease angle."""
     cos_limit = -np.inf if crease_angle_degrees >= 180 else np.cos(np.radians(crease_angle_degrees))
+    corner_count, vertex_count, max_degree = merged.corner_vertex.size, len(merged.corner_start) - 1, merged.max_degree
     output_of_corner = np.empty(corner_count, dtype=np.int32)
     root_corner = np.empty(corner_count, dtype=np.int32)
-    output_count = _cluster_corners(corner_vertex, vertex_count, normals, valid, float(cos_limit - _CREASE_SLACK),
-                                    output_of_corner, root_corner)
+    count = _cluster_corners(merged.corner_vertex, valid, normals, float(cos_limit - _CREASE_SLACK),
+                             merged.corner_start, merged.visit_order,
+                             np.empty((corner_count, 3), dtype=np.int32), np.empty(vertex_count, dtype=np.int64),
+                             np.empty(max_degree, dtype=np.int64), np.empty(2 * max_degree, dtype=np.int64),
+                             np.empty(2 * max_degree, dtype=np.int64), np.full(vertex_count, -1, dtype=np.int64),
+                             output_of_corner, root_corner)
+    return output_of_corner, root_corner[:count]
 
-    # Each cluster: its first corner's position and the normalized sum of its faces' normals
-    out_positions = np.empty((output_count, 3), dtype=np.float64)
-    out_normals = np.empty((output_count, 3), dtype=np.float64)
-    _cluster_normals(canonical, faces.reshape(-1), corner_vertex, vertex_count, normals, valid,
-                     output_of_corner, root_corner[:output_count], out_positions, out_normals)
+
+def _cluster_vertices(merged, normals, valid, output_of_corner, root_corner):
+    """The render mesh: each cluster's first corner's position and the normalized sum of its
+    faces' normals (where that has next to no length, its vertex's first face of nonzero area
+    gives it), and the faces through the clusters."""
+    out_normals = np.empty((len(root_corner), 3), dtype=np.float64)
+    if _cluster_normals(normals, output_of_corner, out_normals):
+        short = np.isnan(out_normals[:, 0])
+        vertex_count = len(merged.corner_start) - 1
+        fallback = _first_face_normals(vertex_count, merged.corner_vertex.reshape(-1, 3), normals, valid)
+        out_normals[short] = fallback[merged.corner_vertex[root_corner[short]]]
+    out_positions = merged.canonical[merged.faces.reshape(-1)[root_corner]]
     return out_positions, output_of_corner.reshape(-1, 3), out_normals
 
 
@@ -291,50 +338,55 @@ _MIX1, _MIX2, _MIX3, _MIX4 = np.uint64(0x9E3779B1), np.uint64(0x85EBCA77), np.ui
 
 
 @kernel
-def _mix(h, word):
-    """Fold a 64-bit word into the hash h (both uint64)."""
-    x = h ^ ((word & _LOW32) * _MIX1) ^ ((word >> _SHIFT32) * _MIX2)
-    x ^= x >> _SHIFT29
-    return ((x & _LOW32) * _MIX3) ^ ((x >> _SHIFT32) * _MIX4) ^ (x >> _SHIFT32)
-
-
-@kernel
-def _merge_kernel(canonical, bits, corner_input, corner_vertex):
+def _merge_kernel(canonical, bits, corner_input, table, number, corner_vertex, corner_start, visit_order):
     """Number the distinct rows of `canonical` (V, 3) in order of first occurrence (open
     addressing on `bits`, its uint64 view; rows compare as floats, so a NaN row is never
     merged) and write the number of the row at each of `corner_input`'s indices into
-    `corner_vertex`. Returns the number of distinct rows."""
-    # Size the table to a power of two at least twice the rows
-    row_count = canonical.shape[0]
-    size = 2
-    while size < 2 * row_count:
-        size *= 2
-    mask = np.uint64(size - 1)
-    first_row = np.full(size, -1, dtype=np.int32)
-    number = np.empty(row_count, dtype=np.int32)
-
+    `corner_vertex`. Where the corners of each distinct row v start in a list of corners by
+    row, into corner_start[v] (V + 1, zeroed; corner_start[v + 1] is where they end), and the
+    rows in order of their first corner into `visit_order` (V,).
+    `table`: a power of two longer than the rows, all -1; `number` (V,): scratch.
+    Returns how many distinct rows, how many have corners, and the most corners of one."""
     # Probe linearly from the row's hash to its equal or to an empty slot
+    mask = np.uint64(table.shape[0] - 1)
     count = 0
-    for row in range(row_count):
-        x, y, z = canonical[row, 0], canonical[row, 1], canonical[row, 2]
-        h = _mix(_mix(_mix(np.uint64(0), bits[row, 0]), bits[row, 1]), bits[row, 2])
+    for row in range(canonical.shape[0]):
+        h = np.uint64(0)
+        for k in range(3):
+            h = h ^ ((bits[row, k] & _LOW32) * _MIX1) ^ ((bits[row, k] >> _SHIFT32) * _MIX2)
+            h = h ^ (h >> _SHIFT29)
+            h = ((h & _LOW32) * _MIX3) ^ ((h >> _SHIFT32) * _MIX4) ^ (h >> _SHIFT32)
         slot = h & mask
         while True:
-            other = first_row[slot]
+            other = table[slot]
             if other < 0:
-                first_row[slot] = row
+                table[slot] = row
                 number[row] = count
                 count += 1
                 break
-            if canonical[other, 0] == x and canonical[other, 1] == y and canonical[other, 2] == z:
+            if canonical[other, 0] == canonical[row, 0] and canonical[other, 1] == canonical[row, 1] \
+                    and canonical[other, 2] == canonical[row, 2]:
                 number[row] = number[other]
                 break
             slot = (slot + np.uint64(1)) & mask
 
-    # Number each corner by its vertex's row
+    # Number each corner by its row; count each row's corners, noting its first
+    visited = 0
+    max_degree = 0
     for corner in range(corner_input.shape[0]):
-        corner_vertex[corner] = number[corner_input[corner]]
-    return count
+        vertex = number[corner_input[corner]]
+        corner_vertex[corner] = vertex
+        if corner_start[vertex + 1] == 0:
+            visit_order[visited] = vertex
+            visited += 1
+        corner_start[vertex + 1] += 1
+        if corner_start[vertex + 1] > max_degree:
+            max_degree = corner_start[vertex + 1]
+
+    # Each distinct row's corners start where the previous row's end
+    for vertex in range(count):
+        corner_start[vertex + 1] += corner_start[vertex]
+    return count, visited, max_degree
 
 
 @kernel
@@ -344,12 +396,18 @@ def _face_normals_kernel(positions, faces, normals, valid):
     zero where it is not. As face_normals computed it in numpy."""
     for face in range(faces.shape[0]):
         a, b, c = faces[face, 0], faces[face, 1], faces[face, 2]
-        e1x, e1y, e1z = positions[b, 0] - positions[a, 0], positions[b, 1] - positions[a, 1], positions[b, 2] - positions[a, 2]
-        e2x, e2y, e2z = positions[c, 0] - positions[a, 0], positions[c, 1] - positions[a, 1], positions[c, 2] - positions[a, 2]
+        e1x, e1y, e1z = (positions[b, 0] - positions[a, 0], positions[b, 1] - positions[a, 1],
+                         positions[b, 2] - positions[a, 2])
+        e2x, e2y, e2z = (positions[c, 0] - positions[a, 0], positions[c, 1] - positions[a, 1],
+                         positions[c, 2] - positions[a, 2])
 
-        # The largest component, NaN when any is (np.maximum): then, or when 0, a scale of 1
-        scale = max(abs(e1x), abs(e1y), abs(e1z), abs(e2x), abs(e2y), abs(e2z))
-        if not scale > 0.0 or e1x != e1x or e1y != e1y or e1z != e1z or e2x != e2x or e2y != e2y or e2z != e2z:
+        # The largest component, or 1 when all are 0 (a NaN one makes the normal NaN, so not
+        # valid, whatever the scale: numpy's scale of 1 there is not seen)
+        scale = 0.0
+        for component in (e1x, e1y, e1z, e2x, e2y, e2z):
+            if abs(component) > scale:
+                scale = abs(component)
+        if scale == 0.0:
             scale = 1.0
         ax, ay, az = e1x / scale, e1y / scale, e1z / scale
         bx, by, bz = e2x / scale, e2y / scale, e2z / scale
@@ -367,7 +425,7 @@ def _face_normals_kernel(positions, faces, normals, valid):
             valid[face] = False
 
 
-@kernel
+@inline_kernel
 def _root(parent, node):
     """The root of `node`'s tree, halving the path on the way."""
     while parent[node] != node:
@@ -376,7 +434,7 @@ def _root(parent, node):
     return node
 
 
-@kernel
+@inline_kernel
 def _join_if_smooth(parent, normals, cos_limit, i, j, face_i, face_j):
     """Join nodes i and j of the union-find `parent` under the smaller root when the normals of
     their faces have a dot product of at least cos_limit: every root stays its tree's first node."""
@@ -384,38 +442,32 @@ def _join_if_smooth(parent, normals, cos_limit, i, j, face_i, face_j):
            + normals[face_i, 1] * normals[face_j, 1])
     if dot >= cos_limit:
         root_i, root_j = _root(parent, i), _root(parent, j)
-        parent[max(root_i, root_j)] = min(root_i, root_j)
+        if root_i < root_j:
+            parent[root_j] = root_i
+        else:
+            parent[root_i] = root_j
 
 
 @kernel
-def _cluster_corners(corner_vertex, vertex_count, normals, valid, cos_limit, output_of_corner, root_corner):
+def _cluster_corners(corner_vertex, valid, normals, cos_limit, corner_start, visit_order, around, fill, parent,
+                     other_vertex, chain_prev, last_entry, output_of_corner, root_corner):
     """Number the clusters of corners in order of their first corner: `output_of_corner` (3F,)
     gets each corner's cluster, `root_corner` each cluster's first corner; returns how many.
+    `corner_start`, `visit_order`: where each vertex's corners start, and the vertices with
+    corners, as _merge_kernel gives them. Scratch: `around` (3F, 3), `fill` (V,), `parent`
+    (the most corners of a vertex), `other_vertex` and `chain_prev` (twice that), `last_entry`
+    (V,) all -1.
 
     A cluster is a set of corners at one vertex joined across edges: two faces with nonzero
     area sharing the edge (v, w) join their corners at v when their normals' dot product is at
     least cos_limit (and, at w, their corners at w, which w's turn does). Whichever way each
     face runs along the edge, and however many faces share it: every two of them pair."""
-    corner_count = corner_vertex.shape[0]
-
-    # The corners of each vertex, in increasing order (a counting sort), and the vertices in
-    # the order of their first corners
-    corner_start = np.zeros(vertex_count + 1, dtype=np.int64)
-    visit_order = np.empty(vertex_count, dtype=np.int32)
-    visited = 0
-    for corner in range(corner_count):
-        vertex = corner_vertex[corner]
-        if corner_start[vertex + 1] == 0:
-            visit_order[visited] = vertex
-            visited += 1
-        corner_start[vertex + 1] += 1
-    max_degree = 0
-    for vertex in range(vertex_count):
-        max_degree = max(max_degree, corner_start[vertex + 1])
-        corner_start[vertex + 1] += corner_start[vertex]
-    fill = corner_start[:-1].copy()
-    around = np.empty((corner_count, 3), dtype=np.int32)  # per slot: corner, next vertex, previous vertex
-    for corner in range(corner_count):
+    # The corners of each vertex in increasing order (a counting sort): vertex v's are rows
+    # corner_start[v] to corner_start[v + 1] of `around`, each the corner and the vertices of
+    # the next and the previous corner of its face (-1 for a face of zero area: it joins nothing)
+    for vertex in range(fill.shape[0]):
+        fill[vertex] = corner_start[vertex]
+    for corner in range(corner_vertex.shape[0]):
         vertex = corner_vertex[corner]
         slot = fill[vertex]
         fill[vertex] += 1
@@ -427,11 +479,7 @@ def _cluster_corners(corner_vertex, vertex_count, normals, valid, cos_limit, out
 
     # Visit the vertices in the order of their first corners, so that the faces around each
     # are near the faces of the last; join the corners of each vertex in a local union-find
-    parent = np.empty(max_degree, dtype=np.int64)
-    other_vertex = np.empty(2 * max_degree, dtype=np.int64)
-    chain_head = np.full(vertex_count, -1, dtype=np.int64)
-    chain_next = np.empty(2 * max_degree, dtype=np.int64)
-    for visit in range(visited):
+    for visit in range(visit_order.shape[0]):
         vertex = visit_order[visit]
         start, degree = corner_start[vertex], corner_start[vertex + 1] - corner_start[vertex]
         if degree == 1:
@@ -445,34 +493,33 @@ def _cluster_corners(corner_vertex, vertex_count, normals, valid, cos_limit, out
             other_vertex[2 * k] = around[start + k, 1]
             other_vertex[2 * k + 1] = around[start + k, 2]
 
-        # Few corners: test every two for a shared edge; many: chain them by the vertex across
-        if degree <= _LOCAL_DEGREE:
-            for i in range(degree):
-                if other_vertex[2 * i] < 0:
-                    continue
-                for j in range(i + 1, degree):
-                    a, b = other_vertex[2 * j], other_vertex[2 * j + 1]
-                    if other_vertex[2 * i] == a or other_vertex[2 * i] == b or other_vertex[2 * i + 1] == a or other_vertex[2 * i + 1] == b:
-                        _join_if_smooth(parent, normals, cos_limit, i, j, around[start + i, 0] // 3, around[start + j, 0] // 3)
-        else:
+        # Chain each entry to the last one before it across the same edge: by a scan back
+        # among few corners, through a table by vertex among many (linear in any degree)
+        for entry in range(2 * degree):
+            other = other_vertex[entry]
+            chain_prev[entry] = -1
+            if other < 0:
+                continue
+            if degree <= _LOCAL_DEGREE:
+                for earlier in range(entry - 1, -1, -1):
+                    if other_vertex[earlier] == other:
+                        chain_prev[entry] = earlier
+                        break
+            else:
+                chain_prev[entry] = last_entry[other]
+                last_entry[other] = entry
+        if degree > _LOCAL_DEGREE:
             for entry in range(2 * degree):
-                other = other_vertex[entry]
-                if other >= 0:
-                    chain_next[entry] = chain_head[other]
-                    chain_head[other] = entry
-            for entry in range(2 * degree):
-                other = other_vertex[entry]
-                if other < 0 or chain_head[other] < 0:
-                    continue  # a face of zero area, or this edge's chain is done
-                entry_i = chain_head[other]
-                chain_head[other] = -1
-                while entry_i >= 0:
-                    entry_j = chain_next[entry_i]
-                    while entry_j >= 0:
-                        i, j = entry_i // 2, entry_j // 2
-                        _join_if_smooth(parent, normals, cos_limit, i, j, around[start + i, 0] // 3, around[start + j, 0] // 3)
-                        entry_j = chain_next[entry_j]
-                    entry_i = chain_next[entry_i]
+                if other_vertex[entry] >= 0:
+                    last_entry[other_vertex[entry]] = -1
+
+        # Every two entries of a chain are the corners at this vertex of two faces on one edge
+        for entry in range(2 * degree):
+            earlier = chain_prev[entry]
+            while earlier >= 0:
+                _join_if_smooth(parent, normals, cos_limit, earlier // 2, entry // 2,
+                                around[start + earlier // 2, 0] // 3, around[start + entry // 2, 0] // 3)
+                earlier = chain_prev[earlier]
 
         # Each corner's cluster root, the cluster's first corner, for now
         for k in range(degree):
@@ -480,7 +527,7 @@ def _cluster_corners(corner_vertex, vertex_count, normals, valid, cos_limit, out
 
     # Number the clusters by their first corners, in place: a root precedes its corners
     count = 0
-    for corner in range(corner_count):
+    for corner in range(output_of_corner.shape[0]):
         root = output_of_corner[corner]
         if root == corner:
             output_of_corner[corner] = count
@@ -492,14 +539,12 @@ def _cluster_corners(corner_vertex, vertex_count, normals, valid, cos_limit, out
 
 
 @kernel
-def _cluster_normals(canonical, corner_input, corner_vertex, vertex_count, normals, valid, output_of_corner,
-                     root_corner, out_positions, out_normals):
-    """Per cluster: the position of its first corner, and the sum of its corners' face normals
-    (from 0.0, corner by corner) normalized; where the sum has (next to) no length, the normal of
-    its vertex's lowest-numbered face of nonzero area, else FALLBACK_NORMAL."""
+def _cluster_normals(normals, output_of_corner, out_normals):
+    """Per cluster, the sum of its corners' face normals (from 0.0, corner by corner)
+    normalized into `out_normals`; NaN where the sum has (next to) no length. Returns how many
+    are NaN."""
     # Sum the normals
-    output_count = root_corner.shape[0]
-    for output in range(output_count):
+    for output in range(out_normals.shape[0]):
         for k in range(3):
             out_normals[output, k] = 0.0
     for corner in range(output_of_corner.shape[0]):
@@ -509,34 +554,15 @@ def _cluster_normals(canonical, corner_input, corner_vertex, vertex_count, norma
 
     # Normalize, noting the sums that cannot be
     short = 0
-    for output in range(output_count):
+    for output in range(out_normals.shape[0]):
         x, y, z = out_normals[output, 0], out_normals[output, 1], out_normals[output, 2]
         length = np.sqrt((x * x + y * y) + z * z)
         if _DEGENERATE < length < np.inf:
             out_normals[output, 0], out_normals[output, 1], out_normals[output, 2] = x / length, y / length, z / length
         else:
-            out_normals[output, 0] = np.nan
+            out_normals[output, 0], out_normals[output, 1], out_normals[output, 2] = np.nan, np.nan, np.nan
             short += 1
-        row = corner_input[root_corner[output]]
-        for k in range(3):
-            out_positions[output, k] = canonical[row, k]
-    if short == 0:
-        return
-
-    # Those take their vertex's first face of nonzero area
-    face_count = normals.shape[0]
-    first_face = np.full(vertex_count, face_count, dtype=np.int32)
-    for face in range(face_count):
-        if valid[face]:
-            for k in range(3):
-                vertex = corner_vertex[3 * face + k]
-                if first_face[vertex] == face_count:
-                    first_face[vertex] = face
-    for output in range(output_count):
-        if out_normals[output, 0] != out_normals[output, 0]:
-            face = first_face[corner_vertex[root_corner[output]]]
-            for k in range(3):
-                out_normals[output, k] = normals[face, k] if face < face_count else FALLBACK_NORMAL[k]
+    return short
 
 
 # ---------------------------------------------------------------------------------------------

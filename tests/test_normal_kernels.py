@@ -1,6 +1,11 @@
 """The normal kernels of renderer/mesh.py against their twin, tests/naive_normals.py (the
 vectorized numpy they replaced): the same vertices in the same order, the same faces and the
 same normals, bit for bit, for every mode, on random meshes and on every primitive."""
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
@@ -10,6 +15,8 @@ from renderer import mesh
 from renderer.primitives import primitive
 from renderer.scene import SceneObject
 from tests import naive_normals
+
+REPO = Path(__file__).resolve().parent.parent
 
 
 @pytest.fixture(autouse=True)
@@ -23,7 +30,8 @@ def assert_identical(got, expected):
     for k, (g, e) in enumerate(zip(got, expected)):
         g, e = np.asarray(g), np.asarray(e)
         assert g.dtype == e.dtype and g.shape == e.shape, (k, g.dtype, e.dtype, g.shape, e.shape)
-        assert g.tobytes() == e.tobytes(), (k, np.flatnonzero(g.reshape(-1).view(np.uint8) != e.reshape(-1).view(np.uint8))[:10])
+        differ = g.reshape(-1).view(np.uint8) != e.reshape(-1).view(np.uint8)
+        assert not differ.any(), (k, np.flatnonzero(differ)[:10])
 
 
 def both(positions, faces, mode, crease, file_normals=None):
@@ -228,3 +236,29 @@ def test_no_faces_and_no_positions():
     for positions in (np.zeros((0, 3)), np.ones((4, 3))):
         for mode in ("smooth", "faceted"):
             assert_same_as_twin(positions, np.zeros((0, 3), dtype=np.int64), mode, 60.0)
+
+
+PLAIN_PYTHON_CHECK = """
+import numpy as np
+from renderer import mesh
+from renderer.primitives import primitive
+from tests import naive_normals
+from tests.test_normal_kernels import assert_identical
+rng = np.random.default_rng(2)
+cases = [primitive("cube", {}), primitive("icosphere", {"subdivisions": 1}), primitive("cylinder", {"segments": 40})]
+cases += [(rng.integers(-1, 2, (9, 3)) * 0.5, rng.integers(0, 9, (30, 3))) for _ in range(20)]
+for positions, faces in cases:
+    for mode, crease in (("smooth", 0.0), ("smooth", 60.0), ("smooth", 180.0), ("faceted", 60.0)):
+        assert_identical(mesh.vertex_normals(positions, faces, mode, crease),
+                         naive_normals.vertex_normals(positions, faces, mode, crease))
+print("same")
+"""
+
+
+def test_plain_python_execution_is_the_twins_too(tmp_path):
+    # the kernels run as plain Python (NUMBA_DISABLE_JIT=1) give the same bits, warning-free
+    # (the hash's products of 32-bit halves never overflow a numpy uint64)
+    env = dict(os.environ, NUMBA_DISABLE_JIT="1", SHADELINE_CACHE_DIR=str(tmp_path))
+    result = subprocess.run([sys.executable, "-W", "error", "-c", PLAIN_PYTHON_CHECK], cwd=REPO, env=env,
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0 and result.stdout.strip() == "same", result.stderr[-3000:]
