@@ -253,9 +253,8 @@ class _Merged(NamedTuple):
     """Positions merged: what the later steps of _smooth need."""
     canonical: np.ndarray      # (V, 3) the positions, -0.0 made 0.0
     faces: np.ndarray          # (F, 3) int32 indices into `canonical`
-    corner_vertex: np.ndarray  # (3F,) int32 each corner's distinct position, numbered by first row
-    corner_start: np.ndarray   # (V' + 1,) int64 where each distinct position's corners start, listed by position
-    visit_order: np.ndarray    # the distinct positions that have corners, by first corner
+    corner_vertex: np.ndarray  # (3F,) int32 each corner's distinct position, numbered by first corner
+    corner_start: np.ndarray   # (V' + 1,) int32 where each distinct position's corners start, listed by position
     max_degree: int            # the most corners of one
 
 
@@ -265,13 +264,12 @@ def _merged_corners(positions, faces):
     canonical = positions + 0.0  # turns -0.0 into 0.0
     row_count = len(canonical)
     corner_vertex = np.empty(faces.size, dtype=np.int32)
-    corner_start = np.zeros(row_count + 1, dtype=np.int64)
-    visit_order = np.empty(row_count, dtype=np.int32)
+    corner_start = np.zeros(row_count + 1, dtype=np.int32)
     table = np.full(1 << max(1, (2 * row_count - 1).bit_length()), -1, dtype=np.int32)  # a power of two >= 2 V
-    vertex_count, visited, max_degree = _merge_kernel(canonical, canonical.view(np.uint64), faces.reshape(-1), table,
-                                                      np.empty(row_count, dtype=np.int32), corner_vertex,
-                                                      corner_start, visit_order)
-    return _Merged(canonical, faces, corner_vertex, corner_start[:vertex_count + 1], visit_order[:visited], max_degree)
+    vertex_count, max_degree = _merge_kernel(canonical, canonical.view(np.uint64), faces.reshape(-1), table,
+                                             np.empty(row_count, dtype=np.int32), np.full(row_count, -1, dtype=np.int32),
+                                             corner_vertex, corner_start)
+    return _Merged(canonical, faces, corner_vertex, corner_start[:vertex_count + 1], max_degree)
 
 
 def _merged_face_normals(merged):
@@ -290,8 +288,8 @@ def _corner_clusters(merged, normals, valid, crease_angle_degrees):
     output_of_corner = np.empty(corner_count, dtype=np.int32)
     root_corner = np.empty(corner_count, dtype=np.int32)
     count = _cluster_corners(merged.corner_vertex, valid, normals, float(cos_limit - _CREASE_SLACK),
-                             merged.corner_start, merged.visit_order,
-                             np.empty((corner_count, 3), dtype=np.int32), np.empty(vertex_count, dtype=np.int64),
+                             merged.corner_start, np.empty((corner_count, 3), dtype=np.int32),
+                             np.empty(vertex_count, dtype=np.int32),
                              np.empty(max_degree, dtype=np.int64), np.empty(2 * max_degree, dtype=np.int64),
                              np.empty(2 * max_degree, dtype=np.int64), np.full(vertex_count, -1, dtype=np.int64),
                              output_of_corner, root_corner)
@@ -338,15 +336,15 @@ _MIX1, _MIX2, _MIX3, _MIX4 = np.uint64(0x9E3779B1), np.uint64(0x85EBCA77), np.ui
 
 
 @kernel
-def _merge_kernel(canonical, bits, corner_input, table, number, corner_vertex, corner_start, visit_order):
-    """Number the distinct rows of `canonical` (V, 3) in order of first occurrence (open
-    addressing on `bits`, its uint64 view; rows compare as floats, so a NaN row is never
-    merged) and write the number of the row at each of `corner_input`'s indices into
-    `corner_vertex`. Where the corners of each distinct row v start in a list of corners by
-    row, into corner_start[v] (V + 1, zeroed; corner_start[v + 1] is where they end), and the
-    rows in order of their first corner into `visit_order` (V,).
-    `table`: a power of two longer than the rows, all -1; `number` (V,): scratch.
-    Returns how many distinct rows, how many have corners, and the most corners of one."""
+def _merge_kernel(canonical, bits, corner_input, table, row_number, vertex_of_number, corner_vertex, corner_start):
+    """Number the distinct positions the corners reach, in order of their first corner: into
+    `corner_vertex` (3F,) that of each of `corner_input`'s rows of `canonical` (V, 3); rows are
+    equal when their coordinates compare equal, so a NaN row is never merged. Into
+    corner_start[v] (V + 1, zeroed), where position v's corners start in a list of corners by
+    position (corner_start[v + 1]: where they end). Scratch: `table`, a power of two longer
+    than the rows, all -1 (open addressing on `bits`, the uint64 view of `canonical`);
+    `row_number` (V,); `vertex_of_number` (V,) all -1. Returns how many positions, and the
+    most corners of one."""
     # Probe linearly from the row's hash to its equal or to an empty slot
     mask = np.uint64(table.shape[0] - 1)
     count = 0
@@ -361,32 +359,35 @@ def _merge_kernel(canonical, bits, corner_input, table, number, corner_vertex, c
             other = table[slot]
             if other < 0:
                 table[slot] = row
-                number[row] = count
+                row_number[row] = count
                 count += 1
                 break
             if canonical[other, 0] == canonical[row, 0] and canonical[other, 1] == canonical[row, 1] \
                     and canonical[other, 2] == canonical[row, 2]:
-                number[row] = number[other]
+                row_number[row] = row_number[other]
                 break
             slot = (slot + np.uint64(1)) & mask
 
-    # Number each corner by its row; count each row's corners, noting its first
-    visited = 0
+    # Renumber by first corner (the corners of a vertex then lie near those of the one
+    # before), counting each vertex's corners
+    vertex_count = 0
     max_degree = 0
     for corner in range(corner_input.shape[0]):
-        vertex = number[corner_input[corner]]
+        number = row_number[corner_input[corner]]
+        vertex = vertex_of_number[number]
+        if vertex < 0:
+            vertex = vertex_count
+            vertex_of_number[number] = vertex
+            vertex_count += 1
         corner_vertex[corner] = vertex
-        if corner_start[vertex + 1] == 0:
-            visit_order[visited] = vertex
-            visited += 1
         corner_start[vertex + 1] += 1
         if corner_start[vertex + 1] > max_degree:
             max_degree = corner_start[vertex + 1]
 
-    # Each distinct row's corners start where the previous row's end
-    for vertex in range(count):
+    # Each vertex's corners start where the previous vertex's end
+    for vertex in range(vertex_count):
         corner_start[vertex + 1] += corner_start[vertex]
-    return count, visited, max_degree
+    return vertex_count, max_degree
 
 
 @kernel
@@ -449,12 +450,11 @@ def _join_if_smooth(parent, normals, cos_limit, i, j, face_i, face_j):
 
 
 @kernel
-def _cluster_corners(corner_vertex, valid, normals, cos_limit, corner_start, visit_order, around, fill, parent,
-                     other_vertex, chain_prev, last_entry, output_of_corner, root_corner):
+def _cluster_corners(corner_vertex, valid, normals, cos_limit, corner_start, around, fill, parent, other_vertex,
+                     chain_prev, last_entry, output_of_corner, root_corner):
     """Number the clusters of corners in order of their first corner: `output_of_corner` (3F,)
     gets each corner's cluster, `root_corner` each cluster's first corner; returns how many.
-    `corner_start`, `visit_order`: where each vertex's corners start, and the vertices with
-    corners, as _merge_kernel gives them. Scratch: `around` (3F, 3), `fill` (V,), `parent`
+    `corner_start`: where each vertex's corners start, as _merge_kernel gives it. Scratch: `around` (3F, 3), `fill` (V,), `parent`
     (the most corners of a vertex), `other_vertex` and `chain_prev` (twice that), `last_entry`
     (V,) all -1.
 
@@ -477,10 +477,8 @@ def _cluster_corners(corner_vertex, valid, normals, cos_limit, corner_start, vis
         around[slot, 1] = corner_vertex[base + (corner % 3 + 1) % 3] if smooth else -1
         around[slot, 2] = corner_vertex[base + (corner % 3 + 2) % 3] if smooth else -1
 
-    # Visit the vertices in the order of their first corners, so that the faces around each
-    # are near the faces of the last; join the corners of each vertex in a local union-find
-    for visit in range(visit_order.shape[0]):
-        vertex = visit_order[visit]
+    # Join the corners of each vertex in a union-find of their own
+    for vertex in range(fill.shape[0]):
         start, degree = corner_start[vertex], corner_start[vertex + 1] - corner_start[vertex]
         if degree == 1:
             output_of_corner[around[start, 0]] = around[start, 0]
