@@ -73,7 +73,7 @@ def random_meshes(draw, finite=False):
     """Positions (some rows copies of others, with -0.0 for 0.0) and faces with repeated,
     negative, shared and reversed indices: degenerate faces, non-manifold edges, any winding."""
     count = draw(st.integers(1, 12))
-    positions = draw(hnp.arrays(np.float64, (count, 3), elements=COORDINATES))
+    positions = draw(hnp.arrays(np.float64, (count, 3), elements=COORDINATES, fill=st.nothing()))
     copies = draw(st.lists(st.tuples(st.integers(0, count - 1), st.integers(0, count - 1)), max_size=4))
     for target, source in copies:
         positions[target] = np.where(positions[source] == 0, draw(st.sampled_from([0.0, -0.0])), positions[source])
@@ -83,14 +83,34 @@ def random_meshes(draw, finite=False):
         if draw(st.booleans()):
             positions[draw(st.integers(0, count - 1))] = positions[where[0]]  # equal, yet not merged if NaN
     index = st.integers(-count, count - 1) if draw(st.booleans()) else st.integers(0, count - 1)
-    faces = draw(hnp.arrays(np.int64, (draw(st.integers(0, 40)), 3), elements=index))
+    faces = draw(hnp.arrays(np.int64, (draw(st.integers(0, 40)), 3), elements=index, fill=st.nothing()))
     dtype = draw(st.sampled_from([np.int32, np.int64]))
     return positions, faces.astype(dtype)
+
+
+@st.composite
+def lattice_meshes(draw):
+    """Triangles of distinct corners on a 3 x 3 x 3 lattice (-0.0 for some zeros): mostly
+    nonzero area, coplanar, at right angles or 45, 60, ... degrees, sharing edges by the
+    dozen, wound either way; and the same positions repeated."""
+    lattice = np.array([[x, y, z] for x in (-1.0, 0.0, 1.0) for y in (-1.0, 0.0, 1.0) for z in (-1.0, 0.0, 1.0)])
+    rows = draw(st.lists(st.integers(0, 26), min_size=3, max_size=20))
+    positions = lattice[rows]
+    positions[draw(hnp.arrays(np.bool_, positions.shape, fill=st.nothing())) & (positions == 0)] = -0.0
+    corners = st.lists(st.integers(0, len(rows) - 1), min_size=3, max_size=3, unique=True)
+    faces = np.array(draw(st.lists(corners, min_size=1, max_size=60)))
+    return positions, faces
 
 
 @settings(max_examples=400, deadline=None)
 @given(random_meshes(), CREASES)
 def test_smooth_of_any_mesh_is_the_twins(mesh_arrays, crease):
+    assert_same_as_twin(*mesh_arrays, "smooth", crease)
+
+
+@settings(max_examples=300, deadline=None)
+@given(lattice_meshes(), CREASES)
+def test_smooth_of_lattice_meshes_is_the_twins(mesh_arrays, crease):
     assert_same_as_twin(*mesh_arrays, "smooth", crease)
 
 
