@@ -26,7 +26,7 @@ from .render import AOVS
 def validate(scenes, overrides, width, height, samples, aovs, output, bits, half):
     """Check SCENES (and the meshes they name) as render would before rendering; exit 0
     when all are valid, else 2."""
-    from renderer.pipeline import load_meshes, preflight
+    from renderer.pipeline import check_meshes, preflight
     from renderer.scene_file import check_scene, load_scene
 
     from .main import one_line
@@ -42,7 +42,7 @@ def validate(scenes, overrides, width, height, samples, aovs, output, bits, half
             # What render checks before rendering, then the meshes (part of the scene).
             for check in (lambda: preflight(scene, tuple(dict.fromkeys(aovs)), output,
                                             bits=int(bits), half=half),
-                          lambda: load_meshes(scene)):
+                          lambda: check_meshes(scene)):
                 try:
                     check()
                 except ShadelineError as e:

@@ -213,13 +213,14 @@ class Reach:
 def object_bounds(scene, meshes=None):
     """Each object's world-space box (lo, hi), float64 (3,) arrays: the 8 corners of its
     object-space box taken through world_from_object. `meshes` as pipeline.load_meshes
-    gives them (loaded here when None)."""
+    gives them; when None, the objects' shapes are read without their normals."""
     from . import transform
     if meshes is None:
-        from .pipeline import load_meshes
-        meshes = load_meshes(scene)
+        from .mesh_file import object_shape
+        meshes = [object_shape(obj) for obj in scene.objects]
     boxes = []
-    for obj, (positions, _, _) in zip(scene.objects, meshes):
+    for obj, mesh in zip(scene.objects, meshes):
+        positions = np.asarray(mesh[0], dtype=np.float64).reshape(-1, 3)
         corners = np.array(list(itertools.product(*zip(positions.min(axis=0),
                                                        positions.max(axis=0)))))
         world = transform.apply_points(transform.world_from_object(

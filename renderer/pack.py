@@ -62,6 +62,13 @@ S_FILTER = 22          # percentage-closer filter radius in texels
 S_BIAS = 23            # slope-scaled bias, in texels
 S_COLUMNS = 24
 
+# Bytes the raster pass keeps: per sample (depth key, triangle id, b1, b2), per sample of a
+# transparent layer index (its start and fill count), per transparent fragment. The memory
+# guard (pipeline.estimate_bytes) counts with these, without loading the kernels.
+SAMPLE_BYTES = 16
+LAYER_INDEX_BYTES = 12
+FRAGMENT_BYTES = 16
+
 # Fog parameters (float32).
 FOG_MODE, FOG_START, FOG_END, FOG_DENSITY, FOG_COLOR = 0, 1, 2, 3, 4
 FOG_CODE = {"linear": 0, "exp": 1, "exp2": 2}

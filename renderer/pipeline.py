@@ -31,17 +31,31 @@ def samples_per_axis(scene):
 
 def estimate_bytes(scene, aovs=()):
     """Memory the frame buffers need (the mesh is extra, and loaded only after this check)."""
-    from .raster import Layers, SampleBuffer
-    from .shadows import map_bytes
+    from .pack import LAYER_INDEX_BYTES, SAMPLE_BYTES
     s = samples_per_axis(scene)
     pixels = scene.render.width * scene.render.height
-    per_sample = SampleBuffer.BYTES_PER_SAMPLE + (4 if "fragments" in aovs and s == 1 else 0)
+    per_sample = SAMPLE_BYTES + (4 if "fragments" in aovs and s == 1 else 0)
     if any(m.opacity < 1 for m in scene.materials.values()):
-        per_sample += Layers.BYTES_PER_SAMPLE   # each sample's slice of the fragment lists
+        per_sample += LAYER_INDEX_BYTES   # each sample's slice of the fragment lists
     per_pixel = 16 + 1 + 16 + (4 if "fragments" in aovs else 0)
     if "fragments" in aovs and s > 1:
-        per_pixel += SampleBuffer.BYTES_PER_SAMPLE   # the coverage pass at pixel centres
+        per_pixel += SAMPLE_BYTES   # the coverage pass at pixel centres
     return pixels * (s * s * per_sample + per_pixel) + map_bytes(scene)
+
+
+def map_bytes(scene):
+    """Memory the shadow maps of `scene` will take (for the memory guard; shadows.py makes them)."""
+    total = 0
+    for light in scene.lights:
+        if not light.shadows:
+            continue
+        if light.type == "area":
+            total += 6 * light.samples * light.map_size ** 2
+        else:
+            faces = 1 if light.type == "directional" or (
+                light.type == "spot" and light.cutoff_degrees <= 60) else 6
+            total += faces * light.map_size ** 2
+    return total * 20        # the map, plus the sample buffer it is rendered through
 
 
 def available_bytes():
@@ -89,6 +103,18 @@ def exposure_gain(exposure):
     no float32, 0.3 x 2^129 is). Capped at 2^1023, which takes any non-zero float32 colour past
     float32's range, and keeps 0 x gain = 0."""
     return 2.0 ** min(exposure, 1023.0)
+
+
+def check_meshes(scene):
+    """Every error loading the scene's meshes would raise (a MeshError naming the scene file,
+    the object's key path and the mesh), without building their normals."""
+    from .errors import MeshError
+    from .mesh_file import check_object
+    try:
+        for obj in scene.objects:
+            check_object(obj)
+    except MeshError as e:
+        raise e.in_scene(scene.path) from None
 
 
 def load_meshes(scene):

@@ -25,6 +25,7 @@ no two threads write the same sample and the image is identical for any thread c
 import numpy as np
 
 from .jit import kernel, parallel_kernel, prange
+from .pack import FRAGMENT_BYTES, LAYER_INDEX_BYTES, SAMPLE_BYTES
 
 SUBPIXEL = 256                 # 1/256 of a sample
 HALF = 128                     # a sample centre's offset on the snapped grid
@@ -262,7 +263,7 @@ def _raster(edges, bounds, ref, planes, tri_id, band_start, band_tris, band_rows
 class SampleBuffer:
     """What the rasterizer leaves per sample: depth key 1/w, triangle id, barycentrics."""
 
-    BYTES_PER_SAMPLE = 16          # (the memory guard, pipeline.estimate_bytes, counts these)
+    BYTES_PER_SAMPLE = SAMPLE_BYTES
 
     def __init__(self, width_samples, height_samples, count_fragments=False):
         n = width_samples * height_samples
@@ -278,8 +279,8 @@ class Layers:
     """Transparent fragments per sample: sample s owns [start[s], start[s + 1]) of the lists,
     in submission order."""
 
-    BYTES_PER_FRAGMENT = 16
-    BYTES_PER_SAMPLE = 12          # its start (int64) and fill count (int32)
+    BYTES_PER_FRAGMENT = FRAGMENT_BYTES
+    BYTES_PER_SAMPLE = LAYER_INDEX_BYTES  # its start (int64) and fill count (int32)
 
     def __init__(self, n_samples):
         self.start = np.zeros(n_samples + 1, dtype=np.int64)

@@ -112,18 +112,3 @@ def build(scene, packed):
     if not maps:
         return NO_MAPS
     return np.concatenate(maps), np.array(infos)
-
-
-def map_bytes(scene):
-    """Memory the shadow maps of `scene` will take (for the memory guard)."""
-    total = 0
-    for light in scene.lights:
-        if not light.shadows:
-            continue
-        if light.type == "area":
-            total += 6 * light.samples * light.map_size ** 2
-        else:
-            faces = 1 if light.type == "directional" or (
-                light.type == "spot" and light.cutoff_degrees <= 60) else 6
-            total += faces * light.map_size ** 2
-    return total * 20        # the map, plus the sample buffer it is rendered through
