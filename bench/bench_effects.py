@@ -1,21 +1,29 @@
 """Effects bench (part of `make bench`): what an effect costs, and that a no-op costs nothing.
+Writes bench/effects.json (--quick: bench/effects-quick.json, 960x540, 3 rounds).
 
 1. The same 1080p scene with effects absent, present but no-op (ambient 0, fog density 0,
    attenuation [1, 0, 0], opacity 1, fresnel on a k_s = 0 material, shadows on a light of
-   intensity 0), and present: frames interleaved A B A B ... so the machine's noise hits all
-   alike; the ratios of the medians are the figures.
+   intensity 0), and present: each timed as `renderer.render(scene)` again on its loaded
+   scene, frames interleaved A B C A B C ... so the machine's noise hits all alike; the
+   ratios of the medians are the figures.
 2. The cost of each effect at 1080p: a scene with every effect on, each removed in turn
-   (`shadeline cost`).
+   (`shadeline cost`'s measurement, `renderer.cost.measure`; not with --quick unless --cost).
+
+The present scene's area light emits downwards (edge1 x edge2 = -Y), onto the objects: the
+analysis drops a light that reaches nothing, as it did this one while it faced up.
 """
 import argparse
-import json
 import os
 import statistics
 import sys
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+sys.path.insert(1, ROOT)
+
+from common import json_path, load_average, machine_facts, write_json  # noqa: E402
 
 HEAD = """
 [render]
@@ -62,7 +70,7 @@ PRESENT = dict(material='specular = 0.5\nshininess = 40.0\nfresnel = "dielectric
                      '[[lights]]\ntype = "spot"\nposition = [0.0, 3.0, 0.0]\n'
                      'direction = [0.0, -1.0, 0.0]\nintensity = 0.5\n'
                      '[[lights]]\ntype = "area"\nposition = [-2.0, 3.0, -1.0]\n'
-                     'edge1 = [0.0, 0.0, 1.0]\nedge2 = [1.0, 0.0, 0.0]\nsamples = 4\n'
+                     'edge1 = [1.0, 0.0, 0.0]\nedge2 = [0.0, 0.0, 1.0]\nsamples = 4\n'
                      'intensity = 0.3\n')
 
 
@@ -73,27 +81,35 @@ def scene_text(parts, width, height):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__)
-    ap.add_argument("--repeat", type=int, default=9)
-    ap.add_argument("--width", type=int, default=1920)
-    ap.add_argument("--height", type=int, default=1080)
-    ap.add_argument("--json", default=os.path.join(ROOT, "bench", "effects.json"))
+    ap.add_argument("--quick", action="store_true", help="960x540, 3 rounds, no cost table")
+    ap.add_argument("--cost", action="store_true", help="the cost table with --quick too")
+    ap.add_argument("--repeat", type=int, default=None, help="rounds (default 9, quick 3)")
+    ap.add_argument("--width", type=int, default=None)
+    ap.add_argument("--height", type=int, default=None)
+    ap.add_argument("--json", help="default bench/effects.json (--quick: effects-quick.json)")
     args = ap.parse_args()
+    args.repeat = args.repeat or (3 if args.quick else 9)
+    args.width = args.width or (960 if args.quick else 1920)
+    args.height = args.height or (540 if args.quick else 1080)
+    args.json = args.json or json_path("effects", args.quick)
+    started, load_before = time.perf_counter(), load_average()
+    machine = machine_facts()
 
-    from renderer import pipeline
+    import renderer
+    from renderer import jit
     from renderer.cost import measure, table
     from renderer.scene_file import parse_scene
 
     scenes = {name: parse_scene(scene_text(parts, args.width, args.height))
               for name, parts in (("absent", ABSENT), ("no-op", NO_OP), ("present", PRESENT))}
-    meshes = pipeline.load_meshes(scenes["absent"])
     times = {name: [] for name in scenes}
     stats = {}
     for name, scene in scenes.items():                 # warm-up: compile or load each variant
-        stats[name] = pipeline.render(scene, meshes=meshes).stats
+        stats[name] = renderer.render(scene).stats
     for _ in range(args.repeat):
         for name, scene in scenes.items():
             t = time.perf_counter()
-            pipeline.render(scene, meshes=meshes)
+            renderer.render(scene)
             times[name].append(time.perf_counter() - t)
     med = {name: statistics.median(ts) for name, ts in times.items()}
     print(f"effects at {args.width}x{args.height}, median of {args.repeat} interleaved frames")
@@ -104,14 +120,21 @@ def main():
     print(f"  no-op / absent  = {med['no-op'] / med['absent']:.3f}")
     print(f"  present / absent = {med['present'] / med['absent']:.3f}")
 
-    print("\ncost of each effect (`shadeline cost` on the scene with all of them):")
-    rows = measure(scenes["present"], repeat=args.repeat)
-    print(table(rows))
-    with open(args.json, "w") as f:
-        json.dump(dict(resolution=[args.width, args.height], frames=times, medians=med,
-                       effects={k: v["effects"] for k, v in stats.items()}, cost=rows), f,
-                  indent=2)
-    print(f"\nwrote {args.json}")
+    rows = []
+    if args.cost or not args.quick:
+        print("\ncost of each effect (`shadeline cost` on the scene with all of them):")
+        rows = measure(scenes["present"], repeat=args.repeat)
+        print(table(rows))
+    load_after = load_average()
+    print(f"load average {load_before[0]:.2f} before, {load_after[0]:.2f} after "
+          f"({time.perf_counter() - started:.0f} s)")
+    write_json(args.json, dict(
+        bench="effects", quick=args.quick, machine=machine, threads=jit.get_threads(),
+        load_average_at_start=load_before, load_average_at_end=load_after,
+        resolution=[args.width, args.height], repeat=args.repeat, frames=times, medians=med,
+        effects={k: v["effects"] for k, v in stats.items()},
+        variants={k: v.get("variant") for k, v in stats.items()}, cost=rows,
+        seconds=time.perf_counter() - started))
 
 
 if __name__ == "__main__":

@@ -1,39 +1,43 @@
-"""`make bench`: the benchmark suite. Prints one table and writes bench/results.json.
+"""`make bench`, part 1: every frame and the whole process against Mesa's llvmpipe, in one run.
+Prints the tables and writes bench/results.json (--quick: bench/results-quick.json).
 
-Rows (each at 1 and at 2 threads; the image is the same for any thread count):
-- triangles: an icosphere of subdivisions 3..8 (1,280 to 1.3 million triangles) at 1920x1080;
-- resolution: one icosphere (subdivisions 5, 20,480 triangles) from 640x480 (0.3 MP) to
-  7680x4320 (33 MP);
-- shading: flat, Gouraud and Phong, back faces culled or lit two-sided, at 1920x1080.
-Every row is Phong-lit by one point light over ambient (the seed's shiny sphere) unless it
-says otherwise, one sample per pixel.
+Frames. Every row is the seed's shiny sphere (bench/common.py's SCENE: an icosphere, one
+point light with attenuation over ambient, one sample per pixel), timed as a user pays for
+each further image: `renderer.render(scene)` called again on the same loaded scene in one
+process, nothing passed in (the renderer reuses what it keeps between renders itself,
+`renderer.pipeline.REUSE` where it has one; it is cleared before each row, so the first
+call of a row, the warm-up, builds everything). Rows, each at 1 and at 2 threads:
+- triangles: icosphere subdivisions 3..8 (1,280 to 1,310,720 triangles) at 1920x1080;
+- resolution: 20,480 triangles from 640x480 (0.3 MP) to 7680x4320 (33 MP);
+- shading: flat, Gouraud and Phong, back faces culled or lit two-sided, 81,920 triangles.
+A row that repeats another's scene (1920x1080 at subdivisions 5, Phong culled at 6) is
+measured once and shown in both sections.
 
-Columns: per-stage times (load = building the object meshes and packing them; geometry,
-raster, shade = the stages of `pipeline.render`; write = the PNG written by
-`renderer.write_image`); the frame (`pipeline.render` with the meshes already built: what is
-paid again for every image of a scene), the median of warm runs with its min-max spread;
-throughput in triangles per second (triangles submitted / frame) and shaded pixels per
-second (pixels_shaded / frame).
+OpenGL twin: where moderngl opens a headless EGL context, one persistent worker process per
+thread count (LP_NUM_THREADS = the row's threads) draws each Phong row with the same formula,
+matrices, culling and size into a float32 RGBA framebuffer. Its frame is clear, draw,
+glFinish and the float32 readback; the mesh is uploaded once per row (VBOs made once, not
+timed). Frames alternate, shadeline then GL, round after round (A B A B ...), so the
+machine's drift hits both alike; each figure is the median of the rounds with its min-max.
+ratio = shadeline frame / GL frame; GL rmse = the two images' RGB difference.
 
-OpenGL: where moderngl and Mesa's software OpenGL (llvmpipe, through a headless EGL context)
-are installed, each row is also drawn by a GLSL program with the same formula (Phong shading
-per fragment, a point light with attenuation, ambient, Lambert, (R.V)^n gated by N.L > 0),
-the same matrices (renderer.transform), the same culling and the same framebuffer size
-(float32 RGBA), read back after glFinish (the Phong rows; flat and Gouraud have no GL twin);
-GL ms is its median frame in the same run (in a
-subprocess with LP_NUM_THREADS set to the row's thread count), ratio = shadeline / GL, and
-GL rmse the difference between the two images. Without them the column says so.
+Whole process: `shadeline render SCENE.toml -o out.png -q` against bench/gl_harness.py (a
+fresh python process: moderngl, the same icosphere, the same GLSL with the sRGB encoding,
+8-bit readback, the PNG written by OpenImageIO with write_image's settings), both as whole
+subprocesses, alternated after one warm-up each, at 1920x1080 with 81,920 triangles and
+640x480 with 20,480.
 
-Whole process: `shadeline render scenes/default.toml` cold (empty kernel and mesh caches)
-and warm.
+Also: the smooth normals of 1.3 million triangles (`renderer.mesh.vertex_normals`), and what
+an empty parallel region costs at each thread count and waiting policy.
 
-    python bench/bench_render.py            # the suite (under ~10 minutes on 2 cores)
-    python bench/bench_render.py --quick    # a smaller one (about a minute)
+    python bench/bench_render.py            # the full run (~4 minutes on 2 cores)
+    python bench/bench_render.py --quick    # fewer, smaller rows (~1 minute)
+    python bench/bench_render.py --no-gl    # without the OpenGL columns
 """
 import argparse
+import gc
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -42,297 +46,368 @@ import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
-sys.path.insert(0, ROOT)
+sys.path.insert(0, HERE)
+sys.path.insert(1, ROOT)
 
-SCENE = """
-[render]
-width = {width}
-height = {height}
-shading = "{shading}"
-cull_backfaces = {cull}
-[camera]
-position = [0.0, 0.0, 3.2]
-fov = 45.0
-[ambient]
-intensity = 0.1
-[materials.m]
-color = [0.9, 0.3, 0.2]
-diffuse = 0.7
-specular = 0.5
-shininess = 40.0
-[[lights]]
-type = "point"
-position = [3.0, 3.0, 4.0]
-attenuation = [1.0, 0.0, 0.01]
-[[objects]]
-primitive = "icosphere"
-subdivisions = {subdivisions}
-material = "m"
-"""
+from common import (ENCODE_LINEAR, VERTEX_SHADER, fragment_shader, gl_available,  # noqa: E402
+                    gl_uniforms, icosphere_triangles, json_path, load_average, machine_facts,
+                    scene_text, shadeline_command, write_json)
 
 RESOLUTIONS = [(640, 480), (1280, 720), (1920, 1080), (3840, 2160), (7680, 4320)]
+#: the whole-process rows: (name, width, height, subdivisions)
+PROCESS_CASES = [("1920x1080, 81,920 triangles", 1920, 1080, 6),
+                 ("640x480, 20,480 triangles", 640, 480, 5)]
+GL_REPLY = "@bench "             # the GL worker's replies on stdout start with this
 
 
 def cases(quick):
-    """(section, name, scene parameters) of every row."""
+    """(section, case name, scene parameters) of every row."""
     out = []
-    subs = (3, 5, 7) if quick else (3, 4, 5, 6, 7, 8)
     size = (960, 540) if quick else (1920, 1080)
-    for sub in subs:
-        out.append(("triangles", f"subdiv {sub}", dict(width=size[0], height=size[1],
-                                                         shading="phong", cull="true",
-                                                         subdivisions=sub)))
-    for w, h in (RESOLUTIONS[:3] if quick else RESOLUTIONS):
+    for sub in ((3, 6) if quick else (3, 4, 5, 6, 7, 8)):
+        out.append(("triangles", f"subdivisions {sub}",
+                    dict(width=size[0], height=size[1], shading="phong", cull="true",
+                         subdivisions=sub)))
+    for w, h in (RESOLUTIONS[:2] if quick else RESOLUTIONS):
         out.append(("resolution", f"{w}x{h}", dict(width=w, height=h, shading="phong",
                                                    cull="true", subdivisions=5)))
     for shading in ("flat", "gouraud", "phong"):
         for cull in ("true", "false"):
-            if quick and cull == "false":
+            if quick and shading != "phong" and cull == "false":
                 continue
-            out.append(("shading", f"{shading} {'culled' if cull == 'true' else 'two-sided'}",
+            out.append(("shading", f"{shading}, {'culled' if cull == 'true' else 'two-sided'}",
                         dict(width=size[0], height=size[1], shading=shading, cull=cull,
                              subdivisions=6)))
     return out
 
 
-def scene_of(params):
-    from renderer.scene_file import parse_scene
-    return parse_scene(SCENE.format(**params))
+def params_key(params):
+    return tuple(sorted(params.items()))
 
 
-def repeats_for(first_seconds, repeat, budget):
-    """As many warm runs as fit in `budget` seconds, at least 3 and at most `repeat`."""
-    return max(3, min(repeat, int(budget / max(first_seconds, 1e-3))))
+def rounds_for(round_seconds, repeat, budget):
+    """As many rounds as fit in `budget` seconds, at least 3 and at most `repeat`."""
+    return max(3, min(repeat, int(budget / max(round_seconds, 1e-3))))
 
 
-# -------------------------------------------------------------------------------------------
-# shadeline
-
-def measure(params, threads, repeat, budget, meshes_cache, write_dir, write_seconds=None):
-    from renderer import jit, pipeline
-    from renderer.output import write_image
-    jit.set_threads(threads)
-    scene = scene_of(params)
-    key = params["subdivisions"]
-    # Load: build the meshes (warm: the icosphere comes from the disk cache) and pack.
-    t = time.perf_counter()
-    result = pipeline.render(scene)               # warm-up: compile or load the kernels
-    first = time.perf_counter() - t
-    load = result.stats["seconds"]["load"]
-    if key not in meshes_cache:
-        meshes_cache.clear()                      # keep one mesh in memory at a time
-        meshes_cache[key] = pipeline.load_meshes(scene)
-    meshes = meshes_cache[key]
-    times, stages = [], []
-    for _ in range(repeats_for(first, repeat, budget)):
-        t = time.perf_counter()
-        result = pipeline.render(scene, meshes=meshes)
-        times.append(time.perf_counter() - t)
-        stages.append(result.stats["seconds"])
-    if write_seconds is None:       # the PNG does not depend on the render's threads
-        t = time.perf_counter()
-        write_image(os.path.join(write_dir, "frame.png"), result.rgba)
-        write_seconds = time.perf_counter() - t
-    write = write_seconds
-    frame = statistics.median(times)
-    tris = int(len(meshes[0][1]))
-    row = dict(threads=threads, triangles=tris, drawn=result.stats["triangles"],
-               width=params["width"], height=params["height"],
-               pixels_shaded=result.stats["pixels_shaded"],
-               load_s=load,
-               geometry_s=statistics.median(s["geometry"] for s in stages),
-               raster_s=statistics.median(s["raster"] for s in stages),
-               shade_s=statistics.median(s["shade"] for s in stages),
-               write_s=write, frame_s=frame, frame_min_s=min(times), frame_max_s=max(times),
-               runs=len(times), first_run_s=first,
-               triangles_per_s=tris / frame, pixels_per_s=result.stats["pixels_shaded"] / frame)
-    return row, result.rgba
+def spread(times):
+    return dict(median_s=statistics.median(times), min_s=min(times), max_s=max(times),
+                runs=len(times))
 
 
 # -------------------------------------------------------------------------------------------
-# OpenGL (moderngl on Mesa's llvmpipe), in a worker process
+# shadeline, in this process
 
-VERTEX_SHADER = """
-#version 330
-uniform mat4 clip_from_object;
-uniform mat4 world_from_object;
-uniform mat3 normal_from_object;
-in vec3 in_position;
-in vec3 in_normal;
-out vec3 v_world;
-out vec3 v_normal;
-void main() {
-    v_world = (world_from_object * vec4(in_position, 1.0)).xyz;
-    v_normal = normal_from_object * in_normal;
-    gl_Position = clip_from_object * vec4(in_position, 1.0);
-}
-"""
+class Shadeline:
+    """Repeated `renderer.render(scene)` on one loaded scene."""
 
-# The contract's formula for one point light: ambient + A Il (k_d c max(N.L, 0)
-# + [N.L > 0] k_s s max(R.V, 0)^n), Phong shading (the normal renormalized per fragment).
-FRAGMENT_SHADER = """
-#version 330
-uniform vec3 eye;
-uniform vec3 light_position;
-uniform vec3 light_radiance;
-uniform vec3 attenuation;
-uniform vec3 ambient;
-uniform vec3 color;
-uniform vec3 specular_color;
-uniform float ka;
-uniform float kd;
-uniform float ks;
-uniform float shininess;
-uniform bool two_sided;
-in vec3 v_world;
-in vec3 v_normal;
-out vec4 frag;
-void main() {
-    vec3 n = normalize(v_normal);
-    if (two_sided && !gl_FrontFacing) n = -n;
-    vec3 to_light = light_position - v_world;
-    float d = length(to_light);
-    vec3 l = to_light / d;
-    vec3 v = normalize(eye - v_world);
-    float a = 1.0 / max(attenuation.x + attenuation.y * d + attenuation.z * d * d, 1e-30);
-    vec3 c = ka * ambient * color;
-    float ndl = dot(n, l);
-    if (ndl > 0.0) {
-        vec3 r = 2.0 * ndl * n - l;
-        float spec = ks * pow(max(dot(r, v), 0.0), shininess);
-        c += a * light_radiance * (kd * color * ndl + spec * specular_color);
-    }
-    frag = vec4(c, 1.0);
-}
-"""
+    def __init__(self):
+        import renderer
+        from renderer import jit, pipeline
+        self.renderer, self.jit, self.pipeline = renderer, jit, pipeline
+        self.scene = self.result = None
+
+    @property
+    def reuse(self):
+        return getattr(self.pipeline, "REUSE", None)    # absent before issue 8's reuse
+
+    def builds(self):
+        reuse = self.reuse
+        return dict(reuse.builds) if reuse is not None and hasattr(reuse, "builds") else None
+
+    def load(self, scene_path, threads):
+        """Load the scene and render it once (the warm-up: compiles or loads the kernels,
+        builds the meshes); returns that first call's seconds."""
+        self.jit.set_threads(threads)
+        self.scene = self.result = None
+        if self.reuse is not None:
+            self.reuse.clear()
+        gc.collect()
+        self.scene = self.renderer.load_scene(scene_path)
+        t = time.perf_counter()
+        self.result = self.renderer.render(self.scene)
+        return time.perf_counter() - t
+
+    def frame(self):
+        self.result = None
+        t = time.perf_counter()
+        self.result = self.renderer.render(self.scene)
+        return time.perf_counter() - t
 
 
-def gl_available():
-    """None when moderngl can open a headless EGL context, else the reason it cannot."""
-    try:
-        import moderngl
-    except ImportError:
-        return "moderngl is not installed (pip install moderngl)"
-    try:
-        ctx = moderngl.create_standalone_context(backend="egl")
-        info = ctx.info
-        ctx.release()
-    except Exception as e:      # no libEGL, no Mesa driver, no device
-        return f"no headless EGL context ({type(e).__name__}: {e}); on Debian install " \
-               "libegl1 libegl-mesa0 libgl1-mesa-dri"
-    return None if info else "no GL info"
+# -------------------------------------------------------------------------------------------
+# OpenGL (moderngl on Mesa's llvmpipe), one persistent worker process per thread count
 
-
-def gl_worker(job_path):
-    """Draw every job's scene with OpenGL; print one JSON object per job on stdout."""
+def gl_worker():
+    """The worker's loop: one JSON command per line on stdin, one JSON reply per line on
+    stdout (after GL_REPLY). Commands: load (a scene file: upload its mesh, set the uniforms,
+    make the framebuffer, draw once untimed), frame (draw once, timed), save (the last image
+    as .npy, top row first), release, quit."""
     import moderngl
     import numpy as np
-    from renderer import pipeline, transform
-    with open(job_path) as f:
-        jobs = json.load(f)
+    import renderer
+    from renderer import pipeline
+
+    def reply(**data):
+        sys.stdout.write(GL_REPLY + json.dumps(data) + "\n")
+        sys.stdout.flush()
+
     ctx = moderngl.create_standalone_context(backend="egl")
-    info = {k: ctx.info.get(k) for k in ("GL_RENDERER", "GL_VERSION")}
-    prog = ctx.program(vertex_shader=VERTEX_SHADER, fragment_shader=FRAGMENT_SHADER)
-    loaded = {}
-    for job in jobs:
-        scene = scene_of(job["params"])
-        key = job["params"]["subdivisions"]
-        if key not in loaded:
-            for old in loaded.values():
-                for buf in old[:3]:
-                    buf.release()
-            loaded.clear()
-            positions, faces, normals = pipeline.load_meshes(scene)[0]
-            vbo = ctx.buffer(np.ascontiguousarray(positions, dtype="f4").tobytes())
-            nbo = ctx.buffer(np.ascontiguousarray(normals, dtype="f4").tobytes())
-            ibo = ctx.buffer(np.ascontiguousarray(faces, dtype="i4").tobytes())
-            vao = ctx.vertex_array(prog, [(vbo, "3f", "in_position"), (nbo, "3f", "in_normal")],
-                                   index_buffer=ibo, index_element_size=4)
-            loaded[key] = (vbo, nbo, ibo, vao)
-        vao = loaded[key][3]
-        obj, cam, r = scene.objects[0], scene.camera, scene.render
-        world = transform.world_from_object(obj.translate, obj.rotate_degrees, obj.scale)
-        clip = (transform.clip_from_camera(cam.fov_y_degrees, r.width / r.height, cam.near,
-                                           cam.far)
-                @ transform.camera_from_world(cam.position, cam.look_at, cam.up) @ world)
-        mat, light = scene.materials[obj.material], scene.lights[0]
-        # GLSL matrices are column-major: hand over the transposes' bytes.
-        prog["clip_from_object"].write(clip.T.astype("f4").tobytes())
-        prog["world_from_object"].write(world.T.astype("f4").tobytes())
-        prog["normal_from_object"].write(
-            transform.normal_from_object(world).T.astype("f4").tobytes())
-        for name, value in (("eye", cam.position), ("light_position", light.position),
-                            ("light_radiance", light.radiance),
-                            ("attenuation", light.attenuation),
-                            ("ambient", [scene.ambient.intensity * c for c in
-                                         scene.ambient.color]),
-                            ("color", mat.color), ("specular_color", mat.specular_color)):
-            prog[name].value = tuple(float(x) for x in value)
-        for name, value in (("ka", mat.ambient), ("kd", mat.diffuse), ("ks", mat.specular),
-                            ("shininess", mat.shininess)):
-            prog[name].value = float(value)
-        prog["two_sided"].value = not r.cull_backfaces
-        size = (r.width, r.height)
-        fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(size, 4, dtype="f4")],
-                              depth_attachment=ctx.depth_renderbuffer(size))
-        ctx.enable(moderngl.DEPTH_TEST)
-        if r.cull_backfaces:
-            ctx.enable(moderngl.CULL_FACE)
-        else:
-            ctx.disable(moderngl.CULL_FACE)
-        ctx.front_face = "ccw"
-        ctx.cull_face = "back"
+    prog = ctx.program(vertex_shader=VERTEX_SHADER,
+                       fragment_shader=fragment_shader(ENCODE_LINEAR))
+    held = {}
 
-        def frame():
-            fbo.use()
-            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-            vao.render(moderngl.TRIANGLES)
-            ctx.finish()
-            return np.frombuffer(fbo.read(components=4, dtype="f4"), dtype="f4")
+    def release():
+        for name in ("vao", "vbo", "nbo", "ibo", "colour", "depth", "fbo"):
+            if name in held:
+                held.pop(name).release()
+        held.clear()
 
+    def frame():
+        fbo = held["fbo"]
         t = time.perf_counter()
-        image = frame()                            # warm-up: llvmpipe compiles the shaders
-        first = time.perf_counter() - t
-        times = []
-        for _ in range(repeats_for(first, job["repeat"], job["budget"])):
-            t = time.perf_counter()
-            image = frame()
-            times.append(time.perf_counter() - t)
-        image = image.reshape(r.height, r.width, 4)[::-1]      # GL's row 0 is the bottom
-        np.save(job["image"], image)
-        for att in fbo.color_attachments:
-            att.release()
-        fbo.depth_attachment.release()
-        fbo.release()
-        print(json.dumps(dict(id=job["id"], gl_frame_s=statistics.median(times),
-                              gl_min_s=min(times), gl_max_s=max(times), gl_runs=len(times),
-                              gl_first_s=first, gl=info)), flush=True)
+        fbo.use()
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        held["vao"].render(moderngl.TRIANGLES)
+        ctx.finish()
+        fbo.read_into(held["pixels"], components=4, dtype="f4")
+        return time.perf_counter() - t
+
+    reply(gl={k: ctx.info.get(k) for k in ("GL_RENDERER", "GL_VERSION", "GL_VENDOR")},
+          threads=os.environ.get("LP_NUM_THREADS"))
+    for line in sys.stdin:
+        command = json.loads(line)
+        op = command["op"]
+        try:
+            if op == "load":
+                release()
+                scene = renderer.load_scene(command["scene"])
+                positions, faces, normals = pipeline.load_meshes(scene)[0]
+                held["vbo"] = ctx.buffer(np.ascontiguousarray(positions, dtype="f4").tobytes())
+                held["nbo"] = ctx.buffer(np.ascontiguousarray(normals, dtype="f4").tobytes())
+                held["ibo"] = ctx.buffer(np.ascontiguousarray(faces, dtype="i4").tobytes())
+                held["vao"] = ctx.vertex_array(prog, [(held["vbo"], "3f", "in_position"),
+                                                      (held["nbo"], "3f", "in_normal")],
+                                               index_buffer=held["ibo"], index_element_size=4)
+                obj, cam, r = scene.objects[0], scene.camera, scene.render
+                mat, light = scene.materials[obj.material], scene.lights[0]
+                gl_uniforms(prog,
+                            camera=dict(position=cam.position, look_at=cam.look_at, up=cam.up,
+                                        fov=cam.fov_y_degrees, near=cam.near, far=cam.far),
+                            obj=dict(translate=obj.translate, rotate=obj.rotate_degrees,
+                                     scale=obj.scale),
+                            material=dict(color=mat.color, ambient=mat.ambient,
+                                          diffuse=mat.diffuse, specular=mat.specular,
+                                          specular_color=mat.specular_color,
+                                          shininess=mat.shininess),
+                            light=dict(position=light.position, radiance=light.radiance,
+                                       attenuation=light.attenuation),
+                            ambient=[scene.ambient.intensity * c for c in scene.ambient.color],
+                            width=r.width, height=r.height, two_sided=not r.cull_backfaces)
+                size = (r.width, r.height)
+                held["colour"] = ctx.renderbuffer(size, 4, dtype="f4")
+                held["depth"] = ctx.depth_renderbuffer(size)
+                held["fbo"] = ctx.framebuffer(color_attachments=[held["colour"]],
+                                              depth_attachment=held["depth"])
+                held["pixels"] = bytearray(r.width * r.height * 16)
+                held["size"] = size
+                ctx.enable(moderngl.DEPTH_TEST)
+                if r.cull_backfaces:
+                    ctx.enable(moderngl.CULL_FACE)
+                else:
+                    ctx.disable(moderngl.CULL_FACE)
+                ctx.front_face, ctx.cull_face = "ccw", "back"
+                reply(first_s=frame())          # llvmpipe compiles the shaders here
+            elif op == "frame":
+                reply(s=frame())
+            elif op == "save":
+                w, h = held["size"]
+                image = np.frombuffer(held["pixels"], dtype="f4").reshape(h, w, 4)[::-1]
+                np.save(command["path"], image)
+                reply(saved=command["path"])
+            elif op == "release":
+                release()
+                reply(released=True)
+            elif op == "quit":
+                break
+        except Exception as e:          # report it and go on: the bench decides
+            reply(error=f"{type(e).__name__}: {e}")
+    release()
 
 
-def gl_measure(jobs, threads):
-    """Run the GL worker on `jobs` with llvmpipe limited to `threads` threads."""
-    with tempfile.NamedTemporaryFile("w", suffix=".json", delete=False) as f:
-        json.dump(jobs, f)
-        path = f.name
-    env = dict(os.environ, LP_NUM_THREADS=str(threads))
-    try:
-        proc = subprocess.run([sys.executable, os.path.abspath(__file__), "--gl-worker", path],
-                              env=env, capture_output=True, text=True, cwd=ROOT)
-    finally:
-        os.unlink(path)
-    out = {}
-    for line in proc.stdout.splitlines():
-        if line.startswith("{"):
-            d = json.loads(line)
-            out[d["id"]] = d
-    if proc.returncode != 0 and not out:
-        raise RuntimeError(proc.stderr.strip().splitlines()[-1] if proc.stderr.strip()
-                           else f"GL worker exit {proc.returncode}")
-    return out
+class GLWorker:
+    """A GL worker process with llvmpipe limited to `threads` threads."""
+
+    def __init__(self, threads):
+        env = dict(os.environ, LP_NUM_THREADS=str(threads))
+        self.threads = threads
+        self.proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--gl-worker"],
+                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, env=env,
+                                     text=True, bufsize=1, cwd=ROOT)
+        self.info = self._read()["gl"]
+
+    def _read(self):
+        for line in self.proc.stdout:
+            if line.startswith(GL_REPLY):
+                data = json.loads(line[len(GL_REPLY):])
+                if "error" in data:
+                    raise RuntimeError(f"GL worker ({self.threads} threads): {data['error']}")
+                return data
+        raise RuntimeError(f"the GL worker ({self.threads} threads) ended "
+                           f"(exit {self.proc.wait()})")
+
+    def ask(self, **command):
+        self.proc.stdin.write(json.dumps(command) + "\n")
+        self.proc.stdin.flush()
+        return self._read()
+
+    def close(self):
+        try:
+            self.proc.stdin.write(json.dumps({"op": "quit"}) + "\n")
+            self.proc.stdin.close()
+            self.proc.wait(timeout=30)
+        except (OSError, subprocess.TimeoutExpired, ValueError):
+            self.proc.kill()
+
+
+def rmse(a, b, rows=256):
+    """RGB root-mean-square difference of two (H, W, >=3) float images, a band of rows at a
+    time (a 33 MP frame in float64 would need 800 MB)."""
+    import numpy as np
+    total = 0.0
+    for y in range(0, a.shape[0], rows):
+        d = a[y:y + rows, :, :3].astype(np.float64) - b[y:y + rows, :, :3]
+        total += float(np.sum(d * d))
+    return (total / (a.shape[0] * a.shape[1] * 3)) ** 0.5
 
 
 # -------------------------------------------------------------------------------------------
-# What a parallel region costs by itself
+# One row at one thread count
+
+def measure(params, threads, shadeline, gl, repeat, budget, folder, compare):
+    """Warm up both, then rounds of one shadeline frame and one GL frame. `gl` is a GLWorker
+    or None (no twin for this row); with `compare` the two images are compared."""
+    import numpy as np
+    scene_path = os.path.join(folder, "scene.toml")
+    with open(scene_path, "w") as f:
+        f.write(scene_text(params))
+    first = shadeline.load(scene_path, threads)
+    gl_first = gl.ask(op="load", scene=scene_path)["first_s"] if gl else None
+    builds_before = shadeline.builds()
+    times, gl_times, stages = [], [], []
+    rounds = None
+    while rounds is None or len(times) < rounds:
+        times.append(shadeline.frame())
+        stages.append(shadeline.result.stats.get("seconds", {}))
+        if gl:
+            gl_times.append(gl.ask(op="frame")["s"])
+        if rounds is None:
+            rounds = rounds_for(times[0] + (gl_times[0] if gl else 0.0), repeat, budget)
+    builds_after = shadeline.builds()
+    stats = shadeline.result.stats
+    row = dict(threads=threads, triangles=icosphere_triangles(params["subdivisions"]),
+               drawn=stats.get("triangles"), width=params["width"], height=params["height"],
+               pixels_shaded=stats.get("pixels_shaded"), first_s=first,
+               frame_s=statistics.median(times), frame_min_s=min(times),
+               frame_max_s=max(times), frames=times,
+               stages={k: statistics.median(s.get(k, 0.0) for s in stages)
+                       for k in stages[-1]},
+               variant=stats.get("variant"),
+               builds_in_timed_frames=(None if builds_before is None else
+                                       {k: builds_after[k] - builds_before.get(k, 0)
+                                        for k in builds_after}))
+    if gl:
+        row.update(gl_first_s=gl_first, gl_frame_s=statistics.median(gl_times),
+                   gl_min_s=min(gl_times), gl_max_s=max(gl_times), gl_frames=gl_times,
+                   ratio=row["frame_s"] / statistics.median(gl_times))
+        if compare:
+            path = os.path.join(folder, "gl.npy")
+            gl.ask(op="save", path=path)
+            row["gl_rmse"] = rmse(shadeline.result.rgba, np.load(path))
+            os.unlink(path)
+        gl.ask(op="release")
+    return row
+
+
+# -------------------------------------------------------------------------------------------
+# The whole process
+
+def whole_process(runs, gl_reason, folder):
+    """Each PROCESS_CASES scene: `shadeline render` against bench/gl_harness.py, as whole
+    subprocesses, one warm-up each (shadeline with --stats, the harness with --stages: their
+    breakdowns), then `runs` rounds of A B."""
+    import numpy as np
+    import OpenImageIO as oiio
+    from renderer.output import WRITE_SETTINGS
+    attributes = [f"--attribute={k}={v}" for k, v in WRITE_SETTINGS.get("png", ())]
+    env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+    out = []
+    for name, width, height, sub in PROCESS_CASES:
+        scene = os.path.join(folder, f"process-{width}x{height}.toml")
+        with open(scene, "w") as f:
+            f.write(scene_text(dict(width=width, height=height, shading="phong", cull="true",
+                                    subdivisions=sub)))
+        sl_png, gl_png = os.path.join(folder, "shadeline.png"), os.path.join(folder, "gl.png")
+        sl_cmd = shadeline_command() + ["render", scene, "-o", sl_png, "-q"]
+        gl_cmd = [sys.executable, os.path.join(HERE, "gl_harness.py"), scene, "-o", gl_png] \
+            + attributes
+        print(f"  whole process: {name}", file=sys.stderr, flush=True)
+
+        def run(cmd):
+            t = time.perf_counter()
+            proc = subprocess.run(cmd, env=env, cwd=folder, capture_output=True, text=True)
+            seconds = time.perf_counter() - t
+            if proc.returncode:
+                raise RuntimeError(f"{' '.join(cmd[:3])}... exit {proc.returncode}: "
+                                   f"{proc.stderr.strip()[-300:]}")
+            return seconds, proc.stdout
+
+        _, stats = run(sl_cmd + ["--stats"])
+        row = dict(case=name, width=width, height=height, subdivisions=sub,
+                   triangles=icosphere_triangles(sub), command=" ".join(sl_cmd[1:]),
+                   shadeline_stages=json.loads(stats)["seconds"], threads=os.cpu_count())
+        times, gl_times = [], []
+        if gl_reason is None:
+            _, stages = run(gl_cmd + ["--stages"])
+            row["gl_stages"] = json.loads(stages)
+        for _ in range(runs):
+            times.append(run(sl_cmd)[0])
+            if gl_reason is None:
+                gl_times.append(run(gl_cmd)[0])
+        row.update(shadeline_s=statistics.median(times), shadeline_min_s=min(times),
+                   shadeline_max_s=max(times), shadeline_runs=times,
+                   png_bytes=os.path.getsize(sl_png))
+        if gl_times:
+            a = oiio.ImageInput.open(sl_png).read_image("uint8").astype(np.int16)
+            b = oiio.ImageInput.open(gl_png).read_image("uint8").astype(np.int16)
+            diff = np.abs(a - b)
+            row.update(gl_s=statistics.median(gl_times), gl_min_s=min(gl_times),
+                       gl_max_s=max(gl_times), gl_runs=gl_times,
+                       ratio=statistics.median(times) / statistics.median(gl_times),
+                       gl_png_bytes=os.path.getsize(gl_png),
+                       png_max_diff=int(diff.max()),
+                       png_share_differing=float(np.mean(diff.max(axis=2) > 0)))
+        out.append(row)
+    return dict(cases=out, png_attributes=[list(kv) for kv in WRITE_SETTINGS.get("png", ())],
+                gl_harness="bench/gl_harness.py", runs=runs)
+
+
+# -------------------------------------------------------------------------------------------
+# Smooth normals, and the cost of a parallel region
+
+def normals_time(subdivisions, repeat):
+    from renderer.mesh import vertex_normals
+    from renderer.primitives import primitive
+    positions, faces = primitive("icosphere", {"subdivisions": subdivisions})
+    vertex_normals(positions, faces, "smooth", 60)          # warm-up: load the kernels
+    times = []
+    for _ in range(repeat):
+        t = time.perf_counter()
+        vertex_normals(positions, faces, "smooth", 60)
+        times.append(time.perf_counter() - t)
+    return dict(subdivisions=subdivisions, triangles=int(len(faces)), crease_degrees=60,
+                **spread(times))
+
 
 OVERHEAD_CODE = r"""
 import json, statistics, sys, time
@@ -364,9 +439,9 @@ OVERHEAD_ENVIRONMENTS = {"default": {}, "OMP_WAIT_POLICY=passive": {"OMP_WAIT_PO
 
 
 def parallel_overhead(thread_counts):
-    """What an empty `prange` region costs at each thread count (each frame runs 6 or 7
-    parallel kernels), in a fresh process per environment: as the renderer runs, with
-    OMP_WAIT_POLICY=passive and with Numba's workqueue threading layer."""
+    """What an empty `prange` region costs at each thread count, in a fresh process per
+    environment (numba's defaults; OMP_WAIT_POLICY=passive, which renderer/jit.py sets; the
+    workqueue threading layer)."""
     out = {}
     for name, extra in OVERHEAD_ENVIRONMENTS.items():
         env = {k: v for k, v in os.environ.items()
@@ -382,172 +457,162 @@ def parallel_overhead(thread_counts):
 
 
 # -------------------------------------------------------------------------------------------
-# The whole process
-
-def process_times(repeat):
-    """`shadeline render scenes/default.toml`: cold (empty kernel, variant and mesh caches),
-    then warm."""
-    exe = [sys.executable, "-m", "cli", "render", os.path.join(ROOT, "scenes", "default.toml"),
-           "-q"]
-    out = []
-    with tempfile.TemporaryDirectory() as cache, tempfile.TemporaryDirectory() as work:
-        env = dict(os.environ, NUMBA_CACHE_DIR=os.path.join(cache, "numba"),
-                   SHADELINE_CACHE_DIR=cache, XDG_CACHE_HOME=cache)
-        for i in range(1 + repeat):
-            t = time.perf_counter()
-            subprocess.run(exe + ["-o", os.path.join(work, "d.png")], check=True, env=env,
-                           cwd=ROOT)
-            out.append(time.perf_counter() - t)
-    return out[0], out[1:]
-
-
-# -------------------------------------------------------------------------------------------
-# The table
+# The tables
 
 def ms(x):
     return "-" if x is None else (f"{x * 1e3:.0f}" if x >= 0.1 else f"{x * 1e3:.1f}")
 
 
-def rate(x):
-    return f"{x / 1e6:.1f}" if x else "-"
-
-
-HEADER = ("section", "case", "thr", "triangles", "pixels", "load", "geom", "raster", "shade",
-          "write", "frame ms [min-max]", "Mtri/s", "Mpx/s", "GL ms", "ratio", "GL rmse")
-
-
-def table_line(row):
-    spread = f"{ms(row['frame_s'])} [{ms(row['frame_min_s'])}-{ms(row['frame_max_s'])}]"
-    gl = row.get("gl_frame_s")
-    return (row["section"], row["case"], str(row["threads"]), f"{row['triangles']:,}",
-            f"{row['width'] * row['height'] / 1e6:.1f}M", ms(row["load_s"]),
-            ms(row["geometry_s"]), ms(row["raster_s"]), ms(row["shade_s"]), ms(row["write_s"]),
-            spread, rate(row["triangles_per_s"]), rate(row["pixels_per_s"]),
-            ms(gl) if gl else "-", f"{row['frame_s'] / gl:.2f}" if gl else "-",
-            f"{row['gl_rmse']:.1e}" if row.get("gl_rmse") is not None else "-")
-
-
-def print_table(rows, note):
-    lines = [HEADER] + [table_line(r) for r in rows]
-    widths = [max(len(line[i]) for line in lines) for i in range(len(HEADER))]
-    left = (0, 1)
+def print_rows(rows, gl_note):
+    stage_names = list(dict.fromkeys(k for r in rows for k in r["stages"]))
+    header = (["section", "case", "thr", "triangles", "MP"] + stage_names
+              + ["frame ms [min-max]", "GL ms [min-max]", "ratio", "GL rmse"])
+    lines = [header]
+    for r in rows:
+        gl = r.get("gl_frame_s")
+        lines.append([r["section"], r["case"], str(r["threads"]), f"{r['triangles']:,}",
+                      f"{r['width'] * r['height'] / 1e6:.1f}"]
+                     + [ms(r["stages"].get(k)) for k in stage_names]
+                     + [f"{ms(r['frame_s'])} [{ms(r['frame_min_s'])}-{ms(r['frame_max_s'])}]",
+                        f"{ms(gl)} [{ms(r['gl_min_s'])}-{ms(r['gl_max_s'])}]" if gl else "-",
+                        f"{r['ratio']:.2f}" if gl else "-",
+                        f"{r['gl_rmse']:.1e}" if r.get("gl_rmse") is not None else "-"])
+    widths = [max(len(line[i]) for line in lines) for i in range(len(header))]
     for line in lines:
-        print("  ".join(c.ljust(w) if i in left else c.rjust(w)
+        print("  ".join(c.ljust(w) if i < 2 else c.rjust(w)
                         for i, (c, w) in enumerate(zip(line, widths))))
-    print(note)
+    print(f"times in ms; frame = renderer.render(scene) again (median of the rounds), stages as "
+          f"its stats report them\n{gl_note}")
 
+
+def print_process(process):
+    print("\nwhole process to a written PNG, seconds, median [min-max] of "
+          f"{process['runs']} alternated runs:")
+    for c in process["cases"]:
+        gl = (f"GL harness {c['gl_s']:.2f} [{c['gl_min_s']:.2f}-{c['gl_max_s']:.2f}], ratio "
+              f"{c['ratio']:.2f}, PNGs differ by at most {c['png_max_diff']} levels"
+              if "gl_s" in c else "no GL harness")
+        print(f"  {c['case']}: shadeline {c['shadeline_s']:.2f} [{c['shadeline_min_s']:.2f}-"
+              f"{c['shadeline_max_s']:.2f}]; {gl}")
+
+
+# -------------------------------------------------------------------------------------------
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="fewer and smaller cases")
-    ap.add_argument("--repeat", type=int, default=7, help="warm runs per row, at most")
+    ap.add_argument("--quick", action="store_true", help="fewer and smaller rows")
+    ap.add_argument("--repeat", type=int, default=None,
+                    help="rounds per row, at most (default 7, --quick 4)")
     ap.add_argument("--budget", type=float, default=None,
-                    help="seconds of warm runs per row (fewer runs when a frame is slow)")
+                    help="seconds of rounds per row (fewer rounds when frames are slow; "
+                         "default 3, --quick 1)")
+    ap.add_argument("--process-runs", type=int, default=None,
+                    help="timed runs of each whole-process command (default 7, --quick 3)")
+    ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--json", help="where to write the results (default bench/results.json; "
                                    "with --quick bench/results-quick.json)")
-    ap.add_argument("--no-gl", action="store_true", help="skip the OpenGL column")
-    ap.add_argument("--gl-worker", help=argparse.SUPPRESS)
+    ap.add_argument("--no-gl", action="store_true", help="skip the OpenGL columns")
+    ap.add_argument("--rows", nargs="+", metavar="TEXT",
+                    help="only the rows whose 'section: case' contains one of these (for "
+                         "development; the whole-process rows are skipped)")
+    ap.add_argument("--gl-worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
     if args.gl_worker:
-        return gl_worker(args.gl_worker)
-    budget = args.budget or (1.0 if args.quick else 4.0)
-    if args.json is None:
-        args.json = os.path.join(HERE, "results-quick.json" if args.quick else "results.json")
-    repeat = min(args.repeat, 5) if args.quick else args.repeat
+        return gl_worker()
+    repeat = args.repeat or (4 if args.quick else 7)
+    budget = args.budget or (1.0 if args.quick else 3.0)
+    process_runs = args.process_runs or (3 if args.quick else 7)
+    json_file = args.json or json_path("results", args.quick)
 
-    from renderer import jit
-    import numpy as np
-    started = time.perf_counter()
-    load_before = list(os.getloadavg())
-    all_cases = cases(args.quick)
-    thread_counts = sorted({1, jit.get_threads()})
+    started, load_before = time.perf_counter(), load_average()
+    machine = machine_facts()
+    shadeline = Shadeline()
+    thread_counts = sorted({min(t, os.cpu_count()) for t in args.threads})
     gl_reason = "skipped (--no-gl)" if args.no_gl else gl_available()
-    rows, meshes, images, writes = [], {}, {}, {}
-    print(f"shadeline benchmark: {len(all_cases)} cases x threads {thread_counts}; frame = "
-          f"median of up to {repeat} warm runs ({budget:g} s budget per row)", file=sys.stderr)
-    with tempfile.TemporaryDirectory() as tmp:
-        for threads in thread_counts:
-            for i, (section, name, params) in enumerate(all_cases):
-                print(f"  {threads} thread(s): {section} {name}", file=sys.stderr, flush=True)
-                row, rgba = measure(params, threads, repeat, budget, meshes, tmp,
-                                    writes.get(i))
-                writes[i] = row["write_s"]
-                row.update(section=section, case=name, params=params, index=i)
-                rows.append(row)
-                if threads == thread_counts[-1]:
-                    images[i] = rgba
-        meshes.clear()
-        gl_info = None
-        if gl_reason is None:
-            by_threads = {}
-            for threads in thread_counts:
-                # The GLSL program is Phong shading: the Phong rows have a GL twin.
-                jobs = [dict(id=i, params=p, repeat=repeat, budget=budget,
-                             image=os.path.join(tmp, f"gl{i}.npy"))
-                        for i, (_, _, p) in enumerate(all_cases) if p["shading"] == "phong"]
-                print(f"  OpenGL, LP_NUM_THREADS={threads}", file=sys.stderr, flush=True)
-                try:
-                    by_threads[threads] = gl_measure(jobs, threads)
-                except RuntimeError as e:
-                    gl_reason = f"the GL worker failed: {e}"
-                    break
-                if threads == thread_counts[-1]:
-                    for i in images:
-                        path = os.path.join(tmp, f"gl{i}.npy")
-                        if os.path.exists(path):
-                            gl = np.load(path)
-                            d = gl[..., :3].astype(np.float64) - images[i][..., :3]
-                            by_threads[threads][i]["gl_rmse"] = float(np.sqrt(np.mean(d * d)))
-            if gl_reason is None:
-                for row in rows:
-                    got = by_threads.get(row["threads"], {}).get(row["index"])
-                    if got:
-                        gl_info = got["gl"]
-                        row.update({k: v for k, v in got.items() if k not in ("id", "gl")})
-    print("  whole process, cold and warm", file=sys.stderr, flush=True)
-    cold, warm = process_times(2 if args.quick else 4)
+    workers, gl_info = {}, None
+    if gl_reason is None:
+        try:
+            for t in thread_counts:
+                workers[t] = GLWorker(t)
+            gl_info = workers[thread_counts[-1]].info
+        except RuntimeError as e:
+            gl_reason = str(e)
+    all_cases = cases(args.quick)
+    if args.rows:
+        all_cases = [c for c in all_cases if any(t in f"{c[0]}: {c[1]}" for t in args.rows)]
+    print(f"shadeline benchmark: {len(all_cases)} rows x threads {thread_counts}; up to "
+          f"{repeat} rounds ({budget:g} s) per row; GL: {gl_info or gl_reason}",
+          file=sys.stderr)
+    rows, measured = [], {}
+    try:
+        with tempfile.TemporaryDirectory() as folder:
+            for section, name, params in all_cases:
+                key = params_key(params)
+                if key in measured:               # the same scene as an earlier row
+                    for row in measured[key]:
+                        rows.append(dict(row, section=section, case=name,
+                                         same_as=f"{row['section']}: {row['case']}"))
+                    continue
+                measured[key] = []
+                for threads in thread_counts:
+                    print(f"  {section} {name}, {threads} thread(s)", file=sys.stderr,
+                          flush=True)
+                    gl = workers.get(threads) if params["shading"] == "phong" else None
+                    try:
+                        row = measure(params, threads, shadeline, gl, repeat, budget, folder,
+                                      compare=threads == thread_counts[-1])
+                    except RuntimeError as e:         # the GL worker failed: go on without
+                        gl_reason = str(e)
+                        for w in workers.values():
+                            w.close()
+                        workers.clear()
+                        row = measure(params, threads, shadeline, None, repeat, budget, folder,
+                                      compare=False)
+                    row.update(section=section, case=name, params=params)
+                    measured[key].append(row)
+                    rows.append(row)
+            shadeline.scene = shadeline.result = None
+            if shadeline.reuse is not None:
+                shadeline.reuse.clear()
+            for w in workers.values():
+                w.close()
+            workers.clear()
+            process = (dict(cases=[], runs=0, skipped="--rows") if args.rows else
+                       whole_process(process_runs, gl_reason, folder))
+    finally:
+        for w in workers.values():
+            w.close()
+    print("  smooth normals, parallel regions", file=sys.stderr, flush=True)
+    normals = normals_time(8, 1 if args.quick or args.rows else 3)
     overhead = parallel_overhead(thread_counts)
+    load_after = load_average()
 
-    rows.sort(key=lambda r: (r["index"], r["threads"]))
-    gl_note = (f"GL: {gl_info['GL_RENDERER']}, {gl_info['GL_VERSION']} (moderngl, headless EGL); "
-               "ratio = shadeline frame / GL frame" if gl_info else f"GL: {gl_reason}")
+    gl_note = (f"GL: {gl_info['GL_RENDERER']}, {gl_info['GL_VERSION']} (moderngl, headless EGL)"
+               if gl_info and gl_reason is None else f"GL: {gl_reason}")
     print()
-    print_table(rows, "times in ms; frame = pipeline.render with the meshes built (median of "
-                      "warm runs), load = mesh building + packing, write = PNG\n" + gl_note)
-    print(f"whole process, `shadeline render scenes/default.toml` (640x480, 4 samples, "
-          f"2 objects): cold caches {cold:.2f} s, warm median {statistics.median(warm):.2f} s "
-          f"[{min(warm):.2f}-{max(warm):.2f}]")
+    print_rows(rows, gl_note)
+    print_process(process)
+    print(f"\nsmooth normals of {normals['triangles']:,} triangles: {normals['median_s']:.2f} s "
+          f"[{normals['min_s']:.2f}-{normals['max_s']:.2f}]")
     for name, o in overhead.items():
         if "error" in o:
             print(f"an empty parallel region ({name}): failed: {o['error']}")
             continue
         print(f"an empty parallel region ({name}, layer {o['layer']}): " + ", ".join(
-            f"{t} thread(s) median {o[str(t)]['median_s'] * 1e6:.0f} us, 90th percentile "
-            f"{o[str(t)]['p90_s'] * 1e6:.0f} us" for t in thread_counts))
-    print(f"load average at the end: {os.getloadavg()[0]:.2f} (other processes share the "
-          "cores: the 1-minute load of this machine before the run was "
-          f"{load_before[0]:.2f})")
-    print(f"({time.perf_counter() - started:.0f} s)")
-    import numba
-    result = dict(
-        machine=dict(python=platform.python_version(), numpy=np.__version__,
-                     numba=numba.__version__, platform=platform.platform(),
-                     cpus=os.cpu_count(), processor=platform.processor(),
-                     load_average_at_end=list(os.getloadavg())),
-        load_average_at_start=load_before,
-        quick=args.quick, repeat=repeat, budget_s=budget,
-        gl=gl_info, gl_skipped=gl_reason,
-        rows=[{k: v for k, v in r.items() if k not in ("params", "index")}
-              | {"params": r["params"]} for r in rows],
-        process=dict(scene="scenes/default.toml", cold_s=cold, warm_s=warm),
-        parallel_region_overhead=overhead,
-        seconds=time.perf_counter() - started)
-    if args.json:
-        with open(args.json, "w") as f:
-            json.dump(result, f, indent=1)
-            f.write("\n")
-        print(f"wrote {args.json}", file=sys.stderr)
+            f"{t} thread(s) median {o[str(t)]['median_s'] * 1e6:.0f} us" for t in thread_counts))
+    print(f"load average {load_before[0]:.2f} before, {load_after[0]:.2f} after "
+          f"({time.perf_counter() - started:.0f} s)")
+
+    from targets import evaluate
+    result = dict(bench="render", quick=args.quick, machine=machine,
+                  load_average_at_start=load_before, load_average_at_end=load_after,
+                  threads=thread_counts, repeat=repeat, budget_s=budget,
+                  gl=gl_info if gl_reason is None else None, gl_skipped=gl_reason,
+                  rows=rows, process=process, normals=normals,
+                  parallel_region_overhead=overhead, seconds=time.perf_counter() - started)
+    result["targets"] = evaluate("results", result)
+    write_json(json_file, result)
 
 
 if __name__ == "__main__":

@@ -21,14 +21,17 @@ write_image row to OpenImageIO's straight-alpha default write, and writes bench/
 import argparse
 import json
 import os
-import platform
 import statistics
 import sys
 import tempfile
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, ROOT)
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+sys.path.insert(1, ROOT)
+
+from common import json_path, machine_facts  # noqa: E402
 
 FRAMES = (("default", "scenes/default.toml"), ("effects", "scenes/effects.toml"))
 NONE, SUB, UP, PAETH = 8, 16, 32, 128     # libpng's PNG_FILTER_* bits for `png:filter`
@@ -100,9 +103,13 @@ def rows_for(frame, folder, metadata):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--repeat", type=int, default=9, help="timed writes per row (at least 7)")
-    ap.add_argument("--json", default=os.path.join(ROOT, "bench", "write.json"))
+    ap.add_argument("--repeat", type=int, default=None,
+                    help="timed writes per row (default 9; --quick 3)")
+    ap.add_argument("--quick", action="store_true", help="3 writes per row")
+    ap.add_argument("--json", help="default bench/write.json (--quick: bench/write-quick.json)")
     args = ap.parse_args()
+    args.repeat = args.repeat or (3 if args.quick else 9)
+    args.json = args.json or json_path("write", args.quick)
     import numpy as np
     import renderer
     from renderer import jit, output, srgb
@@ -166,16 +173,16 @@ def main():
     print(f"\nshipped: output.WRITE_SETTINGS['png'] = {output.WRITE_SETTINGS['png']}; "
           f"load average {load_before[0]:.2f} before, {os.getloadavg()[0]:.2f} after "
           f"({time.perf_counter() - started:.0f} s)")
-    import numba
     if args.json:
         with open(args.json, "w") as f:
-            json.dump(dict(machine=dict(python=platform.python_version(), numpy=np.__version__,
-                                        numba=numba.__version__, platform=platform.platform(),
-                                        cpus=os.cpu_count(), processor=platform.processor()),
-                           load_average_at_start=load_before, load_average_at_end=list(os.getloadavg()),
-                           repeat=args.repeat, threads=jit.get_threads(),
-                           shipped=dict(row=shipped, settings=list(output.WRITE_SETTINGS["png"])),
-                           frames=result, seconds=time.perf_counter() - started), f, indent=1)
+            data = dict(bench="write", quick=args.quick, machine=machine_facts(),
+                        load_average_at_start=load_before, load_average_at_end=list(os.getloadavg()),
+                        repeat=args.repeat, threads=jit.get_threads(),
+                        shipped=dict(row=shipped, settings=list(output.WRITE_SETTINGS["png"])),
+                        frames=result, seconds=time.perf_counter() - started)
+            from targets import evaluate
+            data["targets"] = evaluate("write", data)
+            json.dump(data, f, indent=1)
             f.write("\n")
         print(f"wrote {args.json}", file=sys.stderr)
 

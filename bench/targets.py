@@ -1,0 +1,144 @@
+"""Issue 8's targets, each computed from the JSON of the bench that measures it.
+
+`evaluate(name, data)` gives the target rows of one bench file (bench/NAME.json): each a dict
+of target (what is compared), limit (the largest value that passes), value (the measured
+ratio or seconds; None when the run did not measure it), passed (None then too), unit ("x"
+for a ratio, "s" for seconds), measured (the figures behind the value, as text) and issue
+(where the target is written). Every bench script stores its rows in its JSON ("targets");
+bench/report.py recomputes them from the rest of the file, prints them all at the end of
+`make bench` and renders them into docs/BENCHMARKS.md. Standard library only.
+"""
+
+#: (limit, where issue 8 states it)
+PHONG_FRAME = (1.0, "Targets: every Phong row at 2 threads <= 1.0x llvmpipe (aim 0.5x)")
+PROCESS = {(1920, 1080): (1.0, "Targets: whole process to a PNG, 1080p, 81,920 triangles"),
+           (640, 480): (1.3, "Targets: whole process to a PNG, 640x480, 20,480 triangles")}
+PNG_WRITE = (1.2, "Targets: PNG write of a 1080p frame <= 1.2x OpenImageIO's own")
+COLD_RUN = (5.0, "item 4: the first run on a new machine <= 5 s")
+EFFECT_COMPILE = (3.0, "item 4: each further effect set <= 3 s to compile")
+COST_COLD = (20.0, "item 4: `cost` on scenes/effects.toml from empty caches <= 20 s")
+NORMALS = (0.5, "item 1: smooth normals of 1.3 million triangles <= 0.5 s")
+NORMALS_TRIANGLES = 1_310_720
+TARGET_THREADS = 2
+
+
+def _row(target, limit, value, unit, measured, issue):
+    return dict(target=target, limit=limit, value=value, unit=unit, measured=measured,
+                issue=issue, passed=None if value is None else value <= limit)
+
+
+def _ms(seconds):
+    return f"{seconds * 1e3:.1f} ms" if seconds < 1 else f"{seconds:.2f} s"
+
+
+def _frame_rows(data):
+    limit, issue = PHONG_FRAME
+    out = []
+    for r in data.get("rows", []):
+        if r.get("same_as") or r["params"]["shading"] != "phong" or r["threads"] != TARGET_THREADS:
+            continue
+        side = "two-sided" if r["params"]["cull"] == "false" else "culled"
+        what = (f"frame, {r['width']}x{r['height']}, {r['triangles']:,} triangles, Phong "
+                f"{side}, {TARGET_THREADS} threads: shadeline / llvmpipe")
+        if r.get("gl_frame_s"):
+            out.append(_row(what, limit, r["frame_s"] / r["gl_frame_s"], "x",
+                            f"{_ms(r['frame_s'])} / {_ms(r['gl_frame_s'])}", issue))
+        else:
+            out.append(_row(what, limit, None, "x", f"{_ms(r['frame_s'])} / no GL "
+                            f"({data.get('gl_skipped') or 'not measured'})", issue))
+    return out
+
+
+def _process_rows(data):
+    out = []
+    for c in data.get("process", {}).get("cases", []):
+        limit, issue = PROCESS.get((c["width"], c["height"]), (None, None))
+        if limit is None:
+            continue
+        what = (f"whole process to a PNG, {c['width']}x{c['height']}, {c['triangles']:,} "
+                "triangles: shadeline render / GL harness")
+        if c.get("gl_s"):
+            out.append(_row(what, limit, c["shadeline_s"] / c["gl_s"], "x",
+                            f"{c['shadeline_s']:.2f} s / {c['gl_s']:.2f} s", issue))
+        else:
+            out.append(_row(what, limit, None, "x", f"{c['shadeline_s']:.2f} s / no GL", issue))
+    return out
+
+
+def _normals_rows(data):
+    n = data.get("normals")
+    limit, issue = NORMALS
+    what = f"smooth normals of {NORMALS_TRIANGLES:,} triangles"
+    if not n or n["triangles"] != NORMALS_TRIANGLES:
+        got = f"{n['triangles']:,} triangles measured" if n else "not measured"
+        return [_row(what, limit, None, "s", got, issue)]
+    return [_row(what, limit, n["median_s"], "s",
+                 f"{n['median_s']:.2f} s [{n['min_s']:.2f}-{n['max_s']:.2f}]", issue)]
+
+
+def _compile_rows(data):
+    out = []
+    cold = data.get("cold")
+    limit, issue = COLD_RUN
+    what = "first run on a new machine: shadeline render scenes/default.toml, empty caches"
+    out.append(_row(what, limit, cold["seconds"] if cold else None, "s",
+                    f"{cold['seconds']:.2f} s (warm {cold['warm_s']:.2f} s)" if cold
+                    else "not measured", issue))
+    limit, issue = EFFECT_COMPILE
+    for v in data.get("variants", []):
+        if v.get("kind") != "effect":
+            continue
+        out.append(_row(f"compile, default.toml + {v['name']}: first run - warm run", limit,
+                        v["compile_s"], "s",
+                        f"{v['first_s']:.2f} s - {v['warm_s']:.2f} s", issue))
+    cost = data.get("cost_cold")
+    limit, issue = COST_COLD
+    out.append(_row("shadeline cost scenes/effects.toml, empty caches", limit,
+                    cost["seconds"] if cost else None, "s",
+                    f"{cost['seconds']:.1f} s" if cost else
+                    data.get("cost_skipped") or "not measured", issue))
+    return out
+
+
+def _write_rows(data):
+    limit, issue = PNG_WRITE
+    shipped = (data.get("shipped") or {}).get("row")
+    out = []
+    for frame in data.get("frames", []):
+        rows = {r["row"]: r for r in frame["rows"]}
+        base = rows.get("OpenImageIO, defaults, straight alpha")
+        mine = rows.get(shipped)
+        what = (f"PNG write, {frame['scene']} at {frame['size']}: "
+                "write_image / OpenImageIO's default write of the 8-bit array")
+        if base and mine:
+            out.append(_row(what, limit, mine["median_s"] / base["median_s"], "x",
+                            f"{_ms(mine['median_s'])} / {_ms(base['median_s'])}", issue))
+        else:
+            out.append(_row(what, limit, None, "x", "not measured", issue))
+    return out
+
+
+EVALUATORS = {"results": (_frame_rows, _process_rows, _normals_rows),
+              "compile": (_compile_rows,),
+              "write": (_write_rows,)}
+
+
+def evaluate(name, data):
+    """The target rows bench/NAME.json measures ([] for a bench with none)."""
+    return [row for f in EVALUATORS.get(name, ()) for row in f(data)]
+
+
+def verdict(row):
+    if row["passed"] is None:
+        return "not measured"
+    return "pass" if row["passed"] else "FAIL"
+
+
+def value_text(row, times="x"):
+    if row["value"] is None:
+        return "-"
+    return f"{row['value']:.2f}" + (times if row["unit"] == "x" else " s")
+
+
+def limit_text(row, at_most="<=", times="x"):
+    return f"{at_most} {row['limit']:.1f}" + (times if row["unit"] == "x" else " s")
