@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test scenes bench accuracy docs-images clean
+.PHONY: demo test scenes bench bench-quick accuracy docs-images clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -30,11 +30,30 @@ scenes: $(STAMP)
 	  echo "out/scenes/$$n.png"; \
 	done
 
-bench: $(STAMP)
+# The benchmarks (docs/BENCHMARKS.md): each writes bench/NAME.json, then bench/report.py prints
+# issue 8's targets and regenerates docs/BENCHMARKS.md from the JSON. bench-quick: smaller
+# runs into bench/NAME-quick.json, for development. moderngl (the OpenGL peer) is installed
+# when the package index has it; without it the GL columns say why they are empty.
+BENCH_STAMP := $(VENV)/.bench-stamp
+$(BENCH_STAMP): $(STAMP)
+	@$(PY) -c "import moderngl" 2>/dev/null || $(PY) -m pip install -q moderngl \
+	  || echo "moderngl not installed: the OpenGL columns will be empty"
+	@touch $(BENCH_STAMP)
+
+bench: $(BENCH_STAMP)
 	$(PY) bench/bench_render.py
+	$(PY) bench/bench_compile.py
 	$(PY) bench/bench_effects.py
 	$(PY) bench/bench_mesh.py
 	$(PY) bench/bench_write.py
+	$(PY) bench/report.py
+
+bench-quick: $(BENCH_STAMP)
+	$(PY) bench/bench_render.py --quick
+	$(PY) bench/bench_compile.py --quick
+	$(PY) bench/bench_effects.py --quick
+	$(PY) bench/bench_write.py --quick
+	$(PY) bench/report.py --quick
 
 accuracy: $(STAMP)
 	$(PY) bench/accuracy.py

@@ -1,0 +1,537 @@
+"""The end of `make bench`: issue 8's targets printed as one summary, and every table and
+figure of docs/BENCHMARKS.md rendered from the bench JSON.
+
+    python bench/report.py            # print the summary; rewrite docs/BENCHMARKS.md's sections
+    python bench/report.py --check    # exit 1 where docs/BENCHMARKS.md is not what the JSON gives
+    python bench/report.py --quick    # the summary of the --quick files (the docs as above)
+
+Sources: for each bench of common.BENCHES, the committed bench/NAME.json (a full run), else
+bench/NAME-quick.json (a --quick run, labelled as such wherever it is shown), else nothing
+("not measured"). The docs are generated text between markers, `<!-- bench:KEY -->` and
+`<!-- /bench:KEY -->`, one pair for each of SECTIONS; the prose around them is hand-written
+and states no measured figure (tests/test_docs_bench.py checks both). Standard library only:
+the docs test imports this module.
+"""
+import argparse
+import json
+import os
+import re
+import statistics
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+
+from common import BENCHES  # noqa: E402
+from targets import evaluate, limit_text, value_text, verdict  # noqa: E402
+
+DOC = os.path.join(ROOT, "docs", "BENCHMARKS.md")
+MARKER = re.compile(r"<!-- bench:(?P<key>[\w-]+) -->\n(?P<body>.*?)<!-- /bench:(?P=key) -->",
+                    re.S)
+
+
+# -------------------------------------------------------------------------------------------
+# Sources
+
+def sources(folder=HERE, quick_only=False):
+    """NAME -> dict(path (relative to the repo), quick, data), for the benches that have a
+    file: bench/NAME.json first, else bench/NAME-quick.json."""
+    out = {}
+    for name in BENCHES:
+        candidates = [f"{name}-quick.json"] if quick_only else [f"{name}.json",
+                                                                f"{name}-quick.json"]
+        for file in candidates:
+            path = os.path.join(folder, file)
+            if os.path.exists(path):
+                with open(path) as f:
+                    data = json.load(f)
+                out[name] = dict(path=f"bench/{file}", quick=file.endswith("-quick.json"),
+                                 data=data)
+                break
+    return out
+
+
+def source_line(src, what):
+    """Where a section's figures come from, in one sentence."""
+    if src is None:
+        return f"*{what}: not measured yet (no bench JSON committed): run `make bench`.*"
+    d = src["data"]
+    load = ""
+    if d.get("load_average_at_start") and d.get("load_average_at_end"):
+        load = (f", load average {d['load_average_at_start'][0]:.2f} before and "
+                f"{d['load_average_at_end'][0]:.2f} after")
+    label = ("a `--quick` run (smaller rows, fewer runs; not figures of record)"
+             if src["quick"] else "a full run")
+    return f"*{what}: `{src['path']}`, {label}{load}.*"
+
+
+# -------------------------------------------------------------------------------------------
+# Formatting
+
+def ms(seconds):
+    """Milliseconds to three significant figures or so."""
+    if seconds is None:
+        return "–"
+    x = seconds * 1e3
+    return f"{x:.0f}" if x >= 100 else f"{x:.1f}" if x >= 10 else f"{x:.2f}"
+
+
+def ms_spread(median, low, high):
+    return f"{ms(median)} [{ms(low)}–{ms(high)}]"
+
+
+def s_spread(median, low, high):
+    return f"{median:.2f} [{low:.2f}–{high:.2f}]"
+
+
+def table(header, rows, right_from=1, left=()):
+    """A markdown table; columns from `right_from` on are right-aligned, but those in
+    `left`."""
+    align = ["---" if i < right_from or i in left else "---:" for i in range(len(header))]
+    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(align) + " |"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def not_measured(src, what, key):
+    if src is None or key not in src["data"]:
+        return source_line(None, what)
+    return None
+
+
+# -------------------------------------------------------------------------------------------
+# The targets
+
+def target_rows(srcs):
+    """Every target row, each with the file it came from."""
+    out = []
+    for name in BENCHES:
+        if name in srcs:
+            out += [dict(r, source=srcs[name]["path"]) for r in evaluate(name, srcs[name]["data"])]
+    return out
+
+
+def section_summary(srcs):
+    rows = target_rows(srcs)
+    if not rows:
+        return source_line(None, "Targets")
+    passed = sum(r["passed"] is True for r in rows)
+    failed = sum(r["passed"] is False for r in rows)
+    unknown = sum(r["passed"] is None for r in rows)
+    body = table(["target", "limit", "measured", "value", "result", "from"],
+                 [[r["target"], limit_text(r, "≤", "×"), r["measured"], value_text(r, "×"),
+                   "**pass**" if r["passed"] else verdict(r), f"`{r['source']}`"]
+                  for r in rows], right_from=1, left=(4, 5))
+    quick = sorted(s["path"] for s in srcs.values() if s["quick"])
+    missing = [f"`bench/{n}.json`" for n in ("results", "compile", "write") if n not in srcs]
+    notes = [f"{passed} of {len(rows)} targets pass, {failed} fail, {unknown} not measured."]
+    if quick:
+        notes.append("From --quick runs: " + ", ".join(f"`{q}`" for q in quick)
+                     + " (smaller rows, fewer runs, on whatever machine ran them: not the "
+                       "figures issue 8 is judged by).")
+    if missing:
+        notes.append("No file yet: " + ", ".join(missing) + ".")
+    return body + "\n\n" + " ".join(notes)
+
+
+def print_summary(srcs):
+    rows = target_rows(srcs)
+    print("\nissue 8's targets (bench/report.py):")
+    width = max((len(r["target"]) for r in rows), default=10)
+    for r in rows:
+        print(f"  {r['target']:<{width}}  {limit_text(r):>8}  {value_text(r):>8}  "
+              f"{verdict(r):<12}  {r['measured']}")
+    print(f"  {sum(r['passed'] is True for r in rows)} of {len(rows)} pass "
+          f"({', '.join(sorted({r['source'] for r in rows}))})")
+
+
+# -------------------------------------------------------------------------------------------
+# The machine
+
+MACHINE_FIELDS = (("CPU", lambda m: m.get("cpu_model") or m.get("processor") or "–"),
+                  ("cores (usable)", lambda m: f"{m.get('cpus')} ({m.get('cpus_usable', '–')})"),
+                  ("vector units", lambda m: ", ".join(m.get("cpu_flags", [])) or "–"),
+                  ("memory", lambda m: f"{m['memory_gib']:.0f} GiB" if m.get("memory_gib")
+                   else "–"),
+                  ("Python", lambda m: m.get("python", "–")),
+                  ("NumPy / Numba / llvmlite", lambda m: " / ".join(
+                      str(m.get(k) or "–") for k in ("numpy", "numba", "llvmlite"))),
+                  ("OpenImageIO", lambda m: m.get("openimageio") or "–"),
+                  ("moderngl", lambda m: m.get("moderngl") or "–"),
+                  ("shadeline (commit)", lambda m: f"{m.get('shadeline', '–')} "
+                                                   f"({m.get('commit') or '–'})"))
+
+
+def section_machine(srcs):
+    names = [n for n in BENCHES if n in srcs]
+    if not names:
+        return source_line(None, "The machine")
+    header = ["", *[f"`{srcs[n]['path']}`" for n in names]]
+    rows = [[label, *[get(srcs[n]["data"].get("machine", {})) if srcs[n]["data"].get("machine")
+                      else "not recorded" for n in names]] for label, get in MACHINE_FIELDS]
+
+    def load(d):
+        a, b = d.get("load_average_at_start"), d.get("load_average_at_end")
+        if a and b:
+            return f"{a[0]:.2f} → {b[0]:.2f}"
+        return f"{a[0]:.2f} → –" if a else "not recorded"
+    rows.append(["load average (1 min), before → after",
+                 *[load(srcs[n]["data"]) for n in names]])
+    rows.append(["the run took", *[f"{srcs[n]['data']['seconds']:.0f} s"
+                                   if "seconds" in srcs[n]["data"] else "–" for n in names]])
+    rows.append(["a --quick run", *["yes" if srcs[n]["quick"] else "no" for n in names]])
+    gl = srcs.get("results", {}).get("data", {})
+    gl_text = (f"OpenGL: {gl['gl'].get('GL_RENDERER')}, {gl['gl'].get('GL_VERSION')} "
+               "(moderngl, headless EGL)" if gl.get("gl")
+               else f"OpenGL: {gl.get('gl_skipped') or 'not measured'}")
+    return table(header, rows, right_from=99) + "\n\n" + gl_text + "."
+
+
+# -------------------------------------------------------------------------------------------
+# Frames
+
+def _row_label(r):
+    label = {"triangles": f"{r['width']}×{r['height']}, {r['case']}",
+             "resolution": f"{r['case'].replace('x', '×')}, subdivisions "
+                           f"{r['params']['subdivisions']}",
+             "shading": f"{r['case']}, subdivisions {r['params']['subdivisions']}"}[r["section"]]
+    return label + (" (= " + r["same_as"] + ")" if r.get("same_as") else "")
+
+
+def _by_case(rows):
+    """(section, case) -> {threads: row}, in the rows' order."""
+    out = {}
+    for r in rows:
+        out.setdefault((r["section"], r["case"]), {})[r["threads"]] = r
+    return out
+
+
+def section_frames(srcs):
+    src = srcs.get("results")
+    missing = not_measured(src, "Frames", "rows")
+    if missing:
+        return missing
+    d = src["data"]
+    threads = d.get("threads") or sorted({r["threads"] for r in d["rows"]})
+    header = ["section", "row", "triangles"]
+    header += [f"shadeline, {t} thr" for t in threads] + [f"GL, {t} thr" for t in threads]
+    header += [f"ratio, {t} thr" for t in threads] + ["GL rmse"]
+    rows = []
+    for (section, _), by_t in _by_case(d["rows"]).items():
+        any_row = next(iter(by_t.values()))
+        cells = [section, _row_label(any_row), f"{any_row['triangles']:,}"]
+        cells += [ms_spread(by_t[t]["frame_s"], by_t[t]["frame_min_s"], by_t[t]["frame_max_s"])
+                  if t in by_t else "–" for t in threads]
+        cells += [ms_spread(by_t[t]["gl_frame_s"], by_t[t]["gl_min_s"], by_t[t]["gl_max_s"])
+                  if t in by_t and by_t[t].get("gl_frame_s") else "–" for t in threads]
+        cells += [f"{by_t[t]['frame_s'] / by_t[t]['gl_frame_s']:.2f}"
+                  if t in by_t and by_t[t].get("gl_frame_s") else "–" for t in threads]
+        rmse = next((r["gl_rmse"] for r in by_t.values() if r.get("gl_rmse") is not None), None)
+        cells.append(f"{rmse:.1e}" if rmse is not None else "–")
+        rows.append(cells)
+    rounds = sorted({len(r["frames"]) for r in d["rows"]})
+    note = (f"ms, median [min–max] of {rounds[0]}–{rounds[-1]} rounds (at most {d['repeat']}; "
+            f"fewer where a round passes {d['budget_s']:g} s). ratio = shadeline ÷ GL.")
+    return source_line(src, "Frames") + "\n\n" + table(header, rows, right_from=2) + "\n\n" + note
+
+
+def section_stages(srcs):
+    src = srcs.get("results")
+    missing = not_measured(src, "Stages", "rows")
+    if missing:
+        return missing
+    d = src["data"]
+    stage_names = list(dict.fromkeys(k for r in d["rows"] for k in r["stages"]))
+    header = ["row", "threads", *stage_names, "frame", "first call", "builds in timed frames"]
+    rows = []
+    for r in d["rows"]:
+        if r.get("same_as"):
+            continue
+        builds = r.get("builds_in_timed_frames")
+        builds = ("no `REUSE`" if builds is None else
+                  ", ".join(f"{k} {v}" for k, v in builds.items()) or "none")
+        rows.append([_row_label(r), r["threads"], *[ms(r["stages"].get(k)) for k in stage_names],
+                     ms(r["frame_s"]), ms(r["first_s"]), builds])
+    return (table(header, rows, right_from=1, left=(len(header) - 1,)) + "\n\nms, medians over the timed frames of each "
+            "stage `renderer.render` reports in its stats; first call: the row's warm-up "
+            "(its meshes built, its kernels loaded).")
+
+
+def section_threads(srcs):
+    src = srcs.get("results")
+    missing = not_measured(src, "Threads", "rows")
+    if missing:
+        return missing
+    d = src["data"]
+    lines = []
+    threads = d.get("threads") or [1, 2]
+    if len(threads) >= 2:
+        lo, hi = threads[0], threads[-1]
+        speedups = []
+        for (section, case), by_t in _by_case(d["rows"]).items():
+            if lo in by_t and hi in by_t and not by_t[hi].get("same_as"):
+                speedups.append((by_t[lo]["frame_s"] / by_t[hi]["frame_s"], by_t[hi]))
+        if speedups:
+            values = [s for s, _ in speedups]
+            slower = [f"{_row_label(r)} ({s:.2f}×)" for s, r in speedups if s < 1.0]
+            lines.append(f"- Speed-up of shadeline's frame from {lo} to {hi} threads (the "
+                         f"{lo}-thread frame ÷ the {hi}-thread one): {statistics.median(values):.2f}× "
+                         f"at the median of {len(values)} rows, from {min(values):.2f}× to "
+                         f"{max(values):.2f}×.")
+            lines.append(f"- Rows where {hi} threads are slower than {lo}: "
+                         + ("; ".join(slower) if slower else "none") + ".")
+            gl = [by_t[lo]["gl_frame_s"] / by_t[hi]["gl_frame_s"]
+                  for by_t in _by_case(d["rows"]).values()
+                  if lo in by_t and hi in by_t and by_t[hi].get("gl_frame_s")
+                  and not by_t[hi].get("same_as")]
+            if gl:
+                lines.append(f"- llvmpipe's speed-up, the same way: {statistics.median(gl):.2f}× at the "
+                             f"median, from {min(gl):.2f}× to {max(gl):.2f}×.")
+    for name, o in d.get("parallel_region_overhead", {}).items():
+        if "error" in o:
+            lines.append(f"- An empty parallel region, {name}: failed ({o['error']}).")
+            continue
+        per = ", ".join(f"{o[str(t)]['median_s'] * 1e6:.0f} µs at {t} thread"
+                        f"{'s' if t > 1 else ''}" for t in threads if str(t) in o)
+        lines.append(f"- An empty parallel region, `{name}` (layer {o.get('layer')}): {per} "
+                     "(median of 200).")
+    return source_line(src, "Threads") + "\n\n" + "\n".join(lines)
+
+
+def section_process(srcs):
+    src = srcs.get("results")
+    missing = not_measured(src, "Whole process", "process")
+    if missing:
+        return missing
+    p = src["data"]["process"]
+    rows = []
+    for c in p["cases"]:
+        gl = "gl_s" in c
+        rows.append([c["case"].replace("x", "×", 1),
+                     s_spread(c["shadeline_s"], c["shadeline_min_s"], c["shadeline_max_s"]),
+                     s_spread(c["gl_s"], c["gl_min_s"], c["gl_max_s"]) if gl else "–",
+                     f"{c['shadeline_s'] / c['gl_s']:.2f}" if gl else "–",
+                     f"{c['png_max_diff']} ({c['png_share_differing'] * 100:.1f} % of pixels)"
+                     if gl else "–"])
+    body = table(["scene", "`shadeline render … -q`", "GL harness", "ratio",
+                  "PNGs differ by at most (levels)"], rows)
+    stages = []
+    for c in p["cases"]:
+        sl = c.get("shadeline_stages", {})
+        parts = ", ".join(f"{k} {ms(v)}" for k, v in sl.items() if k != "total")
+        stages.append(f"- {c['case'].replace('x', '×', 1)}, shadeline's own `--stats` in its "
+                      f"warm-up run (ms): {parts}; total {ms(sl.get('total'))} of the process.")
+        gl = c.get("gl_stages")
+        if gl:
+            marks = [(k, v) for k, v in gl.items() if k != "triangles"]
+            steps, before = [], 0.0
+            for k, v in marks:
+                steps.append(f"{k} {ms(v - before)}")
+                before = v
+            stages.append(f"  The GL harness's steps in its warm-up run (ms, from its first "
+                          f"line): {', '.join(steps)}.")
+    attrs = ", ".join(f"`{k}` {v}" for k, v in p.get("png_attributes", [])) or "none"
+    note = (f"s, median [min–max] of {p['runs']} runs each, alternated; ratio = shadeline ÷ "
+            f"GL harness; both at all {src['data']['machine'].get('cpus')} cores (their "
+            f"defaults). PNG attributes on both sides: {attrs}.")
+    return (source_line(src, "Whole process") + "\n\n" + body + "\n\n" + note + "\n\n"
+            + "\n".join(stages))
+
+
+def section_normals(srcs):
+    src = srcs.get("results")
+    missing = not_measured(src, "Smooth normals", "normals")
+    if missing:
+        return missing
+    n = src["data"]["normals"]
+    return (source_line(src, "Smooth normals") + "\n\n"
+            f"`renderer.mesh.vertex_normals(positions, faces, \"smooth\", "
+            f"{n['crease_degrees']})` on the icosphere of {n['triangles']:,} triangles: "
+            f"{s_spread(n['median_s'], n['min_s'], n['max_s'])} s (median [min–max] of "
+            f"{n['runs']}, after one untimed call).")
+
+
+# -------------------------------------------------------------------------------------------
+# Compiling
+
+def section_compile(srcs):
+    src = srcs.get("compile")
+    missing = not_measured(src, "Compiling", "cold")
+    if missing:
+        return missing
+    d = src["data"]
+    c = d["cold"]
+    lines = [f"- First run on a new machine, `{c['command']}` with every cache empty: "
+             f"**{c['seconds']:.2f} s**; warm {s_spread(c['warm_s'], min(c['warm_runs']), max(c['warm_runs']))} s "
+             f"(median [min–max] of {len(c['warm_runs'])}): {c['compile_s']:.2f} s of "
+             f"compiling and caching. Effects: {', '.join(c['effects'])}."]
+    cost = d.get("cost_cold")
+    if cost:
+        warm = f"; warm, right after: {cost['warm_s']:.1f} s" if "warm_s" in cost else ""
+        lines.append(f"- `{cost['command']}` with every cache empty: **{cost['seconds']:.1f} s**"
+                     f"{warm}.")
+    else:
+        lines.append(f"- `shadeline cost scenes/effects.toml` from empty caches: "
+                     f"{d.get('cost_skipped') or 'not measured'}.")
+    rows = [[f"+ {v['name']}" if v["kind"] == "effect" else f"shading = {v['name']}",
+             f"{v['first_s']:.2f}", s_spread(v["warm_s"], min(v["warm_runs"]), max(v["warm_runs"])),
+             f"**{v['compile_s']:.2f}**", f"`{v.get('variant')}`"] for v in d["variants"]]
+    body = table(["default.toml with", "first run (s)", "warm (s)", "compile (s)",
+                  "variant"], rows)
+    return source_line(src, "Compiling") + "\n\n" + "\n".join(lines) + "\n\n" + body
+
+
+# -------------------------------------------------------------------------------------------
+# Effects
+
+def section_effects(srcs):
+    src = srcs.get("effects")
+    missing = not_measured(src, "Effects", "frames")
+    if missing:
+        return missing
+    d = src["data"]
+    med = d["medians"]
+    variants = d.get("variants", {})
+    rows = []
+    for name, times in d["frames"].items():
+        effects = d["effects"][name]
+        same = (" (the same)" if name != "absent" and variants.get(name)
+                and variants.get(name) == variants.get("absent") else "")
+        rows.append([name, ms_spread(med[name], min(times), max(times)),
+                     ", ".join(effects) if len(effects) < 6 else f"all {len(effects)}",
+                     f"`{variants[name]}`{same}" if variants.get(name) else "not recorded"])
+    w, h = d["resolution"]
+    runs = len(next(iter(d["frames"].values())))
+    head = table(["scene", f"frame, ms (median [min–max] of {runs})", "effects", "variant"], rows,
+                 left=(2, 3))
+    ratios = (f"**no-op ÷ absent = {med['no-op'] / med['absent']:.3f}**; present ÷ absent = "
+              f"{med['present'] / med['absent']:.2f} ({w} × {h}"
+              + (f", {d['threads']} threads" if "threads" in d else "") + ").")
+    if not d.get("cost"):
+        return (source_line(src, "Effects") + "\n\n" + head + "\n\n" + ratios + "\n\n"
+                "`shadeline cost`'s table: not in this run.")
+    cost_rows = []
+    full = d["cost"][0]
+    for r in d["cost"][1:]:
+        if r.get("cost_seconds") is not None and r["cost_seconds"] < 0:   # an older file
+            costs = f"none told from the noise ({ms(r['cost_seconds'])} ms)"
+        elif r.get("cost_seconds") is not None:
+            costs = f"{ms(r['cost_seconds'])} ms ({r['cost_fraction'] * 100:.0f} %)"
+        elif "verdict" in r:
+            costs = f"{r['verdict']} ({ms(r['difference_seconds'])} ms)"
+        else:
+            costs = "within noise"
+        cost_rows.append([r["effect"], ms_spread(r["seconds"], *r["spread"]), costs,
+                          f"{r['rmse']:.2e}", f"{r['max_diff']:.3f}"])
+    cost = table(["effect removed", "frame without it, ms", "it costs", "RMSE it makes",
+                  "max diff"], cost_rows)
+    return (source_line(src, "Effects") + "\n\n" + head + "\n\n" + ratios + "\n\n"
+            f"`shadeline cost`'s measurement of the present scene (all effects: "
+            f"{ms_spread(full['seconds'], *full['spread'])} ms):\n\n" + cost)
+
+
+# -------------------------------------------------------------------------------------------
+# Writing PNG
+
+def section_write(srcs):
+    src = srcs.get("write")
+    missing = not_measured(src, "Writing PNG", "frames")
+    if missing:
+        return missing
+    d = src["data"]
+    shipped = d["shipped"]["row"]
+    frames = d["frames"]
+    names = [r["row"] for r in frames[0]["rows"]]
+    header = ["PNG write of a frame"]
+    for f in frames:
+        header += [f"`{f['scene']}`, ms", "kB", "÷ OIIO"]
+    rows = []
+    for name in names:
+        label = f"**{name}: shipped**" if name == shipped else name
+        cells = [label]
+        for f in frames:
+            r = next(x for x in f["rows"] if x["row"] == name)
+            cells += [ms_spread(r["median_s"], r["min_s"], r["max_s"]), f"{r['bytes'] / 1e3:.0f}",
+                      f"{r['ratio_to_openimageio']:.2f}"]
+        rows.append(cells)
+    body = table(header, rows)
+    size = frames[0]["size"].replace("x", " × ")
+    notes = [f"{size}, ms, median [min–max] of {d['repeat']} writes; ÷ OIIO: ÷ the first row "
+             f"(OpenImageIO's default write of the same 8-bit array, straight alpha)."]
+    same = "OpenImageIO, straight alpha, write_image's settings"
+    for f in frames:
+        rows_of = {r["row"]: r for r in f["rows"]}
+        mine, base, alone = rows_of[shipped], rows_of["OpenImageIO, defaults, straight alpha"], \
+            rows_of.get(same)
+        parts = [f"- `{f['scene']}`: the shipped write is {mine['ratio_to_openimageio']:.2f}× "
+                 f"OpenImageIO's default write, its file {mine['bytes'] / base['bytes'] * 100:.0f} "
+                 f"% of that one's size"]
+        if alone:
+            parts.append(f"; {ms(mine['median_s'] - alone['median_s'])} ms more than "
+                         "OpenImageIO alone at the same settings (the encoding, checks, metadata "
+                         "and rename)")
+        enc = f.get("encode", {})
+        if enc:
+            parts.append("; the sRGB encoding alone: " + ", ".join(
+                f"{k} {ms(v['median_s'])} ms" for k, v in enc.items()))
+        notes.append("".join(parts) + ".")
+    settings = ", ".join(f"`{k}` {v}" for k, v in d["shipped"]["settings"])
+    notes.append(f"- Shipped (`output.WRITE_SETTINGS`): {settings}.")
+    return (source_line(src, "Writing PNG") + "\n\n" + body + "\n\n" + notes[0] + "\n\n"
+            + "\n".join(notes[1:]))
+
+
+SECTIONS = {"summary": section_summary, "machine": section_machine, "frames": section_frames,
+            "stages": section_stages, "threads": section_threads, "process": section_process,
+            "normals": section_normals, "compile": section_compile, "effects": section_effects,
+            "write": section_write}
+
+
+# -------------------------------------------------------------------------------------------
+# The document
+
+def render_sections(srcs):
+    return {key: make(srcs).rstrip() + "\n" for key, make in SECTIONS.items()}
+
+
+def fill(text, sections):
+    """`text` with the body between each pair of markers replaced by its section; a marker
+    SECTIONS lacks, or a section without its markers, is an error."""
+    found = [m.group("key") for m in MARKER.finditer(text)]
+    unknown = sorted(set(found) - set(sections))
+    absent = sorted(set(sections) - set(found))
+    repeated = sorted({k for k in found if found.count(k) > 1})
+    if unknown or absent or repeated:
+        raise ValueError(f"docs/BENCHMARKS.md: markers unknown {unknown}, missing {absent}, "
+                         f"repeated {repeated}")
+    return MARKER.sub(lambda m: f"<!-- bench:{m['key']} -->\n{sections[m['key']]}"
+                                f"<!-- /bench:{m['key']} -->", text)
+
+
+def expected_doc(doc_text, folder=HERE):
+    return fill(doc_text, render_sections(sources(folder)))
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--check", action="store_true", help="only check docs/BENCHMARKS.md")
+    ap.add_argument("--quick", action="store_true", help="summarize the --quick files")
+    args = ap.parse_args()
+    with open(DOC) as f:
+        text = f.read()
+    new = expected_doc(text)
+    if args.check:
+        if new != text:
+            sys.exit("docs/BENCHMARKS.md differs from the bench JSON: run python bench/report.py")
+        return
+    print_summary(sources(quick_only=args.quick))
+    if new != text:
+        with open(DOC, "w") as f:
+            f.write(new)
+        print("rewrote docs/BENCHMARKS.md's sections from the bench JSON", file=sys.stderr)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,191 @@
+"""docs/BENCHMARKS.md states what the committed bench JSON says, and nothing else measured.
+
+bench/report.py renders every table and figure of the page from the committed JSON (for each
+bench, bench/NAME.json, else bench/NAME-quick.json) into its marked sections; these tests
+render them again and compare, check that the prose around them and the README's speed
+paragraph state no measured figure by hand, and check issue 8's targets against their limits
+on constructed runs.
+"""
+import copy
+import importlib
+import json
+import re
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+BENCH = ROOT / "bench"
+sys.path.insert(0, str(BENCH))
+report = importlib.import_module("report")
+targets = importlib.import_module("targets")
+
+DOC = (ROOT / "docs" / "BENCHMARKS.md").read_text()
+
+#: a measured figure: a number with a unit of time, size or share, or a ratio (2.1×; not
+#: the × of 1920 × 1080)
+FIGURE = re.compile(r"(?<![\w.\-])\d[\d,.]*\s?(?:ms|µs|us|s|kB|MB|GB|%)(?![\w])"
+                    r"|(?<![\w.])\d[\d,.]*\s?×(?!\s?\d)")
+
+
+def prose(text):
+    """The text outside the generated sections and the code blocks."""
+    text = report.MARKER.sub("", text)
+    return re.sub(r"```.*?```", "", text, flags=re.S)
+
+
+def committed():
+    return report.sources(str(BENCH))
+
+
+def test_the_page_is_what_the_committed_json_renders():
+    expected = report.expected_doc(DOC, str(BENCH))
+    if expected != DOC:
+        import difflib
+        diff = "".join(list(difflib.unified_diff(DOC.splitlines(True), expected.splitlines(True),
+                                                 "docs/BENCHMARKS.md", "rendered", n=1))[:60])
+        pytest.fail("docs/BENCHMARKS.md differs from the committed bench JSON; run "
+                    f"`python bench/report.py`:\n{diff}")
+
+
+def test_every_section_is_marked_once_and_a_stray_marker_is_refused():
+    keys = [m.group("key") for m in report.MARKER.finditer(DOC)]
+    assert sorted(keys) == sorted(report.SECTIONS)
+    sections = report.render_sections(committed())
+    with pytest.raises(ValueError, match="missing"):
+        report.fill(DOC.replace("<!-- bench:frames -->", "<!-- bench:framez -->"), sections)
+    twice = DOC + "\n<!-- bench:summary -->\n<!-- /bench:summary -->\n"
+    with pytest.raises(ValueError, match="repeated"):
+        report.fill(twice, sections)
+
+
+def test_the_figure_pattern_catches_figures_and_passes_sizes():
+    caught = ["takes 50 ms", "0.71 s warm", "2.1× faster", "25 % smaller", "137 kB", "7.5 µs",
+              "1,134 ms"]
+    passed = ["1920 × 1080", "subdivisions 3 to 8", "81,920 triangles", "33 MP", "16-bit PNGs",
+              "[−1, 2]", "x_s"]
+    assert all(FIGURE.search(t) for t in caught), [t for t in caught if not FIGURE.search(t)]
+    assert not any(FIGURE.search(t) for t in passed), [t for t in passed if FIGURE.search(t)]
+
+
+def test_no_measured_figure_is_written_by_hand():
+    found = FIGURE.findall(prose(DOC))
+    assert not found, f"docs/BENCHMARKS.md's prose states figures no script prints: {found}"
+    readme = (ROOT / "README.md").read_text()
+    speed = readme[readme.index("- **Speed**"):readme.index("- **Accuracy**")]
+    assert not FIGURE.findall(speed), FIGURE.findall(speed)
+
+
+def test_the_stored_targets_are_the_ones_their_data_gives():
+    srcs = committed()
+    assert srcs, "no bench JSON committed"
+    for name, src in srcs.items():
+        if "targets" in src["data"]:
+            assert src["data"]["targets"] == targets.evaluate(name, src["data"]), src["path"]
+
+
+def test_full_files_come_before_quick_ones_and_absent_ones_say_so(tmp_path):
+    quick = {"bench": "mesh", "marker": "quick"}
+    (tmp_path / "mesh-quick.json").write_text(json.dumps(quick))
+    got = report.sources(str(tmp_path))
+    assert set(got) == {"mesh"} and got["mesh"]["quick"] and got["mesh"]["path"] == \
+        "bench/mesh-quick.json"
+    (tmp_path / "mesh.json").write_text(json.dumps({"bench": "mesh", "marker": "full"}))
+    got = report.sources(str(tmp_path))
+    assert got["mesh"]["data"]["marker"] == "full" and not got["mesh"]["quick"]
+    assert report.sources(str(tmp_path), quick_only=True)["mesh"]["data"]["marker"] == "quick"
+    sections = report.render_sections({})
+    for key in ("frames", "compile", "effects", "write", "process"):
+        assert "not measured yet" in sections[key], key
+
+
+# --- the targets against their limits, on constructed runs ----------------------------------
+
+def frame_row(shading="phong", cull="true", threads=2, frame=0.05, gl=0.05, **extra):
+    return dict(section="shading", case="x", threads=threads, triangles=81920, width=1920,
+                height=1080, frame_s=frame, gl_frame_s=gl,
+                params=dict(shading=shading, cull=cull, subdivisions=6), **extra)
+
+
+@pytest.mark.parametrize("frame, gl, passed", [(0.045, 0.05, True), (0.05, 0.05, True),
+                                               (0.0501, 0.05, False), (0.2, 0.05, False)])
+def test_a_phong_frame_passes_at_most_as_slow_as_llvmpipe(frame, gl, passed):
+    rows = targets.evaluate("results", {"rows": [frame_row(frame=frame, gl=gl)]})
+    frame_targets = [r for r in rows if r["target"].startswith("frame")]
+    assert len(frame_targets) == 1
+    assert frame_targets[0]["value"] == pytest.approx(frame / gl)
+    assert frame_targets[0]["passed"] is passed
+
+
+def test_only_phong_rows_at_two_threads_measured_once_are_targets():
+    rows = [frame_row(shading="flat", gl=None), frame_row(threads=1, frame=1.0),
+            frame_row(frame=1.0, same_as="triangles: subdivisions 6"),
+            frame_row(cull="false", frame=0.04), frame_row(gl=None)]
+    got = [r for r in targets.evaluate("results", {"rows": rows, "gl_skipped": "no GL"})
+           if r["target"].startswith("frame")]
+    assert [(("two-sided" in r["target"]), r["passed"]) for r in got] == [(True, True),
+                                                                          (False, None)]
+    assert "no GL" in got[1]["measured"]
+
+
+def test_the_whole_process_limits_are_one_and_one_point_three():
+    cases = [dict(width=1920, height=1080, triangles=81920, shadeline_s=1.05, gl_s=1.0),
+             dict(width=640, height=480, triangles=20480, shadeline_s=1.25, gl_s=1.0),
+             dict(width=800, height=600, triangles=5, shadeline_s=9.0, gl_s=1.0)]
+    got = [r for r in targets.evaluate("results", {"process": {"cases": cases}})
+           if r["target"].startswith("whole")]
+    assert [(r["limit"], r["passed"]) for r in got] == [(1.0, False), (1.3, True)]
+    assert got[1]["value"] == pytest.approx(1.25)
+
+
+def test_compile_targets_take_first_run_minus_warm_and_skip_shading_modes():
+    data = dict(cold=dict(seconds=4.9, warm_s=0.8),
+                variants=[dict(name="fog", kind="effect", first_s=3.5, warm_s=0.8,
+                               compile_s=2.7),
+                          dict(name="shadows", kind="effect", first_s=4.0, warm_s=0.8,
+                               compile_s=3.2),
+                          dict(name="flat", kind="shading", first_s=9.0, warm_s=0.8,
+                               compile_s=8.2)],
+                cost_cold=dict(seconds=20.5))
+    got = targets.evaluate("compile", data)
+    assert [(r["value"], r["passed"]) for r in got] == [(4.9, True), (2.7, True), (3.2, False),
+                                                        (20.5, False)]
+    assert targets.evaluate("compile", dict(cold=None, variants=[], cost_cold=None,
+                                            cost_skipped="not run"))[-1]["passed"] is None
+
+
+def test_the_png_target_is_the_shipped_row_over_openimageio_defaults():
+    rows = [dict(row="OpenImageIO, defaults, straight alpha", median_s=0.2),
+            dict(row="write_image, filter none", median_s=0.25),
+            dict(row="write_image, level 1", median_s=0.1)]
+    data = dict(shipped=dict(row="write_image, filter none"),
+                frames=[dict(scene="scenes/default.toml", size="1920x1080", rows=rows)])
+    got, = targets.evaluate("write", data)
+    assert got["value"] == pytest.approx(1.25) and got["passed"] is False
+
+
+def test_normals_count_only_at_one_point_three_million_triangles():
+    small = dict(normals=dict(triangles=327680, median_s=0.1, min_s=0.1, max_s=0.1))
+    big = dict(normals=dict(triangles=1310720, median_s=0.45, min_s=0.4, max_s=0.6))
+    pick = [r for r in targets.evaluate("results", small) if "normals" in r["target"]]
+    assert pick[0]["passed"] is None
+    pick = [r for r in targets.evaluate("results", big) if "normals" in r["target"]]
+    assert pick[0]["passed"] is True and pick[0]["value"] == 0.45
+
+
+# --- the figures on the page are the JSON's --------------------------------------------------
+
+def test_a_changed_frame_changes_the_page_where_it_is_shown():
+    srcs = committed()
+    if "results" not in srcs:
+        pytest.skip("no results JSON committed")
+    changed = copy.deepcopy(srcs)
+    row = next(r for r in changed["results"]["data"]["rows"]
+               if r.get("gl_frame_s") and r["threads"] == 2 and not r.get("same_as"))
+    row.update(frame_s=0.012345, frame_min_s=0.011, frame_max_s=0.0139, gl_frame_s=0.024690)
+    frames = report.section_frames(changed)
+    assert "12.3 [11.0–13.9]" in frames and "0.50" in frames
+    summary = report.section_summary(changed)
+    assert "12.3 ms / 24.7 ms | 0.50× | **pass**" in summary
+    assert report.section_frames(srcs) != frames
