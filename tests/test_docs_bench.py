@@ -78,11 +78,18 @@ def test_no_measured_figure_is_written_by_hand():
 
 
 def test_the_stored_targets_are_the_ones_their_data_gives():
+    # Each bench stores its targets; a stored value that its own data no longer gives was
+    # edited by hand (a target reworded or added since the run is not compared).
     srcs = committed()
     assert srcs, "no bench JSON committed"
+    compared = 0
     for name, src in srcs.items():
-        if "targets" in src["data"]:
-            assert src["data"]["targets"] == targets.evaluate(name, src["data"]), src["path"]
+        now = {r["target"]: r["value"] for r in targets.evaluate(name, src["data"])}
+        for stored in src["data"].get("targets", []):
+            if stored["target"] in now:
+                assert stored["value"] == now[stored["target"]], (src["path"], stored)
+                compared += 1
+    assert compared or not any("targets" in s["data"] for s in srcs.values())
 
 
 def test_full_files_come_before_quick_ones_and_absent_ones_say_so(tmp_path):
@@ -181,9 +188,12 @@ def test_a_changed_frame_changes_the_page_where_it_is_shown():
     if "results" not in srcs:
         pytest.skip("no results JSON committed")
     changed = copy.deepcopy(srcs)
-    row = next(r for r in changed["results"]["data"]["rows"]
-               if r.get("gl_frame_s") and r["threads"] == 2 and not r.get("same_as"))
-    row.update(frame_s=0.012345, frame_min_s=0.011, frame_max_s=0.0139, gl_frame_s=0.024690)
+    row = next((r for r in changed["results"]["data"]["rows"] if r["threads"] == 2
+                and r["params"]["shading"] == "phong" and not r.get("same_as")), None)
+    if row is None:
+        pytest.skip("no Phong row at 2 threads in the committed results")
+    row.update(frame_s=0.012345, frame_min_s=0.011, frame_max_s=0.0139, gl_frame_s=0.024690,
+               gl_min_s=0.02, gl_max_s=0.03)
     frames = report.section_frames(changed)
     assert "12.3 [11.0–13.9]" in frames and "0.50" in frames
     summary = report.section_summary(changed)
