@@ -13,7 +13,7 @@ in the original triangle, so attributes are interpolated from the original verti
 """
 import numpy as np
 
-from .jit import kernel, parallel_kernel, prange
+from .jit import inline_kernel, kernel
 
 REJECT, ACCEPT, CLIP = 0, 1, 2
 GUARD_BAND_SAMPLES = float(2 ** 21)   # raster coordinates stay within +-this
@@ -26,9 +26,10 @@ def guard_band(width_samples, height_samples):
             2.0 * GUARD_BAND_SAMPLES / height_samples - 1.0)
 
 
-@kernel
-def _plane_distance(p, plane, gx, gy):
-    x, y, z, w = p[0], p[1], p[2], p[3]
+@inline_kernel
+def plane_distance(x, y, z, w, plane, gx, gy):
+    """Signed distance of (x, y, z, w) to one of the six planes (inside when >= 0): near,
+    far, then the guard band's left, right, bottom and top."""
     if plane == 0:
         return z + w
     if plane == 1:
@@ -42,9 +43,24 @@ def _plane_distance(p, plane, gx, gy):
     return gy * w - y
 
 
-@parallel_kernel
+@inline_kernel
+def _plane_distance(p, plane, gx, gy):
+    return plane_distance(p[0], p[1], p[2], p[3], plane, gx, gy)
+
+
+@inline_kernel
+def to_clip(m, px, py, pz):
+    """A world point through the 4x4 clip_from_world m: (x, y, z, w), float64, summed left to
+    right (the same bits wherever a vertex is transformed)."""
+    return (m[0, 0] * px + m[0, 1] * py + m[0, 2] * pz + m[0, 3],
+            m[1, 0] * px + m[1, 1] * py + m[1, 2] * pz + m[1, 3],
+            m[2, 0] * px + m[2, 1] * py + m[2, 2] * pz + m[2, 3],
+            m[3, 0] * px + m[3, 1] * py + m[3, 2] * pz + m[3, 3])
+
+
+@kernel
 def _classify(positions_clip, faces, gx, gy, status):
-    for t in prange(faces.shape[0]):
+    for t in range(faces.shape[0]):
         inside_all = True
         rejected = False
         for plane in range(6):
@@ -60,12 +76,13 @@ def _classify(positions_clip, faces, gx, gy, status):
         status[t] = REJECT if rejected else (ACCEPT if inside_all else CLIP)
 
 
-@parallel_kernel
+@kernel
 def _copy_accepted(positions_clip, faces, accepted, out_clip, out_bary, out_orig):
-    for i in prange(accepted.shape[0]):
+    for i in range(accepted.shape[0]):
         t = accepted[i]
         for k in range(3):
-            out_clip[i, k, :] = positions_clip[faces[t, k]]
+            for c in range(4):
+                out_clip[i, k, c] = positions_clip[faces[t, k], c]
         out_bary[i, 0, 0] = 0.0
         out_bary[i, 0, 1] = 0.0
         out_bary[i, 1, 0] = 1.0
@@ -87,7 +104,8 @@ def _clip_polygon(poly, n, plane, gx, gy, out):
         a_in = da >= 0.0
         b_in = db >= 0.0
         if a_in:
-            out[m, :] = a
+            for c in range(6):
+                out[m, c] = a[c]
             m += 1
         if a_in != b_in:
             # The new vertex lies on the segment between the outside and the inside vertex,
@@ -108,6 +126,30 @@ def _clip_polygon(poly, n, plane, gx, gy, out):
 
 
 @kernel
+def _clip_one(polys, count, t, gx, gy, out_clip, out_bary, out_orig):
+    """Clip polys[0] (a triangle: rows x y z w b1 b2) against all six planes and fan the
+    result into the outputs from row `count`; returns the new count."""
+    n = 3
+    src = 0
+    for plane in range(6):
+        n = _clip_polygon(polys[src], n, plane, gx, gy, polys[1 - src])
+        src = 1 - src
+        if n < 3:
+            break
+    # Fan the convex polygon from its first vertex.
+    for j in range(1, n - 1):
+        for k in range(3):
+            v = 0 if k == 0 else j + k - 1
+            for c in range(4):
+                out_clip[count, k, c] = polys[src, v, c]
+            out_bary[count, k, 0] = polys[src, v, 4]
+            out_bary[count, k, 1] = polys[src, v, 5]
+        out_orig[count] = t
+        count += 1
+    return count
+
+
+@kernel
 def _clip_triangles(positions_clip, faces, to_clip, gx, gy, out_clip, out_bary, out_orig):
     """Clip each listed triangle against all six planes; fan the result. Returns the count."""
     polys = np.empty((2, 12, 6))
@@ -116,25 +158,47 @@ def _clip_triangles(positions_clip, faces, to_clip, gx, gy, out_clip, out_bary, 
         t = to_clip[i]
         # Start from the triangle with barycentric corners (0,0), (1,0), (0,1).
         for k in range(3):
-            polys[0, k, 0:4] = positions_clip[faces[t, k]]
+            for c in range(4):
+                polys[0, k, c] = positions_clip[faces[t, k], c]
             polys[0, k, 4] = 1.0 if k == 1 else 0.0
             polys[0, k, 5] = 1.0 if k == 2 else 0.0
-        n = 3
-        src = 0
-        for plane in range(6):
-            n = _clip_polygon(polys[src], n, plane, gx, gy, polys[1 - src])
-            src = 1 - src
-            if n < 3:
-                break
-        # Fan the convex polygon from its first vertex.
-        for j in range(1, n - 1):
-            for k, v in enumerate((0, j, j + 1)):
-                out_clip[count, k, :] = polys[src, v, 0:4]
-                out_bary[count, k, 0] = polys[src, v, 4]
-                out_bary[count, k, 1] = polys[src, v, 5]
-            out_orig[count] = t
-            count += 1
+        count = _clip_one(polys, count, t, gx, gy, out_clip, out_bary, out_orig)
     return count
+
+
+@kernel
+def _clip_world_faces(positions_world, faces, listed, m, gx, gy, out_clip, out_bary, out_orig):
+    """As _clip_triangles, for the listed faces of world positions taken to clip space by m."""
+    polys = np.empty((2, 12, 6))
+    count = 0
+    for i in range(listed.shape[0]):
+        t = listed[i]
+        for k in range(3):
+            v = faces[t, k]
+            x, y, z, w = to_clip(m, positions_world[v, 0], positions_world[v, 1],
+                                 positions_world[v, 2])
+            polys[0, k, 0], polys[0, k, 1], polys[0, k, 2], polys[0, k, 3] = x, y, z, w
+            polys[0, k, 4] = 1.0 if k == 1 else 0.0
+            polys[0, k, 5] = 1.0 if k == 2 else 0.0
+        count = _clip_one(polys, count, t, gx, gy, out_clip, out_bary, out_orig)
+    return count
+
+
+def clip_faces(positions_world, faces, to_clip, clip_from_world, width_samples, height_samples):
+    """The pieces of the listed faces (world positions, taken to clip space by
+    clip_from_world) inside near, far and the guard band: (corners_clip (M, 3, 4) float64,
+    corners_bary (M, 3, 2) float32, source (M,) int32)."""
+    gx, gy = guard_band(width_samples, height_samples)
+    capacity = MAX_PIECES * len(to_clip)
+    corners_clip = np.empty((capacity, 3, 4), dtype=np.float64)
+    corners_bary = np.empty((capacity, 3, 2), dtype=np.float32)
+    source = np.empty(capacity, dtype=np.int32)
+    n = 0
+    if len(to_clip):
+        n = _clip_world_faces(positions_world, faces, to_clip,
+                              np.ascontiguousarray(clip_from_world, dtype=np.float64), gx, gy,
+                              corners_clip, corners_bary, source)
+    return corners_clip[:n], corners_bary[:n], source[:n]
 
 
 def clip_triangles(positions_clip, faces, width_samples, height_samples):

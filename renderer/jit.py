@@ -18,6 +18,8 @@ os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 import numba  # noqa: E402  (after the OpenMP policy is set)
 
+from .pack import SHADE_ARGUMENTS  # noqa: E402
+
 _FLAGS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 
 #: a serial kernel or helper (inlined into its callers by LLVM where it pays)
@@ -27,8 +29,18 @@ kernel = numba.njit(**_FLAGS)
 inline_kernel = numba.njit(inline="always", **_FLAGS)
 #: a kernel whose outer loop is `prange`
 parallel_kernel = numba.njit(parallel=True, **_FLAGS)
+#: a C entry point of the shading variants (pack.SHADE_ARGUMENTS: pointers and counts), called
+#: through a pointer by kernels that are compiled once for all of them
+shading_entry = numba.cfunc(
+    numba.types.void(*[numba.types.voidptr if kind == "pointer" else numba.types.int64
+                       for _, kind in SHADE_ARGUMENTS]),
+    cache=True, error_model="numpy", fastmath=False)
+#: an array over the memory a C entry point was handed: carray(pointer, shape, dtype)
+carray = numba.carray
 
 prange = numba.prange
+#: inside a parallel loop, the index of the thread running it (for per-thread scratch)
+thread_id = numba.get_thread_id
 
 
 @contextlib.contextmanager
@@ -60,9 +72,39 @@ def get_threads():
     return numba.get_num_threads()
 
 
+_pool = None
+
+
+@inline_kernel
+def share(n, worker, workers):
+    """Worker `worker`'s part [first, last) of range(n), cut into `workers` equal parts."""
+    per = (n + workers - 1) // workers
+    return min(n, worker * per), min(n, (worker + 1) * per)
+
+
+def run_workers(kernel, *args):
+    """kernel(worker, workers, *args) for worker = 0 .. workers - 1, at once on threads of
+    their own (kernels release the GIL); `workers` is get_threads(). Returns when all are
+    done; the first exception any of them raised is raised here."""
+    global _pool
+    workers = get_threads()
+    if workers == 1:
+        kernel(0, 1, *args)
+        return
+    from concurrent.futures import ThreadPoolExecutor
+    if _pool is None or _pool._max_workers < workers:
+        _pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="shadeline")
+    futures = [_pool.submit(kernel, w, workers, *args) for w in range(1, workers)]
+    kernel(0, workers, *args)
+    for f in futures:
+        f.result()
+
+
 # A corrupt on-disk cache entry (a truncated or emptied file) makes Numba raise while loading
-# it; the remedy is to drop the unreadable files and compile those kernels again.
-CORRUPT_CACHE_ERRORS = (EOFError, pickle.UnpicklingError)
+# it, and so does a stale one that names a class a newer shadeline no longer has (its index is
+# unpickled before its time stamp is compared); the remedy is to drop the unreadable files and
+# compile those kernels again.
+CORRUPT_CACHE_ERRORS = (EOFError, pickle.UnpicklingError, AttributeError, ImportError)
 
 
 def cache_folders():

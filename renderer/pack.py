@@ -3,6 +3,7 @@
 Kernels never see a scene object. Materials and lights become rows of float32 tables whose
 columns are named by the constants below; the shading kernels index them by these names.
 """
+from collections import namedtuple
 from dataclasses import dataclass
 import math
 
@@ -68,6 +69,8 @@ S_COLUMNS = 24
 SAMPLE_BYTES = 16
 LAYER_INDEX_BYTES = 12
 FRAGMENT_BYTES = 16
+#: rows of pixels per band of the raster pass (times sqrt(samples) rows of samples)
+BAND_PIXEL_ROWS = 16
 
 # Fog parameters (float32).
 FOG_MODE, FOG_START, FOG_END, FOG_DENSITY, FOG_COLOR = 0, 1, 2, 3, 4
@@ -75,10 +78,73 @@ FOG_CODE = {"linear": 0, "exp": 1, "exp2": 2}
 FOG_COLUMNS = 7
 
 
+# Bundles of arrays the shading kernels take, one kind each.
+#: the surfaces: world positions (V, 3) float64 and their float32 copy, unit normals (V, 3)
+#: float32, faces (F, 3) int32, each face's material row (F,) int32 and shading mode (F,) int8,
+#: the Gouraud colours of the vertices (V, 2, 3) and the flat colours of the faces (F, 2, 3)
+#: float32, front and back (one row each where no face needs them)
+Surfaces = namedtuple("Surfaces", "positions positions32 normals faces face_material face_mode "
+                                  "vertex_colors face_colors")
+#: what the illumination formula reads: the material and light tables, Ia (3,), the eye (3,)
+#: float64, the shadow maps (texels,) float32 with their table (n, S_COLUMNS) float64, fog
+Lighting = namedtuple("Lighting", "materials lights ambient eye shadow_maps shadow_info fog")
+#: the image being made, rows first_row.. of the whole (all of it, or a part): rgba (h, W, 4),
+#: depth (h, W), normal (h, W, 3) float32 (1x1 without AOVs), fragments (H W,) int32 of the
+#: whole (counted during the raster pass when samples = 1, else 1 element), per band of rows
+#: how many of its pixels a surface covers
+Image = namedtuple("Image", "rgba depth normal fragments covered first_row")
+#: each thread's working memory (first axis: the thread): the band's sample buffer (q, id,
+#: b1, b2), its transparent layers' starts and fill counts, the colour, alpha and normal of
+#: the samples of one row of pixels, and the order of one sample's fragments
+Scratch = namedtuple("Scratch", "q id b1 b2 layer_start layer_fill colour alpha normal order")
+# A chunk of shading points keeps its float columns end to end in one array, each CHUNK
+# long, at these offsets (its slots, triangle ids and material rows in arrays of their own): two
+# columns are always a multiple of CHUNK apart, which the compiler can see, so a loop that
+# writes one column and reads another vectorizes.
+CHUNK = 256                  # shading points at a time: their columns stay in the L1 cache
+(PX, PY, PZ,                 # position
+ NX, NY, NZ,                 # unit normal, facing the viewer
+ VX, VY, VZ,                 # unit vector to the eye
+ LX, LY, LZ,                 # unit vector to the light being added
+ ATT,                        # its A S V
+ NDL,                        # N.L
+ COS,                        # R.V (or N.H)
+ WEIGHT,                     # k_s F(theta)
+ CR, CG, CB,                 # the colour
+ B1, B2) = (k * CHUNK for k in range(21))   # the sample's barycentrics
+POINT_COLUMNS = 21
+
+#: The illumination formula's entry point, one per kernel variant (shade.shade_points): a C
+#: function over a chunk of points, called through a pointer by the image's kernels
+#: (resolve.py), which are compiled once for every variant. Arguments: the chunk's float
+#: columns and material rows, how many points, then the tables (pointer, rows): materials,
+#: lights, ambient (3), eye (3, float64), shadow maps, shadow-map table, fog; and `finish`:
+#: 1 to also keep the colours finite and fog them (samples), 0 not (vertices and faces).
+SHADE_ARGUMENTS = (("f", "pointer"), ("material", "pointer"), ("n", "count"),
+                   ("materials", "pointer"), ("n_materials", "count"), ("lights", "pointer"),
+                   ("n_lights", "count"), ("ambient", "pointer"), ("eye", "pointer"),
+                   ("shadow_maps", "pointer"), ("n_texels", "count"), ("shadow_info", "pointer"),
+                   ("n_maps", "count"), ("fog", "pointer"), ("finish", "count"))
+
+
+@dataclass
+class PackedGeometry:
+    """Every object's triangles in world space, concatenated: what a new camera, new lights or
+    new materials leave unchanged (packed once and reused, see pipeline.py)."""
+    positions_world: np.ndarray      # (V, 3) float64
+    positions32: np.ndarray          # (V, 3) float32, the same rounded
+    normals_world: np.ndarray        # (V, 3) float32, unit
+    faces: np.ndarray                # (F, 3) int32, counter-clockwise seen from the front
+    face_material: np.ndarray        # (F,) int32, row of the material table
+    face_mode: np.ndarray            # (F,) int8, FLAT / GOURAUD / PHONG
+    material_names: tuple            # the material table's rows, by name
+
+
 @dataclass
 class PackedScene:
     """Whole-scene arrays. Vertices of all objects are concatenated; faces index them."""
     positions_world: np.ndarray      # (V, 3) float64
+    positions32: np.ndarray          # (V, 3) float32
     normals_world: np.ndarray        # (V, 3) float32, unit
     faces: np.ndarray                # (F, 3) int32, counter-clockwise seen from the front
     face_material: np.ndarray        # (F,) int32, row of `materials`
@@ -173,9 +239,9 @@ def _unit_rows(v):
     return np.divide(v, length, out=np.zeros_like(v), where=length > 0)
 
 
-def pack_scene(scene, meshes):
+def pack_geometry(scene, meshes):
     """`meshes[i]` is (positions, faces, normals) in object space for scene.objects[i]."""
-    materials, names = pack_materials(scene.materials)
+    names = tuple(scene.materials)
     row_of = {name: i for i, name in enumerate(names)}
     positions, normals, faces, face_material, face_mode = [], [], [], [], []
     offset = 0
@@ -196,23 +262,45 @@ def pack_scene(scene, meshes):
     def cat(parts, shape, dtype):
         return np.concatenate(parts).astype(dtype) if parts else np.zeros(shape, dtype)
 
-    face_mode_all = cat(face_mode, (0,), np.int8)
-    cam = scene.camera
-    camera_from_world = transform.camera_from_world(cam.position, cam.look_at, cam.up)
-    aspect = scene.render.width / scene.render.height
-    clip_from_world = (transform.clip_from_camera(cam.fov_y_degrees, aspect, cam.near, cam.far)
-                       @ camera_from_world)
-    return PackedScene(
-        positions_world=np.ascontiguousarray(cat(positions, (0, 3), np.float64)),
+    positions_world = np.ascontiguousarray(cat(positions, (0, 3), np.float64))
+    return PackedGeometry(
+        positions_world=positions_world,
+        positions32=positions_world.astype(np.float32),
         normals_world=np.ascontiguousarray(cat(normals, (0, 3), np.float32)),
         faces=np.ascontiguousarray(cat(faces, (0, 3), np.int32)),
         face_material=cat(face_material, (0,), np.int32),
-        face_mode=face_mode_all,
+        face_mode=cat(face_mode, (0,), np.int8),
+        material_names=names)
+
+
+def clip_from_world(scene):
+    """The camera's clip_from_world = clip_from_camera . camera_from_world (float64)."""
+    cam = scene.camera
+    camera_from_world = transform.camera_from_world(cam.position, cam.look_at, cam.up)
+    aspect = scene.render.width / scene.render.height
+    return (transform.clip_from_camera(cam.fov_y_degrees, aspect, cam.near, cam.far)
+            @ camera_from_world)
+
+
+def pack_scene(scene, meshes, geometry=None):
+    """Every table the kernels read; `geometry` may pass the scene's PackedGeometry, already
+    packed."""
+    if geometry is None:
+        geometry = pack_geometry(scene, meshes)
+    materials, names = pack_materials(scene.materials)
+    assert names == geometry.material_names
+    return PackedScene(
+        positions_world=geometry.positions_world,
+        positions32=geometry.positions32,
+        normals_world=geometry.normals_world,
+        faces=geometry.faces,
+        face_material=geometry.face_material,
+        face_mode=geometry.face_mode,
         materials=materials,
         material_names=names,
         lights=pack_lights(scene.lights),
         fog=pack_fog(scene.fog),
         ambient=to_float32([scene.ambient.intensity * c for c in scene.ambient.color]),
-        eye=np.array(cam.position, dtype=np.float64),
-        clip_from_world=clip_from_world,
+        eye=np.array(scene.camera.position, dtype=np.float64),
+        clip_from_world=clip_from_world(scene),
     )

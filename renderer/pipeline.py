@@ -1,16 +1,24 @@
-"""The one place the stages meet: load meshes -> pack -> transform -> clip -> raster -> shade.
+"""The one place the stages meet: meshes -> pack -> project, clip, bin -> raster + shade.
 
 `render(scene)` returns the final linear RGBA image (background under it, alpha = covered
 share of samples, exposure applied), the requested AOVs and the statistics `--stats` prints.
+
+What did not change since the last render is not made again (`Reuse`): the object meshes and
+their normals (keyed by what builds them: the primitive and its parameters, or the mesh
+file's path, size and modification time, and the normals settings), the world-space
+geometry (keyed by every object's mesh, transform, material and shading), the shadow maps
+of that geometry (keyed by the light's view), the compiled kernels and the working memory.
+A changed object makes its geometry again; nothing is reused past a change of what made it.
 """
+from collections import OrderedDict
 from dataclasses import dataclass, field
 import math
 import os
+import sys
 import time
 
 import numpy as np
 
-from . import transform
 from .effects import as_rendered, light_reach, object_bounds, scene_effects
 from .errors import ResourceError
 
@@ -29,18 +37,34 @@ def samples_per_axis(scene):
     return int(round(scene.render.samples ** 0.5))
 
 
+def _threads():
+    """An upper bound on the worker threads (without importing numba)."""
+    return os.cpu_count() or 1
+
+
+def scratch_bytes(width, per_axis, transparent, want_aovs, threads):
+    """Each thread's working memory: a band's sample buffer (and its layer index), the
+    samples of a row of pixels, a chunk of shading points."""
+    from .pack import BAND_PIXEL_ROWS, LAYER_INDEX_BYTES, SAMPLE_BYTES
+    band = BAND_PIXEL_ROWS * per_axis * width * per_axis
+    row = width * per_axis * per_axis
+    per_thread = band * (SAMPLE_BYTES + (LAYER_INDEX_BYTES if transparent else 0))
+    per_thread += row * (16 + (12 if want_aovs else 0)) + 64 * 1024
+    return threads * per_thread
+
+
 def estimate_bytes(scene, aovs=()):
     """Memory the frame buffers need (the mesh is extra, and loaded only after this check)."""
-    from .pack import LAYER_INDEX_BYTES, SAMPLE_BYTES
     s = samples_per_axis(scene)
-    pixels = scene.render.width * scene.render.height
-    per_sample = SAMPLE_BYTES + (4 if "fragments" in aovs and s == 1 else 0)
-    if any(m.opacity < 1 for m in scene.materials.values()):
-        per_sample += LAYER_INDEX_BYTES   # each sample's slice of the fragment lists
-    per_pixel = 16 + 1 + 16 + (4 if "fragments" in aovs else 0)
-    if "fragments" in aovs and s > 1:
-        per_pixel += SAMPLE_BYTES   # the coverage pass at pixel centres
-    return pixels * (s * s * per_sample + per_pixel) + map_bytes(scene)
+    r = scene.render
+    pixels = r.width * r.height
+    want_aovs = "depth" in aovs or "normal" in aovs
+    per_pixel = 16 + 1                                   # rgba, covered
+    per_pixel += 16 if want_aovs else 0                  # depth, normal
+    per_pixel += 8 if "fragments" in aovs else 0         # the count and its float copy
+    transparent = any(m.opacity < 1 for m in scene.materials.values())
+    return (pixels * per_pixel + map_bytes(scene)
+            + scratch_bytes(r.width, s, transparent, want_aovs, _threads()))
 
 
 def map_bytes(scene):
@@ -117,30 +141,159 @@ def check_meshes(scene):
         raise e.in_scene(scene.path) from None
 
 
-def load_meshes(scene):
-    """Object-space render meshes (positions, faces, unit normals), one per object; a
-    MeshError names the scene file, the object's key path and the mesh."""
+# --------------------------------------------------------------------------------------------
+# What a render keeps for the next one
+
+class _LRU:
+    """At most `size` entries, the least recently used dropped first."""
+
+    def __init__(self, size):
+        self.size = size
+        self.entries = OrderedDict()
+
+    def get(self, key, make):
+        if key in self.entries:
+            self.entries.move_to_end(key)
+            return self.entries[key]
+        value = make()
+        self.entries[key] = value
+        while len(self.entries) > self.size:
+            self.entries.popitem(last=False)
+        return value
+
+    def clear(self):
+        self.entries.clear()
+
+
+class Reuse:
+    """Meshes, world geometry (with its shadow maps) and working memory kept between renders
+    in one process; `builds` counts what was made (not found) of each kind."""
+
+    def __init__(self, meshes=64, geometries=2, scratch=2):
+        self.meshes = _LRU(meshes)
+        self.geometries = _LRU(geometries)
+        self.scratch = _LRU(scratch)
+        self.outputs = {}                # name -> the array a render last handed out
+        self.builds = {"mesh": 0, "geometry": 0, "shadow map": 0}
+
+    def clear(self):
+        for cache in (self.meshes, self.geometries, self.scratch):
+            cache.clear()
+        self.outputs.clear()
+
+
+REUSE = Reuse()
+
+
+def mesh_key(obj):
+    """What an object's object-space mesh is made from: its primitive and parameters, or its
+    mesh file (path, size, modification time), and its normals settings."""
+    if obj.primitive is not None:
+        source = ("primitive", obj.primitive, tuple(sorted(obj.params.items())))
+    else:
+        try:
+            st = os.stat(obj.mesh)
+            stamp = (st.st_size, st.st_mtime_ns, st.st_ino)
+        except OSError:
+            stamp = None                     # not there: loading it reports the error
+        source = ("file", str(obj.mesh), stamp)
+    return source + (obj.normals, obj.crease_angle_degrees)
+
+
+def load_meshes(scene, reuse=None):
+    """Object-space render meshes (positions, faces, unit normals), one per object (from
+    `reuse` where it has them); a MeshError names the scene file, the object's key path and
+    the mesh."""
     from .errors import MeshError
     from .mesh import object_mesh
+
+    def build(obj):
+        if reuse is not None:
+            reuse.builds["mesh"] += 1
+        return object_mesh(obj)
     try:
-        return [object_mesh(obj) for obj in scene.objects]
+        if reuse is None:
+            return [build(obj) for obj in scene.objects]
+        return [reuse.meshes.get(mesh_key(obj), lambda obj=obj: build(obj))
+                for obj in scene.objects]
     except MeshError as e:
         raise e.in_scene(scene.path) from None
 
 
-def render(scene, *, aovs=(), meshes=None, progress=None, effects=None, drop=True):
+@dataclass
+class _Geometry:
+    packed: object                   # pack.PackedGeometry
+    bounds: list                     # effects.object_bounds: each object's world box
+    shadow_maps: dict                # shadows.build's `reuse`
+
+
+def _geometry(scene, meshes, reuse):
+    """The scene's world-space geometry, packed; reused while every object is the same."""
+    from .pack import pack_geometry
+
+    def build(meshes):
+        return _Geometry(pack_geometry(scene, meshes), object_bounds(scene, meshes), {})
+    if reuse is None or meshes is not None:
+        return build(load_meshes(scene, reuse) if meshes is None else meshes)
+    key = (tuple((mesh_key(o), o.translate, o.rotate_degrees, o.scale, o.material,
+                  scene.shading_of(o)) for o in scene.objects), tuple(scene.materials))
+
+    def build_reused():
+        reuse.builds["geometry"] += 1
+        return build(load_meshes(scene, reuse))
+    return reuse.geometries.get(key, build_reused)
+
+
+def _scratch(reuse, threads, width, per_axis, transparent, want_aovs):
+    """Each thread's working memory (pack.Scratch), kept for the next render of that size."""
+    from .pack import Scratch
+    from .raster import BAND_PIXEL_ROWS
+    from .resolve import MAX_LAYERS
+
+    def build():
+        band = BAND_PIXEL_ROWS * per_axis * width * per_axis
+        row = width * per_axis * per_axis
+        layers = band if transparent else 0
+        return Scratch(
+            q=np.zeros((threads, band), np.float32), id=np.zeros((threads, band), np.int32),
+            b1=np.zeros((threads, band), np.float32), b2=np.zeros((threads, band), np.float32),
+            layer_start=np.zeros((threads, layers + 1), np.int64),
+            layer_fill=np.zeros((threads, max(layers, 1)), np.int32),
+            colour=np.zeros((threads, row, 3), np.float32),
+            alpha=np.zeros((threads, row), np.float32),
+            normal=np.zeros((threads, row if want_aovs else 1, 3), np.float32),
+            order=np.zeros((threads, MAX_LAYERS), np.int64))
+    if reuse is None:
+        return build()
+    return reuse.scratch.get((threads, width, per_axis, transparent, want_aovs), build)
+
+
+# --------------------------------------------------------------------------------------------
+# A frame
+
+def render(scene, *, aovs=(), meshes=None, progress=None, effects=None, drop=True,
+           reuse=REUSE, rows=None):
     """Render `scene`. `meshes` may pass already loaded object meshes; `progress(stage)` is
     called as each stage starts; `effects` overrides the analysis (for tests and `cost`);
     `drop=False` keeps the lights and shadows the analysis finds reach nothing (for tests:
-    the image is the same). A corrupt entry in Numba's on-disk cache is dropped and its
-    kernels compiled again."""
+    the image is the same); `reuse` keeps what the next render may reuse (None: nothing is
+    kept); `rows=(y0, y1)` makes only the rows y0 <= y < y1 of the image (the result's rgba
+    and AOVs are those rows, identical to the same rows of the whole). A corrupt entry in
+    Numba's on-disk cache is dropped and its kernels compiled again."""
     from .jit import retry_on_corrupt_cache
-    return retry_on_corrupt_cache(lambda: _render(scene, aovs, meshes, progress, effects, drop))
+    height = scene.render.height
+    y0, y1 = (0, height) if rows is None else (int(rows[0]), int(rows[1]))
+    if not 0 <= y0 < y1 <= height:
+        raise ValueError(f"rows {rows} are not a part of rows 0..{height}")
+    return retry_on_corrupt_cache(lambda: _render(scene, aovs, meshes, progress, effects, drop,
+                                                  reuse, y0, y1))
 
 
-def _render(scene, aovs, meshes, progress, effects, drop):
-    from . import clip, raster, shadows, variants
-    from .pack import FLAT, GOURAUD, M_OPACITY, pack_scene, to_float32
+def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
+    from . import raster, resolve, shadows, variants
+    from .jit import get_threads, run_workers
+    from .pack import (FLAT, GOURAUD, M_OPACITY, Image, Lighting, Surfaces, pack_scene,
+                       to_float32)
 
     def stage(name):
         if progress is not None:
@@ -150,103 +303,106 @@ def _render(scene, aovs, meshes, progress, effects, drop):
     preflight(scene, aovs)
     seconds = {}
     t = stage("load")
-    if meshes is None:
-        meshes = load_meshes(scene)
+    geometry = _geometry(scene, meshes, reuse)
     # The effects the scene turns on, without the lights that reach nothing.
-    reach = light_reach(scene, object_bounds(scene, meshes) if drop else None)
+    reach = light_reach(scene, geometry.bounds if drop else None)
     effects = scene_effects(scene, reach=reach) if effects is None else sorted(effects)
     scene = as_rendered(scene, reach)
     shade = variants.load(effects)
-    packed = pack_scene(scene, meshes)
+    packed = pack_scene(scene, None, geometry.packed)
     seconds["load"] = time.perf_counter() - t
 
-    # Geometry: world -> clip space, then clip against near, far and the guard band.
+    # Geometry: every vertex to the raster grid once; faces set up, clipped where they
+    # cross a plane, and binned per band of rows (opaque and transparent ones apart).
     t = stage("geometry")
     r = scene.render
     s = samples_per_axis(scene)
     ws, hs = r.width * s, r.height * s
-    positions_clip = transform.apply_homogeneous(packed.clip_from_world, packed.positions_world)
-    corners_clip, corners_bary, source = clip.clip_triangles(positions_clip, packed.faces, ws, hs)
+    vertices = raster.project(packed.clip_from_world, packed.positions_world, ws, hs)
     seconds["geometry"] = time.perf_counter() - t
-
-    # Raster: opaque triangles into the sample buffer, then transparent ones into per-sample
-    # lists of the fragments in front of it; fragments are counted at pixel centres.
     t = stage("raster")
-    transparent = np.zeros(len(source), dtype=np.bool_)
-    if "transparency" in effects:
-        transparent = packed.materials[packed.face_material[source], M_OPACITY] < 1.0
-    count_inline = "fragments" in aovs and s == 1 and not transparent.any()
-    if transparent.any():
-        opaque = ~transparent
-        solid = corners_clip[opaque], corners_bary[opaque], source[opaque]
+    transparent = None
+    if "transparency" in effects and len(packed.faces):
+        transparent = packed.materials[packed.face_material, M_OPACITY] < 1.0
+        if not transparent.any():
+            transparent = None
+    common = dict(samples_per_axis=s, cull_backfaces=r.cull_backfaces,
+                  perspective_correct=r.perspective_correct, vertices=vertices)
+    setup, drawn = raster.prepare(packed.positions_world, packed.faces, packed.clip_from_world,
+                                  ws, hs, select=None if transparent is None else ~transparent,
+                                  **common)
+    if transparent is not None:
+        glass, drawn_glass = raster.prepare(packed.positions_world, packed.faces,
+                                            packed.clip_from_world, ws, hs,
+                                            select=transparent, **common)
+        drawn += drawn_glass
     else:
-        solid = corners_clip, corners_bary, source          # no copy when all are opaque
-    tris = raster.Triangles(*solid, ws, hs, samples_per_axis=s,
-                            cull_backfaces=r.cull_backfaces,
-                            perspective_correct=r.perspective_correct)
-    buf = raster.SampleBuffer(ws, hs, count_inline)
-    tris.draw(buf, count_fragments=count_inline)
-    drawn = tris.count
-    layers = raster.Layers.empty()
-    if transparent.any():
-        glass = raster.Triangles(corners_clip[transparent], corners_bary[transparent],
-                                 source[transparent], ws, hs, samples_per_axis=s,
-                                 cull_backfaces=r.cull_backfaces,
-                                 perspective_correct=r.perspective_correct)
-        try:
-            layers = raster.rasterize_layers(glass, buf, max_bytes=0.8 * available_bytes())
-        except MemoryError as e:
-            raise ResourceError(f"{scene.path}: materials: the transparent surfaces need {e}; "
-                                f"{available_bytes() / 2**30:.1f} GiB available") from None
-        drawn += glass.count
-    fragments = None
-    if "fragments" in aovs:
-        if count_inline:
-            fragments = buf.fragments
-        else:
-            centres, _ = raster.rasterize(corners_clip, corners_bary, source, r.width,
-                                          r.height, cull_backfaces=r.cull_backfaces,
-                                          perspective_correct=r.perspective_correct,
-                                          count_fragments=True)
-            fragments = centres.fragments
+        glass = _no_triangles(setup)
     seconds["raster"] = time.perf_counter() - t
 
-    # Shade: shadow maps, Gouraud vertices and flat faces first, then every sample.
+    # Shade: shadow maps, Gouraud vertices and flat faces first; then, band by band, the
+    # raster pass and the samples it leaves.
     t = stage("shade")
     shadow_maps, shadow_info = shadows.NO_MAPS
     if "shadows" in effects:
-        shadow_maps, shadow_info = shadows.build(scene, packed)
-    lighting = (packed.materials, packed.lights, packed.ambient, packed.eye)
+        before = len(geometry.shadow_maps)
+        shadow_maps, shadow_info = shadows.build(scene, packed,
+                                                 None if reuse is None else geometry.shadow_maps)
+        if reuse is not None:
+            reuse.builds["shadow map"] += len(geometry.shadow_maps) - before
+            _trim_maps(geometry.shadow_maps)
+    lighting = Lighting(packed.materials, packed.lights, packed.ambient, packed.eye,
+                        shadow_maps, shadow_info, packed.fog)
     two_sided = not r.cull_backfaces
-    n_vertices = len(packed.positions_world)
-    vertex_material = np.zeros(n_vertices, dtype=np.int32)
-    vertex_material[packed.faces] = packed.face_material[:, None]
-    gouraud_vertices = np.zeros(n_vertices, dtype=np.bool_)
-    gouraud_vertices[packed.faces[packed.face_mode == GOURAUD]] = True
-    vertex_colors = np.zeros((n_vertices if gouraud_vertices.any() else 1, 2, 3), np.float32)
-    if gouraud_vertices.any():
-        shade.shade_vertices(packed.positions_world, packed.normals_world, vertex_material,
-                             gouraud_vertices, *lighting, two_sided, shadow_maps, shadow_info,
-                             vertex_colors)
-    any_flat = bool((packed.face_mode == FLAT).any())
-    face_colors = np.zeros((len(packed.faces) if any_flat else 1, 2, 3), np.float32)
-    if any_flat:
-        shade.shade_faces(packed.positions_world, packed.faces, packed.face_material,
-                          packed.face_mode, *lighting, two_sided, shadow_maps, shadow_info,
-                          face_colors)
     want_aovs = "depth" in aovs or "normal" in aovs
-    rgba = np.zeros((r.height, r.width, 4), dtype=np.float32)
-    depth = np.zeros((r.height, r.width) if want_aovs else (1, 1), dtype=np.float32)
-    normal = np.zeros((r.height, r.width, 3) if want_aovs else (1, 1, 3), dtype=np.float32)
-    covered = np.zeros((r.height, r.width), dtype=np.bool_)
-    shade.shade_samples(buf.depth_q, buf.sample_id, buf.b1, buf.b2, r.width, r.height, s,
-                        packed.positions_world, packed.positions_world.astype(np.float32),
-                        packed.normals_world, packed.faces, packed.face_material,
-                        packed.face_mode, vertex_colors, face_colors, *lighting,
-                        to_float32(r.background), exposure_gain(r.exposure),
-                        shadow_maps, shadow_info, packed.fog,
-                        layers.start, layers.q, layers.id, layers.b1, layers.b2, want_aovs,
-                        rgba, depth, normal, covered)
+    threads = get_threads()
+    scratch = _scratch(reuse, threads, r.width, s, transparent is not None, want_aovs)
+    n_vertices = len(packed.positions_world)
+    gouraud_faces = packed.face_mode == GOURAUD
+    vertex_colors = np.zeros((1, 2, 3), np.float32)
+    if gouraud_faces.any():
+        vertex_material = np.zeros(n_vertices, dtype=np.int32)
+        vertex_material[packed.faces] = packed.face_material[:, None]
+        needed = np.zeros(n_vertices, dtype=np.bool_)
+        needed[packed.faces[gouraud_faces]] = True
+        vertex_colors = np.zeros((n_vertices, 2, 3), np.float32)
+        resolve.shade_vertices(shade.shade_points, packed.positions_world,
+                               packed.normals_world, vertex_material, needed, lighting,
+                               two_sided, vertex_colors)
+    face_colors = np.zeros((1, 2, 3), np.float32)
+    if (packed.face_mode == FLAT).any():
+        face_colors = np.zeros((len(packed.faces), 2, 3), np.float32)
+        resolve.shade_faces(shade.shade_points, packed.positions_world, packed.faces,
+                            packed.face_material, packed.face_mode, lighting, two_sided,
+                            face_colors)
+    surfaces = Surfaces(packed.positions_world, packed.positions32, packed.normals_world,
+                        packed.faces, packed.face_material, packed.face_mode, vertex_colors,
+                        face_colors)
+    whole = (y0, y1) == (0, r.height)
+    count_inline = "fragments" in aovs and s == 1 and transparent is None and whole
+    n_bands = len(setup.band_start) - 1
+    rows = y1 - y0
+    rgba = _output(reuse, "rgba", (rows, r.width, 4))
+    depth = np.zeros((rows, r.width) if want_aovs else (1, 1), dtype=np.float32)
+    normal = np.zeros((rows, r.width, 3) if want_aovs else (1, 1, 3), dtype=np.float32)
+    fragments = np.zeros(r.width * r.height if count_inline else 1, np.int32)
+    covered = np.zeros(n_bands, np.int64)
+    image = Image(rgba, depth, normal, fragments, covered, y0)
+    layers_fit = layer_capacity(threads)
+    band_status = np.zeros(n_bands, np.int64)
+    run_workers(resolve.render_bands, shade.shade_points, setup, glass, surfaces, lighting,
+                image, scratch, s,
+                to_float32(r.background), exposure_gain(r.exposure), want_aovs,
+                layers_fit, band_status)
+    if (band_status < 0).any():
+        need = int(-band_status.min()) * 16 * threads
+        raise ResourceError(f"{scene.path}: materials: the transparent surfaces need "
+                            f"{need / 2**30:.1f} GiB of transparent fragments; "
+                            f"{available_bytes() / 2**30:.1f} GiB available")
+    if "fragments" in aovs and not count_inline:
+        fragments = raster.count_fragments(packed.positions_world, packed.faces,
+                                           packed.clip_from_world, r.width, r.height,
+                                           cull_backfaces=r.cull_backfaces)
     seconds["shade"] = time.perf_counter() - t
 
     out_aovs = {}
@@ -254,18 +410,57 @@ def _render(scene, aovs, meshes, progress, effects, drop):
         out_aovs["depth"] = depth[..., None]
     if "normal" in aovs:
         out_aovs["normal"] = normal
-    if fragments is not None:
-        out_aovs["fragments"] = fragments.reshape(r.height, r.width, 1).astype(np.float32)
+    if "fragments" in aovs:
+        out_aovs["fragments"] = fragments.reshape(r.height, r.width, 1)[y0:y1].astype(
+            np.float32)
     stats = {
         "width": r.width,
         "height": r.height,
+        "rows": [y0, y1],
         "samples": r.samples,
         "triangles": drawn,
         "pixels_shaded": int(covered.sum()),
         "effects": list(effects),
         "variant": shade.VARIANT,
         "shadow_maps": int(len(shadow_info)) if "shadows" in effects else 0,
-        "transparent_fragments": int(layers.start[-1]),
+        "transparent_fragments": int(band_status.sum()),
         "seconds": seconds,
     }
     return RenderResult(rgba=rgba, aovs=out_aovs, stats=stats)
+
+
+def layer_capacity(threads):
+    """How many transparent fragments one band may list: each of `threads` bands at once
+    within 80 % of the available memory (16 bytes a fragment)."""
+    return int(0.8 * available_bytes() / 16 / threads)
+
+
+def _output(reuse, name, shape):
+    """A new float32 array for the caller to keep: the one handed out last time when nobody
+    holds it any more (its pages are already mapped: writing 33 MB of fresh pages costs a
+    few milliseconds of page faults), else a fresh one."""
+    if reuse is None:
+        return np.empty(shape, np.float32)
+    kept = reuse.outputs.get(name)
+    # Referenced only by `reuse.outputs`, the argument and getrefcount's own argument.
+    if kept is not None and kept.shape == shape and sys.getrefcount(kept) <= 3:
+        return kept
+    fresh = np.empty(shape, np.float32)
+    reuse.outputs[name] = fresh
+    return fresh
+
+
+def _no_triangles(setup):
+    """A Setup with the same arrays and no triangle in any band."""
+    return setup._replace(band_start=np.zeros_like(setup.band_start),
+                          band_tris=np.zeros(0, np.int32))
+
+
+#: shadow maps kept per geometry (the lights of the last few frames)
+MAX_KEPT_MAP_BYTES = 256 * 2 ** 20
+
+
+def _trim_maps(maps):
+    """Drop the oldest maps until those kept take at most MAX_KEPT_MAP_BYTES."""
+    while sum(m.nbytes for m in maps.values()) > MAX_KEPT_MAP_BYTES and len(maps) > 1:
+        maps.pop(next(iter(maps)))

@@ -1,5 +1,4 @@
-"""The illumination formula (SCENE_FORMAT.md, "Illumination") and the three polygon-shading
-modes; knows nothing of pixels.
+"""The illumination formula (SCENE_FORMAT.md, "Illumination"); knows nothing of pixels.
 
     I_c = emission_c + k_a Ia_c color_c
         + sum over lights  A S V Il_c ( k_d color_c max(N.L, 0)
@@ -7,30 +6,35 @@ modes; knows nothing of pixels.
 
 with R = 2 (N.L) N - L, (N.H) for Blinn's variant, W = k_s F(theta) (theta between N and L),
 A = 1 / (c + l d + q d^2), S the spot factor and V the shadow-map visibility; then fog. All
-float32.
+float32; powers and exponentials come from vmath.py, so the loops vectorize.
 
-- flat: evaluated once per triangle, at its centroid, with the geometric face normal;
-- Gouraud: at the vertices (normals averaged from the adjacent faces), colours interpolated;
-- Phong: per sample, with the interpolated normal renormalized.
-`shade_samples` turns what the rasterizer left per sample into colours (compositing any
-transparent fragments in depth order) and box-filters each group of samples.
+The formula runs over a *chunk* of shading points held as columns (position, normal, vector
+to the eye, ...: pack.Points), the lights in the outer loop and the points in the inner one,
+so each inner loop is the same arithmetic on many points and the vector units do several at
+once. Where the points come from (the samples of the image, Gouraud's vertices, flat faces'
+centroids) is resolve.py's business; it calls `shade_points`, a C entry point, through a
+pointer, so the image's kernels are compiled once while this module is compiled per variant.
 
-This module is also the template of the per-scene kernel variants (`variants.py`): the flags
-below are replaced by the effects a scene turns on, so the code of the others is not compiled.
+This module is the template of the per-scene kernel variants (`variants.py`): the flags below
+are replaced by the effects a scene turns on, so the code of the others is not compiled.
+(Transparency has no flag: it is compositing, which resolve.py does for every variant, and
+only where a band holds transparent fragments.)
 Imports here are absolute, so a generated copy imports the same modules.
 """
 import math
 
 import numpy as np
 
-from renderer.jit import inline_kernel, kernel, parallel_kernel, prange
+from renderer.jit import carray, inline_kernel, kernel, shading_entry
 from renderer.pack import (
-    FLAT, FOG_COLOR, FOG_DENSITY, FOG_END, FOG_MODE, FOG_START, GOURAUD, L_ATTENUATION,
-    L_COS_CUTOFF, L_DIRECTION, L_EXPONENT, L_POSITION, L_RADIANCE, L_SHADOW_COUNT,
-    L_SHADOW_FIRST, L_TYPE, LIGHT_AREA_SAMPLE, LIGHT_DIRECTIONAL, LIGHT_SPOT, M_BLINN, M_COLOR,
-    M_EMISSION, M_FRESNEL, M_IOR, M_K, M_KA, M_KD, M_KS, M_OPACITY, M_SHININESS, M_SPEC_COLOR,
-    S_BIAS, S_CLIP_FROM_WORLD, S_FAR, S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC,
-    S_RESOLUTION, S_SCALE)
+    ATT, CB, CG, CHUNK, COS, CR, FOG_COLOR, FOG_COLUMNS, FOG_DENSITY, FOG_END, FOG_MODE,
+    FOG_START, L_ATTENUATION, L_COLUMNS, L_COS_CUTOFF, L_DIRECTION, L_EXPONENT, L_POSITION,
+    L_RADIANCE, L_SHADOW_COUNT, L_SHADOW_FIRST, L_TYPE, LIGHT_AREA_SAMPLE, LIGHT_DIRECTIONAL,
+    LIGHT_SPOT, LX, LY, LZ, M_BLINN, M_COLOR, M_COLUMNS, M_EMISSION, M_FRESNEL, M_IOR, M_K,
+    M_KA, M_KD, M_KS, M_SHININESS, M_SPEC_COLOR, NDL, NX, NY, NZ, POINT_COLUMNS, PX, PY, PZ,
+    S_BIAS, S_CLIP_FROM_WORLD, S_COLUMNS, S_FAR, S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC,
+    S_RESOLUTION, S_SCALE, VX, VY, VZ, WEIGHT)
+from renderer.vmath import exp_neg, normalize, power
 
 # --- effect flags (variants.py replaces this block) ---
 AMBIENT = True
@@ -41,7 +45,6 @@ ATTENUATION = True
 SPOT = True
 AREA = True
 SHADOWS = True
-TRANSPARENCY = True
 EMISSION = True
 FOG = True
 # --- end of effect flags ---
@@ -52,20 +55,9 @@ _TWO = np.float32(2.0)
 _HALF = np.float32(0.5)
 _TINY = np.float32(1e-30)
 _MAX = np.float32(np.finfo(np.float32).max)
-MAX_LAYERS = 256          # transparent fragments composited per sample (the first ones drawn)
 
 
-@kernel
-def _normalize(x, y, z):
-    """Unit vector, or (0, 0, 0) for a zero (or non-finite) one."""
-    length = math.sqrt(x * x + y * y + z * z)
-    if not (length > _TINY and length < np.float32(np.inf)):
-        return _ZERO, _ZERO, _ZERO
-    inv = _ONE / np.float32(length)
-    return x * inv, y * inv, z * inv
-
-
-@kernel
+@inline_kernel
 def fresnel(model, cos_i, ior, k):
     """F(theta) for light arriving from air: 1 (none), Schlick's approximation, the exact
     unpolarized equations for a dielectric of index ior, or for a conductor of index ior + ik."""
@@ -97,7 +89,7 @@ def fresnel(model, cos_i, ior, k):
     return _ONE
 
 
-@kernel
+@inline_kernel
 def fog_factor(fog, distance):
     """OpenGL's fog factor f at eye distance d, clamped to [0, 1]."""
     mode = fog[FOG_MODE]
@@ -105,20 +97,20 @@ def fog_factor(fog, distance):
         span = fog[FOG_END] - fog[FOG_START]
         f = (fog[FOG_END] - distance) / span if span != _ZERO else _ONE
     elif mode == 1:
-        f = np.float32(math.exp(-fog[FOG_DENSITY] * distance))
+        f = exp_neg(fog[FOG_DENSITY] * distance)
     else:
         x = fog[FOG_DENSITY] * distance
-        f = np.float32(math.exp(-x * x))
+        f = exp_neg(x * x)
     return min(max(f, _ZERO), _ONE)
 
 
-@kernel
-def _cube_face(light, p):
+@inline_kernel
+def _cube_face(light, px, py, pz):
     """The face of a light's cube map that looks towards p: +X, -X, +Y, -Y, +Z, -Z
     (shadows.CUBE_FACES' order), by the dominant axis of p - light."""
-    dx = p[0] - light[L_POSITION]
-    dy = p[1] - light[L_POSITION + 1]
-    dz = p[2] - light[L_POSITION + 2]
+    dx = px - light[L_POSITION]
+    dy = py - light[L_POSITION + 1]
+    dz = pz - light[L_POSITION + 2]
     if abs(dx) >= abs(dy) and abs(dx) >= abs(dz):
         return 0 if dx > 0 else 1
     if abs(dy) >= abs(dz):
@@ -127,9 +119,9 @@ def _cube_face(light, p):
 
 
 @kernel
-def _map_visibility(info, p, n_dot_l, shadow_maps):
+def _map_visibility(info, p_x, p_y, p_z, n_dot_l, shadow_maps):
     """Visibility of p in one shadow map; -1 when p lies outside the map's frustum."""
-    px, py, pz = np.float64(p[0]), np.float64(p[1]), np.float64(p[2])
+    px, py, pz = np.float64(p_x), np.float64(p_y), np.float64(p_z)
     o = S_CLIP_FROM_WORLD
     cx = info[o] * px + info[o + 1] * py + info[o + 2] * pz + info[o + 3]
     cy = info[o + 4] * px + info[o + 5] * py + info[o + 6] * pz + info[o + 7]
@@ -169,329 +161,213 @@ def _map_visibility(info, p, n_dot_l, shadow_maps):
 
 
 @kernel
-def shadow_visibility(light, p, n_dot_l, shadow_maps, shadow_info):
+def shadow_visibility(light, px, py, pz, n_dot_l, shadow_maps, shadow_info):
     """The share of the filter's texels from which the light sees p (1 outside its maps)."""
     first = np.int64(light[L_SHADOW_FIRST])
     count = np.int64(light[L_SHADOW_COUNT])
     if count == 6:
         # A cube map: the face towards p holds it (its neighbours, at an edge, by rounding).
-        v = _map_visibility(shadow_info[first + _cube_face(light, p)], p, n_dot_l,
-                            shadow_maps)
+        v = _map_visibility(shadow_info[first + _cube_face(light, px, py, pz)], px, py, pz,
+                            n_dot_l, shadow_maps)
         if v >= _ZERO:
             return v
     for m in range(first, first + count):
-        v = _map_visibility(shadow_info[m], p, n_dot_l, shadow_maps)
+        v = _map_visibility(shadow_info[m], px, py, pz, n_dot_l, shadow_maps)
         if v >= _ZERO:
             return v
     return _ONE
 
 
+# --------------------------------------------------------------------------------------------
+# The formula over a chunk of points
+
 @kernel
-def illuminate(n, p, v, material, lights, ambient, shadow_maps, shadow_info):
-    """The illumination formula at one point: unit normal n, position p, unit vector v to the
-    eye (tuples of float32); material is a row of the material table. Returns (r, g, b)."""
-    nx, ny, nz = n
-    r = _ZERO
-    g = _ZERO
-    b = _ZERO
+def _light_directions(f, n, light):
+    """Unit vector L to one light and its A S (attenuation, spot and emitter factors) at
+    points 0..n-1 of the columns `f` (pack.Points.f, or a view of it from a later point),
+    into the LX, LY, LZ and ATT columns."""
+    kind = light[L_TYPE]
+    if kind == LIGHT_DIRECTIONAL:
+        lx, ly, lz = -light[L_DIRECTION], -light[L_DIRECTION + 1], -light[L_DIRECTION + 2]
+        for i in range(n):
+            f[LX + i] = lx
+            f[LY + i] = ly
+            f[LZ + i] = lz
+            f[ATT + i] = _ONE
+        return
+    spot = SPOT and kind == LIGHT_SPOT
+    area = AREA and kind == LIGHT_AREA_SAMPLE
+    c0, c1, c2 = light[L_ATTENUATION], light[L_ATTENUATION + 1], light[L_ATTENUATION + 2]
+    ax, ay, az = light[L_DIRECTION], light[L_DIRECTION + 1], light[L_DIRECTION + 2]
+    cos_cutoff = light[L_COS_CUTOFF]
+    exponent = light[L_EXPONENT]
+    for i in range(n):
+        dx = light[L_POSITION] - f[PX + i]
+        dy = light[L_POSITION + 1] - f[PY + i]
+        dz = light[L_POSITION + 2] - f[PZ + i]
+        d = np.float32(math.sqrt(dx * dx + dy * dy + dz * dz))
+        lx, ly, lz = normalize(dx, dy, dz)
+        if d == _ZERO:
+            lx, ly, lz = f[NX + i], f[NY + i], f[NZ + i]   # at the point: head-on
+        a_s = _ONE
+        if ATTENUATION:
+            a_s = _ONE / max(c0 + c1 * d + c2 * d * d, _TINY)
+        if spot:
+            cos_axis = -(lx * ax + ly * ay + lz * az)
+            a_s = a_s * power(max(cos_axis, _ZERO), exponent) if cos_axis >= cos_cutoff \
+                else _ZERO
+        if area:
+            # The emitter's cosine towards the surface (one-sided).
+            cos_e = -(lx * ax + ly * ay + lz * az)
+            a_s *= max(cos_e, _ZERO)
+        f[LX + i] = lx
+        f[LY + i] = ly
+        f[LZ + i] = lz
+        f[ATT + i] = a_s
+
+
+@kernel
+def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info):
+    """The illumination formula at points 0..n-1 of the columns `f` (position, unit normal,
+    unit vector to the eye; pack.Points.f or a view of it from a later point: loops from 0
+    are loops the compiler can vectorize), all of one material row; the colour goes to the
+    CR, CG, CB columns."""
+    # Emission and ambient: the same at every point of the material.
+    r0 = _ZERO
+    g0 = _ZERO
+    b0 = _ZERO
     if EMISSION:
-        r += material[M_EMISSION]
-        g += material[M_EMISSION + 1]
-        b += material[M_EMISSION + 2]
+        r0 += material[M_EMISSION]
+        g0 += material[M_EMISSION + 1]
+        b0 += material[M_EMISSION + 2]
     if AMBIENT:
-        r += material[M_KA] * ambient[0] * material[M_COLOR]
-        g += material[M_KA] * ambient[1] * material[M_COLOR + 1]
-        b += material[M_KA] * ambient[2] * material[M_COLOR + 2]
+        r0 += material[M_KA] * ambient[0] * material[M_COLOR]
+        g0 += material[M_KA] * ambient[1] * material[M_COLOR + 1]
+        b0 += material[M_KA] * ambient[2] * material[M_COLOR + 2]
+    for i in range(n):
+        f[CR + i] = r0
+        f[CG + i] = g0
+        f[CB + i] = b0
     if not (DIFFUSE or SPECULAR):
-        return r, g, b
+        return
     kd = material[M_KD]
     ks = material[M_KS]
     shininess = material[M_SHININESS]
     blinn = material[M_BLINN] > _ZERO
-    for i in range(lights.shape[0]):
-        light = lights[i]
-        kind = light[L_TYPE]
-        # Direction L to the light, attenuation A, spot factor S (a_s holds their product).
-        if kind == LIGHT_DIRECTIONAL:
-            lx, ly, lz = -light[L_DIRECTION], -light[L_DIRECTION + 1], -light[L_DIRECTION + 2]
-            a_s = _ONE
-        else:
-            dx = light[L_POSITION] - p[0]
-            dy = light[L_POSITION + 1] - p[1]
-            dz = light[L_POSITION + 2] - p[2]
-            d = np.float32(math.sqrt(dx * dx + dy * dy + dz * dz))
-            lx, ly, lz = _normalize(dx, dy, dz)
-            if d == _ZERO:
-                lx, ly, lz = nx, ny, nz         # a light at the point itself: head-on
-            a_s = _ONE
-            if ATTENUATION:
-                denom = (light[L_ATTENUATION] + light[L_ATTENUATION + 1] * d
-                         + light[L_ATTENUATION + 2] * d * d)
-                a_s = _ONE / max(denom, _TINY)
-            if SPOT and kind == LIGHT_SPOT:
-                cos_axis = -(lx * light[L_DIRECTION] + ly * light[L_DIRECTION + 1]
-                             + lz * light[L_DIRECTION + 2])
-                if cos_axis >= light[L_COS_CUTOFF]:
-                    a_s *= max(cos_axis, _ZERO) ** light[L_EXPONENT]
-                else:
-                    a_s = _ZERO
-            if AREA and kind == LIGHT_AREA_SAMPLE:
-                # The emitter's cosine towards the surface (one-sided).
-                cos_e = -(lx * light[L_DIRECTION] + ly * light[L_DIRECTION + 1]
-                          + lz * light[L_DIRECTION + 2])
-                a_s *= max(cos_e, _ZERO)
-        if a_s == _ZERO:
-            continue
-        n_dot_l = nx * lx + ny * ly + nz * lz
-        if n_dot_l <= _ZERO:
-            continue                            # no diffuse, and [N.L > 0] gates the highlight
+    model = material[M_FRESNEL]
+    ior = material[M_IOR]
+    k_ext = material[M_K]
+    specular = SPECULAR and ks > _ZERO
+    cr, cg, cb = material[M_COLOR], material[M_COLOR + 1], material[M_COLOR + 2]
+    sr, sg, sb = material[M_SPEC_COLOR], material[M_SPEC_COLOR + 1], material[M_SPEC_COLOR + 2]
+    for li in range(lights.shape[0]):
+        light = lights[li]
+        _light_directions(f, n, light)
+        for i in range(n):
+            f[NDL + i] = f[NX + i] * f[LX + i] + f[NY + i] * f[LY + i] \
+                + f[NZ + i] * f[LZ + i]
+        # Shadows: looked up only where the light would add something.
         if SHADOWS and light[L_SHADOW_COUNT] > _ZERO:
-            a_s *= shadow_visibility(light, p, n_dot_l, shadow_maps, shadow_info)
-            if a_s == _ZERO:
-                continue
-        diffuse = kd * n_dot_l if DIFFUSE else _ZERO
-        highlight = _ZERO
-        if SPECULAR and ks > _ZERO:
+            for i in range(n):
+                if f[ATT + i] != _ZERO and f[NDL + i] > _ZERO:
+                    f[ATT + i] *= shadow_visibility(light, f[PX + i], f[PY + i],
+                                                       f[PZ + i], f[NDL + i], shadow_maps,
+                                                       shadow_info)
+        if specular:
+            # cos of the highlight's angle: R.V, or N.H for Blinn's variant.
             if blinn:
-                hx, hy, hz = _normalize(lx + v[0], ly + v[1], lz + v[2])
-                cos_spec = nx * hx + ny * hy + nz * hz
+                for i in range(n):
+                    hx, hy, hz = normalize(f[LX + i] + f[VX + i], f[LY + i] + f[VY + i],
+                                            f[LZ + i] + f[VZ + i])
+                    f[COS + i] = f[NX + i] * hx + f[NY + i] * hy + f[NZ + i] * hz
             else:
-                rx = _TWO * n_dot_l * nx - lx
-                ry = _TWO * n_dot_l * ny - ly
-                rz = _TWO * n_dot_l * nz - lz
-                cos_spec = rx * v[0] + ry * v[1] + rz * v[2]
-            weight = ks
-            if FRESNEL:
-                weight *= fresnel(material[M_FRESNEL], n_dot_l, material[M_IOR],
-                                  material[M_K])
-            highlight = weight * max(cos_spec, _ZERO) ** shininess   # 0^0 = 1
-        r += a_s * light[L_RADIANCE] * (diffuse * material[M_COLOR]
-                                        + highlight * material[M_SPEC_COLOR])
-        g += a_s * light[L_RADIANCE + 1] * (diffuse * material[M_COLOR + 1]
-                                            + highlight * material[M_SPEC_COLOR + 1])
-        b += a_s * light[L_RADIANCE + 2] * (diffuse * material[M_COLOR + 2]
-                                            + highlight * material[M_SPEC_COLOR + 2])
-    return r, g, b
+                for i in range(n):
+                    ndl = f[NDL + i]
+                    rx = _TWO * ndl * f[NX + i] - f[LX + i]
+                    ry = _TWO * ndl * f[NY + i] - f[LY + i]
+                    rz = _TWO * ndl * f[NZ + i] - f[LZ + i]
+                    f[COS + i] = rx * f[VX + i] + ry * f[VY + i] + rz * f[VZ + i]
+            if FRESNEL and model > _ZERO:
+                for i in range(n):
+                    f[WEIGHT + i] = ks * fresnel(model, f[NDL + i], ior, k_ext)
+            else:
+                for i in range(n):
+                    f[WEIGHT + i] = ks
+        lr, lg, lb = light[L_RADIANCE], light[L_RADIANCE + 1], light[L_RADIANCE + 2]
+        for i in range(n):
+            ndl = f[NDL + i]
+            a_s = f[ATT + i]
+            diffuse = kd * ndl if DIFFUSE else _ZERO
+            highlight = _ZERO
+            if specular:
+                highlight = f[WEIGHT + i] * power(max(f[COS + i], _ZERO), shininess)
+            # No light from behind the surface: [N.L > 0] gates the highlight too.
+            lit = a_s != _ZERO and ndl > _ZERO
+            dr = a_s * lr * (diffuse * cr + highlight * sr)
+            dg = a_s * lg * (diffuse * cg + highlight * sg)
+            db = a_s * lb * (diffuse * cb + highlight * sb)
+            f[CR + i] += dr if lit else _ZERO
+            f[CG + i] += dg if lit else _ZERO
+            f[CB + i] += db if lit else _ZERO
 
 
 @kernel
-def _view_dir(eye, px, py, pz):
-    return _normalize(np.float32(eye[0] - px), np.float32(eye[1] - py), np.float32(eye[2] - pz))
-
-
-@kernel
-def _face_normal(positions, faces, f):
-    """Unit geometric normal of face f (counter-clockwise = towards its front), float64 maths."""
-    a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-    e1x = positions[b, 0] - positions[a, 0]
-    e1y = positions[b, 1] - positions[a, 1]
-    e1z = positions[b, 2] - positions[a, 2]
-    e2x = positions[c, 0] - positions[a, 0]
-    e2y = positions[c, 1] - positions[a, 1]
-    e2z = positions[c, 2] - positions[a, 2]
-    nx = e1y * e2z - e1z * e2y
-    ny = e1z * e2x - e1x * e2z
-    nz = e1x * e2y - e1y * e2x
-    length = math.sqrt(nx * nx + ny * ny + nz * nz)
-    if not length > 0.0:
-        return _ZERO, _ZERO, _ZERO
-    return np.float32(nx / length), np.float32(ny / length), np.float32(nz / length)
-
-
-@parallel_kernel
-def shade_vertices(positions, normals, vertex_material, needed, materials, lights, ambient,
-                   eye, two_sided, shadow_maps, shadow_info, out):
-    """Gouraud: the illumination at each needed vertex; out[v, 0] front, out[v, 1] back."""
-    for v in prange(positions.shape[0]):
-        if not needed[v]:
-            continue
-        p = (np.float32(positions[v, 0]), np.float32(positions[v, 1]),
-             np.float32(positions[v, 2]))
-        view = _view_dir(eye, positions[v, 0], positions[v, 1], positions[v, 2])
-        n = (normals[v, 0], normals[v, 1], normals[v, 2])
-        mat = materials[vertex_material[v]]
-        out[v, 0, 0], out[v, 0, 1], out[v, 0, 2] = illuminate(
-            n, p, view, mat, lights, ambient, shadow_maps, shadow_info)
-        if two_sided:
-            nb = (-n[0], -n[1], -n[2])
-            out[v, 1, 0], out[v, 1, 1], out[v, 1, 2] = illuminate(
-                nb, p, view, mat, lights, ambient, shadow_maps, shadow_info)
-
-
-@parallel_kernel
-def shade_faces(positions, faces, face_material, face_mode, materials, lights, ambient, eye,
-                two_sided, shadow_maps, shadow_info, out):
-    """Flat: the illumination once per triangle at its centroid with its face normal."""
-    third = 1.0 / 3.0
-    for f in prange(faces.shape[0]):
-        if face_mode[f] != FLAT:
-            continue
-        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-        cx = (positions[a, 0] + positions[b, 0] + positions[c, 0]) * third
-        cy = (positions[a, 1] + positions[b, 1] + positions[c, 1]) * third
-        cz = (positions[a, 2] + positions[b, 2] + positions[c, 2]) * third
-        p = (np.float32(cx), np.float32(cy), np.float32(cz))
-        view = _view_dir(eye, cx, cy, cz)
-        n = _face_normal(positions, faces, f)
-        mat = materials[face_material[f]]
-        out[f, 0, 0], out[f, 0, 1], out[f, 0, 2] = illuminate(
-            n, p, view, mat, lights, ambient, shadow_maps, shadow_info)
-        if two_sided:
-            nb = (-n[0], -n[1], -n[2])
-            out[f, 1, 0], out[f, 1, 1], out[f, 1, 2] = illuminate(
-                nb, p, view, mat, lights, ambient, shadow_maps, shadow_info)
-
-
-@kernel
-def _clamp_barycentrics(b1, b2):
-    """Keep interpolation inside the triangle: rounding can step a hair outside it."""
-    b1 = max(b1, _ZERO)
-    b2 = max(b2, _ZERO)
-    total = b1 + b2
-    if total > _ONE:
-        b1 /= total
-        b2 /= total
-    return _ONE - b1 - b2, b1, b2
-
-
-@inline_kernel
-def shade_sample(sample_id, sb1, sb2, positions, positions32, normals, faces, face_material,
-                 face_mode, vertex_colors, face_colors, materials, lights, ambient, eye,
-                 shadow_maps, shadow_info, fog):
-    """Colour and shading normal of one sample record (triangle id, barycentrics)."""
-    f = sample_id >> 1
-    back = sample_id & 1
-    w0, w1, w2 = _clamp_barycentrics(sb1, sb2)
-    a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
-    mode = face_mode[f]
-    px = w0 * positions32[a, 0] + w1 * positions32[b, 0] + w2 * positions32[c, 0]
-    py = w0 * positions32[a, 1] + w1 * positions32[b, 1] + w2 * positions32[c, 1]
-    pz = w0 * positions32[a, 2] + w1 * positions32[b, 2] + w2 * positions32[c, 2]
-    if mode == FLAT:
-        nx, ny, nz = _face_normal(positions, faces, f)
-        col = (face_colors[f, back, 0], face_colors[f, back, 1], face_colors[f, back, 2])
-    else:
-        nx, ny, nz = _normalize(w0 * normals[a, 0] + w1 * normals[b, 0] + w2 * normals[c, 0],
-                                w0 * normals[a, 1] + w1 * normals[b, 1] + w2 * normals[c, 1],
-                                w0 * normals[a, 2] + w1 * normals[b, 2] + w2 * normals[c, 2])
-        if mode == GOURAUD:
-            col = (w0 * vertex_colors[a, back, 0] + w1 * vertex_colors[b, back, 0]
-                   + w2 * vertex_colors[c, back, 0],
-                   w0 * vertex_colors[a, back, 1] + w1 * vertex_colors[b, back, 1]
-                   + w2 * vertex_colors[c, back, 1],
-                   w0 * vertex_colors[a, back, 2] + w1 * vertex_colors[b, back, 2]
-                   + w2 * vertex_colors[c, back, 2])
-        else:
-            if nx == _ZERO and ny == _ZERO and nz == _ZERO:
-                nx, ny, nz = _face_normal(positions, faces, f)    # the normals cancel
-            if back:
-                nx, ny, nz = -nx, -ny, -nz
-            view = _view_dir(eye, px, py, pz)
-            col = illuminate((nx, ny, nz), (px, py, pz), view, materials[face_material[f]],
-                             lights, ambient, shadow_maps, shadow_info)
-            back = 0                                 # already facing the viewer
-    return _finish(col, nx, ny, nz, back, px, py, pz, eye, fog)
-
-
-@kernel
-def _finish(col, nx, ny, nz, back, px, py, pz, eye, fog):
-    """Flip a back face's normal, keep the colour finite, apply fog; a flat 6-tuple."""
-    if back:
-        nx, ny, nz = -nx, -ny, -nz
-    # Sums of finite terms can pass float32's range: keep colours finite (never inf * 0).
-    col = (min(col[0], _MAX), min(col[1], _MAX), min(col[2], _MAX))
+def _shade_points(f, material_of, n, materials, lights, ambient, eye, shadow_maps, shadow_info,
+                  fog, finish):
+    """The formula at points 0..n-1 of a chunk, each run of points that share a material at
+    once (material -1: not lit, their colour is already there); with `finish`, every colour
+    kept finite and fogged."""
+    i0 = 0
+    while i0 < n:
+        m = material_of[i0]
+        i1 = i0 + 1
+        while i1 < n and material_of[i1] == m:
+            i1 += 1
+        if m >= 0:
+            _illuminate_points(f[i0:], i1 - i0, materials[m], lights, ambient, shadow_maps,
+                               shadow_info)
+        i0 = i1
+    if not finish:
+        return
+    # Keep colours finite (sums of finite terms can pass float32's range), then fog.
+    for k in range(n):
+        f[CR + k] = min(f[CR + k], _MAX)
+        f[CG + k] = min(f[CG + k], _MAX)
+        f[CB + k] = min(f[CB + k], _MAX)
     if FOG:
-        ex = np.float32(eye[0] - px)
-        ey = np.float32(eye[1] - py)
-        ez = np.float32(eye[2] - pz)
-        k = fog_factor(fog, np.float32(math.sqrt(ex * ex + ey * ey + ez * ez)))
-        col = (k * col[0] + (_ONE - k) * fog[FOG_COLOR],
-               k * col[1] + (_ONE - k) * fog[FOG_COLOR + 1],
-               k * col[2] + (_ONE - k) * fog[FOG_COLOR + 2])
-    return col[0], col[1], col[2], nx, ny, nz
+        fog_r, fog_g, fog_b = fog[FOG_COLOR], fog[FOG_COLOR + 1], fog[FOG_COLOR + 2]
+        for k in range(n):
+            ex = np.float32(eye[0] - f[PX + k])
+            ey = np.float32(eye[1] - f[PY + k])
+            ez = np.float32(eye[2] - f[PZ + k])
+            fk = fog_factor(fog, np.float32(math.sqrt(ex * ex + ey * ey + ez * ez)))
+            f[CR + k] = fk * f[CR + k] + (_ONE - fk) * fog_r
+            f[CG + k] = fk * f[CG + k] + (_ONE - fk) * fog_g
+            f[CB + k] = fk * f[CB + k] + (_ONE - fk) * fog_b
 
 
-@parallel_kernel
-def shade_samples(depth_q, sample_id, sample_b1, sample_b2, width, height, per_axis,
-                  positions, positions32, normals, faces, face_material, face_mode,
-                  vertex_colors, face_colors, materials, lights, ambient, eye, background,
-                  gain, shadow_maps, shadow_info, fog, frag_start, frag_q, frag_id, frag_b1,
-                  frag_b2, want_aovs, rgba, depth_out, normal_out, covered_out):
-    """Shade every sample; box-filter each per_axis x per_axis group into one output pixel
-    (background under what is not covered, alpha = covered share, times gain: a float64, so
-    that the product, not the gain, is clamped to float32's range). Transparent
-    fragments (frag_start: each sample's slice of the frag_* lists) are composited over the
-    opaque colour from the farthest to the nearest."""
-    width_samples = width * per_axis
-    n = np.float32(per_axis * per_axis)
-    has_layers = frag_start.shape[0] > 1
-    for gy in prange(height):
-        order = np.empty(MAX_LAYERS, dtype=np.int64)     # one per row: rows run in parallel
-        for gx in range(width):
-            r = _ZERO
-            g = _ZERO
-            b = _ZERO
-            alpha = _ZERO
-            covered = False
-            best_q = _ZERO
-            best_n = (_ZERO, _ZERO, _ZERO)
-            for sy in range(per_axis):
-                base = (gy * per_axis + sy) * width_samples + gx * per_axis
-                for sx in range(per_axis):
-                    s = base + sx
-                    sid = sample_id[s]
-                    if sid >= 0:
-                        sr, sg, sb, nx, ny, nz = shade_sample(
-                            sid, sample_b1[s], sample_b2[s], positions, positions32, normals,
-                            faces, face_material, face_mode, vertex_colors, face_colors,
-                            materials, lights, ambient, eye, shadow_maps, shadow_info, fog)
-                        sa = _ONE
-                        covered = True
-                        if depth_q[s] > best_q:
-                            best_q = depth_q[s]
-                            best_n = (nx, ny, nz)
-                    else:
-                        sr, sg, sb = background[0], background[1], background[2]
-                        sa = _ZERO
-                    if TRANSPARENCY and has_layers:
-                        lo = frag_start[s]
-                        hi = frag_start[s + 1]
-                        if hi > lo:
-                            covered = True
-                            count = min(hi - lo, MAX_LAYERS)
-                            # Sort this sample's fragments far to near (small 1/w first).
-                            for i in range(count):
-                                j = i
-                                while j > 0 and (
-                                        frag_q[lo + order[j - 1]] > frag_q[lo + i] or
-                                        (frag_q[lo + order[j - 1]] == frag_q[lo + i]
-                                         and frag_id[lo + order[j - 1]] < frag_id[lo + i])):
-                                    order[j] = order[j - 1]
-                                    j -= 1
-                                order[j] = i
-                            for i in range(count):
-                                k = lo + order[i]
-                                fr, fg, fb, _, _, _ = shade_sample(
-                                    frag_id[k], frag_b1[k], frag_b2[k], positions, positions32,
-                                    normals, faces, face_material, face_mode, vertex_colors,
-                                    face_colors, materials, lights, ambient, eye, shadow_maps,
-                                    shadow_info, fog)
-                                op = materials[face_material[frag_id[k] >> 1], M_OPACITY]
-                                sr = op * fr + (_ONE - op) * sr
-                                sg = op * fg + (_ONE - op) * sg
-                                sb = op * fb + (_ONE - op) * sb
-                                sa = op + (_ONE - op) * sa
-                    r += sr
-                    g += sg
-                    b += sb
-                    alpha += sa
-            rgba[gy, gx, 0] = min(r / n * gain, _MAX)
-            rgba[gy, gx, 1] = min(g / n * gain, _MAX)
-            rgba[gy, gx, 2] = min(b / n * gain, _MAX)
-            rgba[gy, gx, 3] = alpha / n
-            covered_out[gy, gx] = covered
-            if want_aovs and best_q > _ZERO:
-                depth_out[gy, gx] = _ONE / best_q
-                normal_out[gy, gx, 0] = best_n[0]
-                normal_out[gy, gx, 1] = best_n[1]
-                normal_out[gy, gx, 2] = best_n[2]
+@shading_entry
+def shade_points(f, material, n, materials, n_materials, lights, n_lights, ambient, eye,
+                 shadow_maps, n_texels, shadow_info, n_maps, fog, finish):
+    """pack.SHADE_ARGUMENTS: the tables as arrays again, then `_shade_points`."""
+    _shade_points(carray(f, (POINT_COLUMNS * CHUNK,), np.float32),
+                  carray(material, (CHUNK,), np.int32), n,
+                  carray(materials, (n_materials, M_COLUMNS), np.float32),
+                  carray(lights, (n_lights, L_COLUMNS), np.float32),
+                  carray(ambient, (3,), np.float32), carray(eye, (3,), np.float64),
+                  carray(shadow_maps, (n_texels,), np.float32),
+                  carray(shadow_info, (n_maps, S_COLUMNS), np.float64),
+                  carray(fog, (FOG_COLUMNS,), np.float32), finish != 0)
+
+
+@kernel
+def illuminate(n, p, v, material, lights, ambient, shadow_maps, shadow_info):
+    """The illumination formula at one point: unit normal n, position p, unit vector v to the
+    eye (tuples of float32); material is a row of the material table. Returns (r, g, b).
+    (The same chunk kernel as the image's, on a chunk of one point.)"""
+    f = np.zeros(POINT_COLUMNS * CHUNK, dtype=np.float32)
+    f[PX], f[PY], f[PZ] = p[0], p[1], p[2]
+    f[NX], f[NY], f[NZ] = n[0], n[1], n[2]
+    f[VX], f[VY], f[VZ] = v[0], v[1], v[2]
+    _illuminate_points(f, 1, material, lights, ambient, shadow_maps, shadow_info)
+    return f[CR], f[CG], f[CB]

@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from . import clip, raster, transform
+from . import raster, transform
 from .pack import (L_POSITION, L_SHADOW_COUNT, L_SHADOW_FIRST, L_SOURCE, L_TYPE,
                    LIGHT_DIRECTIONAL, LIGHT_SPOT, S_BIAS, S_CLIP_FROM_WORLD,
                    S_COLUMNS, S_FAR, S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC, S_RESOLUTION,
@@ -65,12 +65,9 @@ def _views(kind, row, light, centre, radius):
 
 def _render_map(positions_world, faces, clip_from_world, orthographic, near, far, res):
     """Distance along the view axis to the nearest surface, per texel (+inf for none)."""
-    positions_clip = transform.apply_homogeneous(clip_from_world, positions_world)
-    corners, bary, source = clip.clip_triangles(positions_clip, faces, res, res)
-    buf, _ = raster.rasterize(corners, bary, source, res, res, cull_backfaces=False,
-                              perspective_correct=False, depth_from_z=orthographic)
-    empty = buf.sample_id < 0
-    q = buf.depth_q.astype(np.float64)
+    q = raster.render_depth(positions_world, faces, clip_from_world, res,
+                            orthographic).astype(np.float64)
+    empty = q == 0.0
     if orthographic:
         depth = near + (1.0 - q + 1.0) * 0.5 * (far - near)   # key = 1 - z_ndc
     else:
@@ -78,11 +75,13 @@ def _render_map(positions_world, faces, clip_from_world, orthographic, near, far
     return np.where(empty, np.inf, depth).astype(np.float32)
 
 
-def build(scene, packed):
+def build(scene, packed, reuse=None):
     """Render the shadow maps of every light with shadows = true; mark the light rows.
 
     Returns (maps (texels,) float32, info (n_maps, S_COLUMNS) float64); packed.lights gets
-    L_SHADOW_FIRST / L_SHADOW_COUNT for each row.
+    L_SHADOW_FIRST / L_SHADOW_COUNT for each row. `reuse`, a dict kept by the caller for one
+    geometry (the same positions and faces), keeps every map rendered for it by its view and
+    size: a map whose light did not move is not rendered again.
     """
     if not len(packed.faces):
         return NO_MAPS
@@ -97,8 +96,13 @@ def build(scene, packed):
         row[L_SHADOW_FIRST] = len(infos)
         for clip_from_world, ortho, near, far, scale in _views(kind, row, light, centre,
                                                                radius):
-            depth = _render_map(packed.positions_world, packed.faces, clip_from_world, ortho,
-                                near, far, res)
+            key = (clip_from_world.tobytes(), ortho, near, far, res)
+            depth = None if reuse is None else reuse.get(key)
+            if depth is None:
+                depth = _render_map(packed.positions_world, packed.faces, clip_from_world,
+                                    ortho, near, far, res)
+                if reuse is not None:
+                    reuse[key] = depth
             info = np.zeros(S_COLUMNS)
             info[S_CLIP_FROM_WORLD:S_CLIP_FROM_WORLD + 16] = clip_from_world.ravel()
             info[S_RESOLUTION], info[S_OFFSET] = res, offset

@@ -26,8 +26,6 @@ from .effects import EFFECT_NAMES
 
 _HERE = Path(__file__).resolve().parent
 TEMPLATE = _HERE / "shade.py"
-# The kernels' sources: a change in any of them makes a new variant.
-_SOURCES = (TEMPLATE, _HERE / "pack.py", _HERE / "jit.py")
 _FLAGS = re.compile(r"# --- effect flags.*?\n(.*?)# --- end of effect flags ---", re.S)
 _loaded = {}
 
@@ -36,30 +34,80 @@ def _template():
     return TEMPLATE.read_text()
 
 
+def kernel_sources(path=None):
+    """The renderer's modules the kernels are built from: the template and, recursively,
+    every module of the package it imports (the variant's compiled code depends on them: a
+    change in any of them must make a new variant). Sorted paths."""
+    import ast
+    found, todo = set(), [Path(path or TEMPLATE)]
+    while todo:
+        module = todo.pop()
+        if module in found:
+            continue
+        found.add(module)
+        for node in ast.walk(ast.parse(module.read_text())):
+            if isinstance(node, ast.ImportFrom):
+                if node.level == 0 and (node.module or "").startswith("renderer."):
+                    names = [node.module.split(".", 1)[1]]
+                elif node.level == 1:
+                    names = [node.module] if node.module else [a.name for a in node.names]
+                else:
+                    continue
+            elif isinstance(node, ast.Import):
+                names = [a.name.split(".", 1)[1] for a in node.names
+                         if a.name.startswith("renderer.")]
+            else:
+                continue
+            for name in names:
+                candidate = _HERE / (name.replace(".", "/") + ".py")
+                if candidate.is_file():
+                    todo.append(candidate)
+    return sorted(found)
+
+
 @functools.lru_cache(maxsize=1)
 def _fingerprint():
     """The digest of the version and the kernels' sources (read once per process)."""
     h = hashlib.sha256(__version__.encode())
-    for path in _SOURCES:
+    for path in kernel_sources():
+        h.update(path.name.encode())
         h.update(path.read_bytes())
     return h.digest()
 
 
+def template_flags():
+    """The effects whose flags the template's flag block sets (those the formula's code
+    depends on; transparency, say, is compositing, made by resolve.py for every variant)."""
+    block = _FLAGS.search(_template())
+    if block is None:
+        raise RuntimeError(f"{TEMPLATE}: the effect-flag block is missing")
+    names = {line.split("=")[0].strip().lower() for line in block.group(1).splitlines()
+             if "=" in line}
+    return tuple(name for name in EFFECT_NAMES if name in names)
+
+
+def _known(effects):
+    """The effects of `effects` the variant is made for (refusing unknown names)."""
+    unknown = set(effects) - set(EFFECT_NAMES)
+    if unknown:
+        raise ValueError(f"unknown effects {sorted(unknown)}")
+    return sorted(set(effects) & set(template_flags()))
+
+
 def variant_name(effects):
-    """A short, stable name for the variant of this effect set: 'shade_<12 hex>'."""
+    """A short, stable name for the variant of this effect set: 'shade_<12 hex>' (effect sets
+    that differ only in effects the formula does not read share it)."""
     h = hashlib.sha256(_fingerprint())
-    h.update(",".join(sorted(effects)).encode())
+    h.update(",".join(_known(effects)).encode())
     return "shade_" + h.hexdigest()[:12]
 
 
 def variant_source(effects):
     """The template with its flag block set for `effects`."""
-    unknown = set(effects) - set(EFFECT_NAMES)
-    if unknown:
-        raise ValueError(f"unknown effects {sorted(unknown)}")
-    flags = "".join(f"{name.upper()} = {name in effects}\n" for name in EFFECT_NAMES)
+    effects = _known(effects)
+    flags = "".join(f"{name.upper()} = {name in effects}\n" for name in template_flags())
     source, count = _FLAGS.subn(
-        lambda m: f"# --- effect flags: {', '.join(sorted(effects)) or 'none'} ---\n{flags}"
+        lambda m: f"# --- effect flags: {', '.join(effects) or 'none'} ---\n{flags}"
                   "# --- end of effect flags ---", _template())
     if count != 1:
         raise RuntimeError(f"{TEMPLATE}: the effect-flag block is missing")

@@ -283,18 +283,21 @@ def assert_one_error_line(result, words):
 
 
 def forbid_rendering(monkeypatch):
-    """Make the rasterizer's triangle lists and frame buffers refuse to be made; returns the
-    list of what was attempted (empty when the input was refused before rendering)."""
-    from renderer import raster
+    """Make the rasterizer's first stages (projecting the vertices, setting up the triangle
+    lists) and the image's buffers refuse to be made; returns the list of what was attempted
+    (empty when the input was refused before rendering)."""
+    from renderer import pipeline, raster
     attempted = []
 
-    def refuse(name):
+    def refuse(module, name):
         def made(*args, **kwargs):
             attempted.append(name)
-            raise AssertionError(f"bad input reached raster.{name}: it should be refused first")
-        return made
-    for name in ("Triangles", "SampleBuffer"):
-        monkeypatch.setattr(getattr(raster, name), "__init__", refuse(name))
+            raise AssertionError(f"bad input reached {name}: it should be refused first")
+        monkeypatch.setattr(module, name, made)
+    for name in ("project", "prepare", "rasterize"):
+        refuse(raster, name)
+    for name in ("_output", "_scratch"):
+        refuse(pipeline, name)
     return attempted
 
 

@@ -12,6 +12,7 @@ import pytest
 
 from renderer import pipeline, variants
 from renderer.effects import scene_effects
+from renderer.errors import ResourceError
 from renderer.pack import pack_fog, pack_lights, pack_materials
 from renderer.scene import Fog, Light, Material
 from renderer.scene_file import parse_scene
@@ -505,17 +506,11 @@ def test_a_dark_light_is_not_packed():
                                      direction=(0.0, -1.0, 0.0))]).shape[0] == 1
 
 
-def test_transparent_lists_that_would_not_fit_are_refused_before_allocating():
-    from renderer import clip, raster, transform
-    from renderer.pack import pack_scene
+def test_transparent_lists_that_would_not_fit_are_refused_before_allocating(monkeypatch):
+    # Each band counts its fragments first and makes its lists only when they fit the budget.
     scene = panes(["red", "blue"])
-    packed = pack_scene(scene, pipeline.load_meshes(scene))
-    corners, bary, source = clip.clip_triangles(
-        transform.apply_homogeneous(packed.clip_from_world, packed.positions_world),
-        packed.faces, 24, 24)
-    glass = raster.Triangles(corners, bary, source, 24, 24)
-    buf = raster.SampleBuffer(24, 24)
-    with pytest.raises(MemoryError, match="transparent fragments"):
-        raster.rasterize_layers(glass, buf, max_bytes=1000)
-    layers = raster.rasterize_layers(glass, buf)
-    assert layers.start[-1] > 0 and layers.q.size == layers.start[-1]
+    counted = pipeline.render(scene, reuse=None).stats["transparent_fragments"]
+    assert counted > 0
+    monkeypatch.setattr(pipeline, "layer_capacity", lambda threads: 10)
+    with pytest.raises(ResourceError, match="transparent fragments"):
+        pipeline.render(scene, reuse=None)

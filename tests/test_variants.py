@@ -1,0 +1,60 @@
+"""The kernel variants' cache key: it covers every module the kernels are built from."""
+import shutil
+from pathlib import Path
+
+import pytest
+
+from renderer import variants
+
+PACKAGE = Path(variants.__file__).resolve().parent
+
+
+def test_the_key_covers_the_template_and_every_module_it_imports():
+    names = {p.name for p in variants.kernel_sources()}
+    # shade.py imports jit, pack and vmath; pack imports transform and scene.
+    assert {"shade.py", "jit.py", "pack.py", "vmath.py", "transform.py", "scene.py"} <= names
+    # Modules the kernels never import are not part of it.
+    assert not names & {"pipeline.py", "output.py", "scene_file.py", "resolve.py", "mesh.py"}
+
+
+@pytest.fixture
+def package_copy(tmp_path, monkeypatch):
+    """variants pointed at a copy of the package, its key computed afresh."""
+    copy = tmp_path / "renderer"
+    shutil.copytree(PACKAGE, copy, ignore=shutil.ignore_patterns("__pycache__"))
+    monkeypatch.setattr(variants, "_HERE", copy)
+    monkeypatch.setattr(variants, "TEMPLATE", copy / "shade.py")
+    variants._fingerprint.cache_clear()
+    yield copy
+    variants._fingerprint.cache_clear()
+
+
+def test_a_change_in_any_module_the_kernels_import_makes_a_new_variant(package_copy):
+    names = [p.name for p in variants.kernel_sources()]
+    assert len(names) >= 6
+    seen = {variants.variant_name(["diffuse"])}
+    for name in names:
+        path = package_copy / name
+        path.write_text(path.read_text() + "\n# changed\n")
+        variants._fingerprint.cache_clear()
+        key = variants.variant_name(["diffuse"])
+        assert key not in seen, f"a change in {name} kept the variant's name"
+        seen.add(key)
+
+
+def test_a_change_elsewhere_keeps_the_variant(package_copy):
+    before = variants.variant_name(["diffuse"])
+    path = package_copy / "output.py"
+    path.write_text(path.read_text() + "\n# changed\n")
+    variants._fingerprint.cache_clear()
+    assert variants.variant_name(["diffuse"]) == before
+
+
+def test_effects_the_formula_does_not_read_share_its_variant():
+    # Transparency is compositing (resolve.py, compiled once), not a term of the formula.
+    assert "transparency" not in variants.template_flags()
+    assert set(variants.template_flags()) == set(variants.EFFECT_NAMES) - {"transparency"}
+    assert (variants.variant_name(["diffuse", "transparency"])
+            == variants.variant_name(["diffuse"]) != variants.variant_name(["diffuse", "fog"]))
+    with pytest.raises(ValueError, match="unknown effects"):
+        variants.variant_name(["diffuse", "glitter"])
