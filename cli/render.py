@@ -27,6 +27,7 @@ class Progress:
         self.started = clock()
         self.shown = False
         self.compiling = 0               # kernels being compiled now (nested)
+        self.parts = None                # (bands written, bands, when) of a banded image
         self._width = 0                  # the longest line shown
         self._done = threading.Event()
         self._thread = None
@@ -35,9 +36,19 @@ class Progress:
     def __call__(self, stage):
         self.stage = stage
 
+    def bands(self, done, total):
+        """A banded image's count: `done` of `total` bands written (bands.stream's
+        on_band); the line then counts bands, with the time left at the pace so far."""
+        self.parts = (done, total, self.clock() - self.started)
+
     def line(self, elapsed):
         """The text of the display `elapsed` seconds in."""
         what = self.COMPILING if self.compiling else self.stage
+        if self.parts is not None and not self.compiling:
+            from renderer.bands import time_left
+            done, total, at = self.parts
+            left = time_left(done, total, at, elapsed - at)
+            what = f"band {done}/{total}" + ("" if left is None else f", {left:.0f} s left")
         return f"shadeline: {what:<10} {elapsed:6.1f} s"
 
     def __enter__(self):
@@ -81,6 +92,24 @@ class Progress:
         return False
 
 
+def region_option(value):
+    """--region's X0,Y0,X1,Y1 as four integers (None when not given)."""
+    from renderer.bands import parse_region
+    try:
+        return None if value is None else parse_region(value)
+    except ValueError as e:
+        raise click.BadParameter(str(e), param_hint="'--region'") from None
+
+
+def size_option(value):
+    """--max-memory's SIZE in bytes (None when not given)."""
+    from renderer.bands import parse_size
+    try:
+        return None if value is None else parse_size(value)
+    except ValueError as e:
+        raise click.BadParameter(str(e), param_hint="'--max-memory'") from None
+
+
 def default_output(scene_path):
     """The scene file's name with .png in place of .toml, in the current folder."""
     stem = os.path.basename(scene_path)
@@ -107,11 +136,16 @@ def default_output(scene_path):
 @click.option("--stats", is_flag=True, help="Print a JSON object of statistics when done.")
 @click.option("--threads", type=click.IntRange(min=1), help="Worker threads (default: all).")
 @click.option("-q", "--quiet", is_flag=True, help="Nothing on stderr but errors.")
+@click.option("--region", callback=lambda c, p, v: region_option(v), metavar="X0,Y0,X1,Y1",
+              help="Render only the pixels x0 <= x < x1, y0 <= y < y1 of the full image.")
+@click.option("--max-memory", callback=lambda c, p, v: size_option(v), metavar="SIZE",
+              help="The frame buffers' budget (512M, 2G; default half the available memory): "
+                   "a larger image is rendered in bands, streamed to the file.")
 def render(scene, output, bits, half, width, height, shading, samples, overrides, aovs, stats,
-           threads, quiet):
+           threads, quiet, region, max_memory):
     """Render one SCENE file to an image."""
     import renderer
-    from renderer import jit, pipeline
+    from renderer import bands, jit, pipeline
     from renderer.scene import effective_settings
     from renderer.scene_file import override_shading
 
@@ -124,31 +158,28 @@ def render(scene, output, bits, half, width, height, shading, samples, overrides
         loaded = override_shading(loaded, shading)
     output = output or default_output(scene)
     aovs = tuple(dict.fromkeys(aovs))
-    pipeline.preflight(loaded, aovs, output, bits=int(bits), half=half)
+    plan = pipeline.preflight(loaded, aovs, output, bits=int(bits), half=half, region=region,
+                              max_memory=max_memory)
     if threads:
         jit.set_threads(threads)
     parse_seconds = time.perf_counter() - started
 
-    # Render, then write atomically with the settings in the header.
+    # Render (in one piece, or in bands streamed to the file), written atomically with the
+    # settings in the header.
     with Progress(enabled=not quiet) as progress:
-        result = pipeline.render(loaded, aovs=aovs, progress=progress)
-        progress("write")
-        t = time.perf_counter()
         metadata = {
             "Software": f"shadeline {renderer.__version__}",
             "shadeline:scene": os.path.abspath(scene),
             "shadeline:settings": json.dumps(effective_settings(loaded), sort_keys=True),
-            "shadeline:render_seconds": round(time.perf_counter() - started, 6),
         }
-        renderer.write_image(output, result.rgba, bits=int(bits), half=half,
-                             aovs=result.aovs, metadata=metadata)
-        write_seconds = time.perf_counter() - t
+        result_stats, _ = bands.render_to_file(loaded, output, plan, aovs=aovs, bits=int(bits),
+                                               half=half, metadata=metadata, progress=progress,
+                                               on_band=progress.bands, started=started)
 
     if stats:
-        s = dict(result.stats)
+        s = dict(result_stats)
         seconds = dict(s["seconds"])
         seconds["load"] = seconds.get("load", 0.0) + parse_seconds
-        seconds["write"] = write_seconds
         seconds["total"] = time.perf_counter() - started
         s["seconds"] = {k: round(v, 6) for k, v in seconds.items()}
         s["threads"] = jit.get_threads()

@@ -1,12 +1,13 @@
 """`shadeline validate SCENE...`: check scene files against the contract without rendering.
 
 Every check `render` makes before rendering is made here too (`pipeline.preflight`: the
-frame fits in memory, and with -o the image can be written), with the same options."""
+region lies in the image, the frame fits in memory in one piece or in bands, and with -o the
+image can be written, in parts when it is banded), with the same options."""
 import click
 
 from renderer.errors import ShadelineError
 
-from .render import AOVS
+from .render import AOVS, region_option, size_option
 
 
 @click.command()
@@ -23,7 +24,13 @@ from .render import AOVS
 @click.option("--bits", type=click.Choice(["8", "16"]), default="8", show_default=True,
               help="With -o: the integer depth to check the format for.")
 @click.option("--half", is_flag=True, help="With -o: check the format takes half floats.")
-def validate(scenes, overrides, width, height, samples, aovs, output, bits, half):
+@click.option("--region", callback=lambda c, p, v: region_option(v), metavar="X0,Y0,X1,Y1",
+              help="Check this part of the image (as render --region would).")
+@click.option("--max-memory", callback=lambda c, p, v: size_option(v), metavar="SIZE",
+              help="Check within this budget for the frame buffers (as render would: in "
+                   "bands, and with -o in a format that takes them).")
+def validate(scenes, overrides, width, height, samples, aovs, output, bits, half, region,
+             max_memory):
     """Check SCENES (and the meshes they name) as render would before rendering; exit 0
     when all are valid, else 2."""
     from renderer.pipeline import check_meshes, preflight
@@ -41,7 +48,8 @@ def validate(scenes, overrides, width, height, samples, aovs, output, bits, half
             scene = load_scene(path, overrides)
             # What render checks before rendering, then the meshes (part of the scene).
             for check in (lambda: preflight(scene, tuple(dict.fromkeys(aovs)), output,
-                                            bits=int(bits), half=half),
+                                            bits=int(bits), half=half, region=region,
+                                            max_memory=max_memory),
                           lambda: check_meshes(scene)):
                 try:
                     check()

@@ -87,6 +87,17 @@ def check_output_path(path, bits=8, half=False):
         raise OutputError(path, f"folder is not writable: {folder}")
 
 
+#: the hidden temporaries beside a target: `.NAME.tmp-HEX.EXT` (`_temp_name`)
+TEMP_PATTERN = r"\.{name}\.tmp-[0-9a-f]+{ext}"
+
+#: OpenImageIO writers that take an image in parts, rows in order, without holding it:
+#: writing an 8192 x 8192 image in parts of 256 rows grew each of these writers' memory by
+#: at most ~80 MB (a 256-1024 MB image). dpx and gif allocate the whole image when opened,
+#: jpeg2000, jpegxl and webp keep it until closed, iff takes tiles only; none of those is here.
+STREAMING_FORMATS = ("openexr", "tiff", "png", "jpeg", "hdr", "bmp", "fits", "pnm", "rla",
+                     "sgi", "targa")
+
+
 def _temp_name(path):
     """A hidden name beside path that keeps its extension last, so OpenImageIO picks the format."""
     folder, name = os.path.split(path)
@@ -94,36 +105,112 @@ def _temp_name(path):
     return os.path.join(folder, f".{name}.tmp-{secrets.token_hex(6)}{ext}")
 
 
-def _write_one(final, temp, pixels, channels, formats, metadata, attributes=()):
-    """Write pixels (H, W, C) to temp with the given channel names and per-channel formats."""
+def temp_files(path):
+    """The temporaries an interrupted write of `path` left beside it (`_temp_name`'s
+    scheme): what `--resume` or a user may remove."""
+    import re
+    folder, name = os.path.split(os.fspath(path))
+    pattern = re.compile(TEMP_PATTERN.format(name=re.escape(name),
+                                             ext=re.escape(os.path.splitext(name)[1])))
+    try:
+        entries = os.listdir(folder or ".")
+    except OSError:
+        return []
+    return sorted(os.path.join(folder, e) for e in entries if pattern.fullmatch(e))
+
+
+def check_streamable(path, why=""):
+    """Raise OutputError unless path's format can be written in parts (STREAMING_FORMATS);
+    `why` says why the image must be (run before rendering)."""
+    path = os.fspath(path)
+    fmt = _format_name(path)
+    if fmt not in STREAMING_FORMATS:
+        ext = os.path.splitext(path)[1]
+        names = ", ".join(sorted({e for e in _writable_extensions()
+                                  if _format_of_extension(e) in STREAMING_FORMATS}))
+        raise OutputError(path, f"format '{ext}' cannot be written in parts, and this image "
+                                f"must be{': ' + why if why else ''}; formats that can: {names}")
+
+
+def _format_of_extension(ext):
+    import OpenImageIO as oiio
+    out = oiio.ImageOutput.create("x." + ext)
+    oiio.geterror()
+    return None if out is None else out.format_name()
+
+
+def _spec(pixels_shape, channels, formats, metadata, attributes, exr, window):
+    """The ImageSpec of a file of (h, w, c) pixels: channels, their formats, alpha, depth,
+    writer settings, metadata; an EXR's data window at `window`'s (x, y) inside a display
+    window of its full width and height."""
     import OpenImageIO as oiio
 
-    h, w, c = pixels.shape
-    out = oiio.ImageOutput.create(temp)
-    if out is None:
-        raise OutputError(final, oiio.geterror() or "no writer for this format")
-    # Describe the image: channels, their formats, alpha, metadata.
+    h, w, c = pixels_shape
     spec = oiio.ImageSpec(w, h, c, formats[0])
     spec.channelnames = tuple(channels)
     if len(set(formats)) > 1:
         spec.channelformats = tuple(oiio.TypeDesc(f) for f in formats)
     spec.alpha_channel = channels.index("A") if "A" in channels else -1
     spec.z_channel = channels.index("Z") if "Z" in channels else -1
+    if exr and window is not None:
+        x, y, full_width, full_height = window
+        spec.x, spec.y = x, y
+        spec.full_x, spec.full_y = 0, 0
+        spec.full_width, spec.full_height = full_width, full_height
     for key, value in attributes:
         spec.attribute(key, value)
-    exr = out.format_name() == "openexr"
     for key, value in (metadata or {}).items():
         # Only EXR keeps typed values; elsewhere strings are what survive (PNG text chunks).
         spec.attribute(key, value if exr or isinstance(value, str) else str(value))
-    # Write and close, turning any OpenImageIO failure into an OutputError about `final`.
-    if not out.open(temp, spec):
-        raise OutputError(final, _about(final, temp, out.geterror() or oiio.geterror()))
-    ok = out.write_image(np.ascontiguousarray(pixels))
-    message = out.geterror()
-    ok = out.close() and ok
-    if not ok:
-        raise OutputError(final, _about(final, temp, message or out.geterror()
-                                        or oiio.geterror() or "write failed"))
+    return spec
+
+
+class _File:
+    """One file being written to its temporary: opened with its spec, its rows written in
+    order (write_scanlines), closed."""
+
+    def __init__(self, final, temp, shape, channels, formats, metadata, attributes=(),
+                 window=None):
+        import OpenImageIO as oiio
+
+        self.final, self.temp = final, temp
+        self.out = oiio.ImageOutput.create(temp)
+        if self.out is None:
+            raise OutputError(final, oiio.geterror() or "no writer for this format")
+        exr = self.out.format_name() == "openexr"
+        spec = _spec(shape, channels, formats, metadata, attributes, exr, window)
+        self.y = spec.y                  # the next row (OpenImageIO counts from the data window)
+        self.end = spec.y + spec.height
+        if not self.out.open(temp, spec):
+            self.out = None
+            raise OutputError(final, _about(final, temp, oiio.geterror()))
+
+    def write(self, pixels):
+        """The next rows (h, w, c) of the file."""
+        import OpenImageIO as oiio
+
+        pixels = np.ascontiguousarray(pixels)
+        if not self.out.write_scanlines(self.y, self.y + len(pixels), 0, pixels):
+            raise OutputError(self.final, _about(self.final, self.temp, self.out.geterror()
+                                                 or oiio.geterror() or "write failed"))
+        self.y += len(pixels)
+
+    def close(self):
+        import OpenImageIO as oiio
+
+        out, self.out = self.out, None
+        if out is not None and not out.close():
+            raise OutputError(self.final, _about(self.final, self.temp, out.geterror()
+                                                 or oiio.geterror() or "write failed"))
+
+
+def _write_one(final, temp, pixels, channels, formats, metadata, attributes=(), window=None):
+    """Write pixels (H, W, C) to temp with the given channel names and per-channel formats."""
+    f = _File(final, temp, pixels.shape, channels, formats, metadata, attributes, window)
+    try:
+        f.write(pixels)
+    finally:
+        f.close()
 
 
 def _about(final, temp, message):
@@ -143,76 +230,209 @@ def _check_array(name, array, hw, channels):
     return a
 
 
-def write_image(path, rgba, *, bits=8, half=False, aovs=None, metadata=None):
-    """Write rgba (H, W, 4 linear float) and any AOVs atomically; return the files written."""
+def _plan(path, fmt, aov_names, bits, half):
+    """The files an image goes to: (final path, channel names, per-channel formats, extra
+    attributes, pixels(rgba, aovs) -> that file's pixels of those rows)."""
     import OpenImageIO as oiio
 
+    plan = []
+    names_in_order = [n for n in AOV_CHANNELS if n in aov_names]
+    if fmt == "openexr":
+        colour = oiio.HALF if half else oiio.FLOAT
+        names = ["R", "G", "B", "A"] + [c for n in names_in_order for c in AOV_CHANNELS[n]]
+        formats = [colour] * 4 + [oiio.FLOAT] * (len(names) - 4)
+
+        def pixels(rgba, aovs):
+            if not names_in_order:
+                return rgba
+            return np.concatenate([rgba] + [aovs[n] for n in names_in_order], axis=2)
+        plan.append((path, names, formats, [("compression", "zip")], pixels))
+        return plan
+    if fmt == "hdr":
+        plan.append((path, ["R", "G", "B"], [oiio.FLOAT] * 3, [],
+                     lambda rgba, aovs: rgba[..., :3]))
+    else:
+        # Encode colour to sRGB, keep alpha linear, quantize with rounding to nearest
+        # (compiled: renderer/srgb.py; the same integers as srgb_encode in numpy).
+        from . import srgb
+        kind = oiio.UINT16 if bits == 16 else oiio.UINT8
+        has_alpha = bool(oiio.ImageOutput.create(path).supports("alpha"))
+        names = ["R", "G", "B", "A"] if has_alpha else ["R", "G", "B"]
+        # Store the values as they are; stop OpenImageIO dividing colour by alpha.
+        keep = [("oiio:UnassociatedAlpha", 1)] if has_alpha and fmt in STRAIGHT_ALPHA_FORMATS else []
+        plan.append((path, names, [kind] * len(names), keep + list(WRITE_SETTINGS.get(fmt, ())),
+                     lambda rgba, aovs: srgb.quantize(rgba, bits, len(names))))
+    # Each AOV goes beside the image as its own float EXR: out.png -> out.depth.exr.
+    stem = os.path.splitext(path)[0]
+    for name in names_in_order:
+        chans = list(AOV_CHANNELS[name])
+        plan.append((f"{stem}.{name}.exr", chans, [oiio.FLOAT] * len(chans),
+                     [("compression", "zip")], lambda rgba, aovs, name=name: aovs[name]))
+    return plan
+
+
+def _refuse_folders(plan):
+    """Refuse a final name a folder holds (an AOV's too) before writing: renaming onto it
+    would fail only after the files renamed before it had replaced theirs."""
+    for final, *_ in plan:
+        if os.path.isdir(final):
+            raise OutputError(final, "is a directory")
+
+
+def _os_error(exc, plan, temps, path):
+    """An OSError about a temporary or a final name as an OutputError about the final one."""
+    final = next((f for (f, *_), t in zip(plan, temps) if exc.filename in (t, f)), path)
+    return OutputError(final, exc.strerror or str(exc).replace(exc.filename or "", final))
+
+
+def _remove(temps):
+    for temp in temps:
+        try:
+            os.remove(temp)
+        except OSError:          # never created (or already gone): nothing to remove
+            pass
+
+
+def _window(window, hw):
+    """(x, y, full width, full height) of a part of an image, checked against its size."""
+    if window is None:
+        return None
+    x, y, full_width, full_height = (int(v) for v in window)
+    h, w = hw
+    if not (0 <= x and x + w <= full_width and 0 <= y and y + h <= full_height):
+        raise ValueError(f"a {w}x{h} part at ({x}, {y}) is not inside {full_width}x{full_height}")
+    return x, y, full_width, full_height
+
+
+def write_image(path, rgba, *, bits=8, half=False, aovs=None, metadata=None, window=None):
+    """Write rgba (H, W, 4 linear float) and any AOVs atomically; return the files written.
+    `window=(x, y, full_width, full_height)`: the pixels are that part of a larger image,
+    which an EXR keeps as its data window inside its display window (other formats hold the
+    part alone)."""
     path = os.fspath(path)
     check_output_path(path, bits, half)
     fmt = _format_name(path)
     # Validate the inputs: a bad array is a bug upstream, so ValueError, not OutputError.
     rgba = _check_array("rgba", rgba, None, 4)
     hw = rgba.shape[:2]
+    window = _window(window, hw)
     aovs = dict(aovs or {})
     for name in aovs:
         if name not in AOV_CHANNELS:
             raise ValueError(f"unknown AOV {name!r}; expected one of {sorted(AOV_CHANNELS)}")
         aovs[name] = _check_array(f"AOV {name!r}", aovs[name], hw, len(AOV_CHANNELS[name]))
-
-    # Plan the files: (final path, pixels, channel names, per-channel formats, extra attributes).
-    plan = []
-    aov_planes = [(AOV_CHANNELS[n], aovs[n]) for n in AOV_CHANNELS if n in aovs]
-    if fmt == "openexr":
-        colour = oiio.HALF if half else oiio.FLOAT
-        names = ["R", "G", "B", "A"] + [c for chans, _ in aov_planes for c in chans]
-        pixels = np.concatenate([rgba] + [p for _, p in aov_planes], axis=2)
-        formats = [colour] * 4 + [oiio.FLOAT] * (len(names) - 4)
-        plan.append((path, pixels, names, formats, [("compression", "zip")]))
-    else:
-        if fmt == "hdr":
-            plan.append((path, rgba[..., :3], ["R", "G", "B"], [oiio.FLOAT] * 3, []))
-        else:
-            # Encode colour to sRGB, keep alpha linear, quantize with rounding to nearest
-            # (compiled: renderer/srgb.py; the same integers as srgb_encode in numpy).
-            from .srgb import quantize
-            kind = oiio.UINT16 if bits == 16 else oiio.UINT8
-            has_alpha = bool(oiio.ImageOutput.create(path).supports("alpha"))
-            names = ["R", "G", "B", "A"] if has_alpha else ["R", "G", "B"]
-            # Store the values as they are; stop OpenImageIO dividing colour by alpha.
-            keep = [("oiio:UnassociatedAlpha", 1)] if has_alpha and fmt in STRAIGHT_ALPHA_FORMATS else []
-            plan.append((path, quantize(rgba, bits, len(names)), names, [kind] * len(names),
-                         keep + list(WRITE_SETTINGS.get(fmt, ()))))
-        # Each AOV goes beside the image as its own float EXR: out.png -> out.depth.exr.
-        stem = os.path.splitext(path)[0]
-        for name in (n for n in AOV_CHANNELS if n in aovs):
-            chans = list(AOV_CHANNELS[name])
-            plan.append((f"{stem}.{name}.exr", aovs[name], chans, [oiio.FLOAT] * len(chans),
-                         [("compression", "zip")]))
-
-    # Refuse a final name a folder holds (an AOV's too) before writing: renaming onto it
-    # would fail only after the files renamed before it had replaced theirs.
-    for final, *_ in plan:
-        if os.path.isdir(final):
-            raise OutputError(final, "is a directory")
+    plan = _plan(path, fmt, set(aovs), bits, half)
+    _refuse_folders(plan)
 
     # Write every file to its temporary; on any failure remove them all and leave finals alone.
     temps = []
     try:
-        for final, pixels, names, formats, attributes in plan:
+        for final, names, formats, attributes, pixels in plan:
             temp = _temp_name(final)
             temps.append(temp)
-            _write_one(final, temp, pixels, names, formats, metadata, attributes)
+            _write_one(final, temp, pixels(rgba, aovs), names, formats, metadata, attributes,
+                       window)
         # Only now rename, each temporary over its final name.
         for (final, *_), temp in zip(plan, temps):
             os.replace(temp, final)
     except BaseException as exc:
-        for temp in temps:
-            try:
-                os.remove(temp)
-            except OSError:          # never created (or already gone): nothing to remove
-                pass
+        _remove(temps)
         if isinstance(exc, OSError):
-            final = next((f for (f, *_), t in zip(plan, temps) if exc.filename in (t, f)), path)
-            raise OutputError(final, exc.strerror or str(exc).replace(exc.filename or "", final)) from exc
+            raise _os_error(exc, plan, temps, path) from exc
         raise
     return [final for final, *_ in plan]
+
+
+class ImageStream:
+    """An image written in parts: `write(rgba, aovs)` takes its next rows, in order, into
+    every file it goes to (the AOVs in an EXR's own channels, else in files beside it, as
+    `write_image`), each a temporary beside its final name; `finish()` renames them all
+    into place once every row is written, and `abort()` (or leaving a `with` block by an
+    exception) removes them. The files are those `write_image` writes of the whole image.
+
+    `size=(width, height)` is the image's (the part's, with `window`); the metadata goes in
+    each header, written when the stream opens."""
+
+    def __init__(self, path, size, *, bits=8, half=False, aovs=(), metadata=None,
+                 window=None):
+        path = os.fspath(path)
+        check_output_path(path, bits, half)
+        fmt = _format_name(path)
+        width, height = (int(v) for v in size)
+        unknown = set(aovs) - set(AOV_CHANNELS)
+        if unknown:
+            raise ValueError(f"unknown AOV {sorted(unknown)}; expected one of "
+                             f"{sorted(AOV_CHANNELS)}")
+        self.path, self.width, self.height = path, width, height
+        self.window = _window(window, (height, width))
+        self.aovs = tuple(n for n in AOV_CHANNELS if n in aovs)
+        self.plan = _plan(path, fmt, set(self.aovs), bits, half)
+        _refuse_folders(self.plan)
+        self.rows = 0
+        self.files, self.temps = [], []
+        try:
+            for final, names, formats, attributes, _ in self.plan:
+                temp = _temp_name(final)
+                self.temps.append(temp)
+                self.files.append(_File(final, temp, (height, width, len(names)), names,
+                                        formats, metadata, attributes, self.window))
+        except BaseException as exc:
+            self.abort()
+            if isinstance(exc, OSError):
+                raise _os_error(exc, self.plan, self.temps, path) from exc
+            raise
+
+    def write(self, rgba, aovs=None):
+        """The image's next rows: rgba (h, W, 4) and each AOV (h, W, C)."""
+        try:
+            rgba = _check_array("rgba", rgba, None, 4)
+            hw = rgba.shape[:2]
+            if hw[1] != self.width or self.rows + hw[0] > self.height:
+                raise ValueError(f"rows {self.rows}..{self.rows + hw[0]} of width {hw[1]} "
+                                 f"are not rows of a {self.width}x{self.height} image")
+            aovs = {n: _check_array(f"AOV {n!r}", (aovs or {})[n], hw, len(AOV_CHANNELS[n]))
+                    for n in self.aovs}
+            for f, (*_, pixels) in zip(self.files, self.plan):
+                f.write(pixels(rgba, aovs))
+            self.rows += hw[0]
+        except BaseException as exc:
+            self.abort()
+            if isinstance(exc, OSError):
+                raise _os_error(exc, self.plan, self.temps, self.path) from exc
+            raise
+
+    def finish(self):
+        """Close every file and rename each over its final name; return the files written."""
+        try:
+            if self.rows != self.height:
+                raise ValueError(f"{self.rows} of the image's {self.height} rows written")
+            for f in self.files:
+                f.close()
+            for (final, *_), temp in zip(self.plan, self.temps):
+                os.replace(temp, final)
+        except BaseException as exc:
+            self.abort()
+            if isinstance(exc, OSError):
+                raise _os_error(exc, self.plan, self.temps, self.path) from exc
+            raise
+        self.temps = []
+        return [final for final, *_ in self.plan]
+
+    def abort(self):
+        """Stop: close the files and remove every temporary; the final names are untouched."""
+        for f in self.files:
+            try:
+                f.close()
+            except OutputError:
+                pass
+        self.files = []
+        _remove(self.temps)
+        self.temps = []
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, kind, exc, tb):
+        if kind is not None:
+            self.abort()
+        return False

@@ -88,11 +88,11 @@ Surfaces = namedtuple("Surfaces", "positions positions32 normals faces face_mate
 #: what the illumination formula reads: the material and light tables, Ia (3,), the eye (3,)
 #: float64, the shadow maps (texels,) float32 with their table (n, S_COLUMNS) float64, fog
 Lighting = namedtuple("Lighting", "materials lights ambient eye shadow_maps shadow_info fog")
-#: the image being made, rows first_row.. of the whole (all of it, or a part): rgba (h, W, 4),
-#: depth (h, W), normal (h, W, 3) float32 (1x1 without AOVs), fragments (H W,) int32 of the
-#: whole (counted during the raster pass when samples = 1, else 1 element), per band of rows
-#: how many of its pixels a surface covers
-Image = namedtuple("Image", "rgba depth normal fragments covered first_row")
+#: the image being made, rows first_row.. and columns first_column.. of the whole (all of it,
+#: or a part): rgba (h, w, 4), depth (h, w), normal (h, w, 3) float32 (1x1 without AOVs),
+#: fragments (H W,) int32 of the whole (counted during the raster pass when samples = 1, else
+#: 1 element), per band of rows how many of its pixels a surface covers
+Image = namedtuple("Image", "rgba depth normal fragments covered first_row first_column")
 #: each thread's working memory (first axis: the thread): the band's sample buffer (q, id,
 #: b1, b2), its transparent layers' starts and fill counts, the colour, alpha and normal of
 #: the samples of one row of pixels, and the order of one sample's fragments

@@ -42,29 +42,48 @@ def _threads():
     return os.cpu_count() or 1
 
 
-def scratch_bytes(width, per_axis, transparent, want_aovs, threads):
+def scratch_bytes(width, per_axis, transparent, want_aovs, threads, columns=None):
     """Each thread's working memory: a band's sample buffer (and its layer index), the
-    samples of a row of pixels, a chunk of shading points."""
+    samples of a row of pixels (of the `columns` made, default all), a chunk of shading
+    points."""
     from .pack import BAND_PIXEL_ROWS, LAYER_INDEX_BYTES, SAMPLE_BYTES
     band = BAND_PIXEL_ROWS * per_axis * width * per_axis
-    row = width * per_axis * per_axis
+    row = (width if columns is None else columns) * per_axis * per_axis
     per_thread = band * (SAMPLE_BYTES + (LAYER_INDEX_BYTES if transparent else 0))
     per_thread += row * (16 + (12 if want_aovs else 0)) + 64 * 1024
     return threads * per_thread
 
 
-def estimate_bytes(scene, aovs=()):
-    """Memory the frame buffers need (the mesh is extra, and loaded only after this check)."""
-    s = samples_per_axis(scene)
-    r = scene.render
-    pixels = r.width * r.height
+def pixel_bytes(aovs=()):
+    """Bytes per pixel of what a render hands out and holds while it makes it: rgba, the
+    depth and normal AOVs, the fragment count and its float copy."""
     want_aovs = "depth" in aovs or "normal" in aovs
     per_pixel = 16 + 1                                   # rgba, covered
     per_pixel += 16 if want_aovs else 0                  # depth, normal
     per_pixel += 8 if "fragments" in aovs else 0         # the count and its float copy
+    return per_pixel
+
+
+def fixed_bytes(scene, aovs=(), columns=None):
+    """Memory a render needs whatever part of the image it makes: the shadow maps and each
+    thread's working memory (`columns`: how many columns of pixels it shades)."""
+    want_aovs = "depth" in aovs or "normal" in aovs
     transparent = any(m.opacity < 1 for m in scene.materials.values())
-    return (pixels * per_pixel + map_bytes(scene)
-            + scratch_bytes(r.width, s, transparent, want_aovs, _threads()))
+    return map_bytes(scene) + scratch_bytes(scene.render.width, samples_per_axis(scene),
+                                            transparent, want_aovs, _threads(), columns)
+
+
+def estimate_bytes(scene, aovs=(), rows=None, columns=None):
+    """Memory the frame buffers need to make the image's rows y0 <= y < y1 (`rows`, default
+    all) and columns x0 <= x < x1 (`columns`, default all) in one piece (the mesh is extra,
+    and loaded only after this check)."""
+    r = scene.render
+    h = r.height if rows is None else rows[1] - rows[0]
+    w = r.width if columns is None else columns[1] - columns[0]
+    need = h * w * pixel_bytes(aovs) + fixed_bytes(scene, aovs, w)
+    if "fragments" in aovs and w < r.width:
+        need += h * r.width * 4                          # counted over whole rows
+    return need
 
 
 def map_bytes(scene):
@@ -94,32 +113,46 @@ def available_bytes():
     return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
 
 
-def check_resources(scene, aovs=()):
-    """Refuse, before allocating anything, a frame whose buffers would not fit."""
+def check_extent(scene):
+    """Refuse a frame whose samples the raster grid cannot address."""
     s = samples_per_axis(scene)
     r = scene.render
     if max(r.width, r.height) * s > MAX_SAMPLE_EXTENT:
         raise ResourceError(
             f"{scene.path}: render.width/height: {r.width}x{r.height} with {r.samples} samples "
             f"is {r.width * s}x{r.height * s} samples; at most {MAX_SAMPLE_EXTENT} per side")
-    need, have = estimate_bytes(scene, aovs), available_bytes()
+
+
+def check_resources(scene, aovs=(), rows=None, columns=None):
+    """Refuse, before allocating anything, a frame (or the part of it `rows` and `columns`
+    name) whose buffers would not fit in one piece."""
+    check_extent(scene)
+    r = scene.render
+    need, have = estimate_bytes(scene, aovs, rows, columns), available_bytes()
     if need > 0.8 * have:
         raise ResourceError(
             f"{scene.path}: render.width/height: {r.width}x{r.height} with {r.samples} samples "
             f"needs {need / 2**30:.1f} GiB of frame buffers; {have / 2**30:.1f} GiB available")
 
 
-def preflight(scene, aovs=(), output=None, bits=8, half=False):
-    """Every check made before a render: the frame's buffers fit (`check_resources`) and,
-    when `output` is given, the image can be written there at that depth. `shadeline render`
-    and `shadeline validate` both call this, so validate passes nothing render refuses."""
+def preflight(scene, aovs=(), output=None, bits=8, half=False, region=None, max_memory=None):
+    """Every check made before a render, and how it will be made: the region lies in the
+    image, the frame's buffers fit in `max_memory` (bytes; default half the available
+    memory) in one piece or in bands (`bands.plan`), and, when `output` is given, the image
+    can be written there at that depth (in parts, when it is banded). Returns the
+    bands.BandPlan. `shadeline render` and `shadeline validate` both call this, so validate
+    passes nothing render refuses."""
+    from . import bands
     unknown = set(aovs) - set(AOV_NAMES)
     if unknown:
         raise ValueError(f"unknown AOV {sorted(unknown)}; known: {AOV_NAMES}")
-    check_resources(scene, aovs)
+    plan = bands.plan(scene, aovs, region=region, max_memory=max_memory)
     if output is not None:
-        from .output import check_output_path
+        from .output import check_output_path, check_streamable
         check_output_path(output, bits=bits, half=half)
+        if plan.banded:
+            check_streamable(output, plan.why_banded())
+    return plan
 
 
 def exposure_gain(exposure):
@@ -227,32 +260,39 @@ class _Geometry:
     shadow_maps: dict                # shadows.build's `reuse`
 
 
-def _geometry(scene, meshes, reuse):
-    """The scene's world-space geometry, packed; reused while every object is the same."""
+def _geometry(scene, meshes, reuse, meshes_key=None):
+    """The scene's world-space geometry, packed; reused while every object is the same (with
+    `meshes` given, only under `meshes_key`, the key its caller gives them)."""
     from .pack import pack_geometry
 
     def build(meshes):
         return _Geometry(pack_geometry(scene, meshes), object_bounds(scene, meshes), {})
-    if reuse is None or meshes is not None:
+    if reuse is None or (meshes is not None and meshes_key is None):
         return build(load_meshes(scene, reuse) if meshes is None else meshes)
-    key = (tuple((mesh_key(o), o.translate, o.rotate_degrees, o.scale, o.material,
-                  scene.shading_of(o)) for o in scene.objects), tuple(scene.materials))
+    if meshes is None:
+        keys = [mesh_key(o) for o in scene.objects]
+    else:
+        keys = [("given", meshes_key, i) for i in range(len(scene.objects))]
+    key = (tuple((k, o.translate, o.rotate_degrees, o.scale, o.material,
+                  scene.shading_of(o)) for k, o in zip(keys, scene.objects)),
+           tuple(scene.materials))
 
     def build_reused():
         reuse.builds["geometry"] += 1
-        return build(load_meshes(scene, reuse))
+        return build(load_meshes(scene, reuse) if meshes is None else meshes)
     return reuse.geometries.get(key, build_reused)
 
 
-def _scratch(reuse, threads, width, per_axis, transparent, want_aovs):
-    """Each thread's working memory (pack.Scratch), kept for the next render of that size."""
+def _scratch(reuse, threads, width, per_axis, transparent, want_aovs, columns):
+    """Each thread's working memory (pack.Scratch) for shading `columns` of the `width`
+    pixels of a row, kept for the next render of that size."""
     from .pack import Scratch
     from .raster import BAND_PIXEL_ROWS
     from .resolve import MAX_LAYERS
 
     def build():
         band = BAND_PIXEL_ROWS * per_axis * width * per_axis
-        row = width * per_axis * per_axis
+        row = columns * per_axis * per_axis
         layers = band if transparent else 0
         return Scratch(
             q=np.zeros((threads, band), np.float32), id=np.zeros((threads, band), np.int32),
@@ -265,31 +305,38 @@ def _scratch(reuse, threads, width, per_axis, transparent, want_aovs):
             order=np.zeros((threads, MAX_LAYERS), np.int64))
     if reuse is None:
         return build()
-    return reuse.scratch.get((threads, width, per_axis, transparent, want_aovs), build)
+    return reuse.scratch.get((threads, width, per_axis, transparent, want_aovs, columns),
+                             build)
 
 
 # --------------------------------------------------------------------------------------------
 # A frame
 
 def render(scene, *, aovs=(), meshes=None, progress=None, effects=None, drop=True,
-           reuse=REUSE, rows=None):
-    """Render `scene`. `meshes` may pass already loaded object meshes; `progress(stage)` is
-    called as each stage starts; `effects` overrides the analysis (for tests and `cost`);
+           reuse=REUSE, rows=None, columns=None, meshes_key=None):
+    """Render `scene`. `meshes` may pass already loaded object meshes (and `meshes_key` a
+    key naming them, under which `reuse` keeps the geometry made of them); `progress(stage)`
+    is called as each stage starts; `effects` overrides the analysis (for tests and `cost`);
     `drop=False` keeps the lights and shadows the analysis finds reach nothing (for tests:
     the image is the same); `reuse` keeps what the next render may reuse (None: nothing is
-    kept); `rows=(y0, y1)` makes only the rows y0 <= y < y1 of the image (the result's rgba
-    and AOVs are those rows, identical to the same rows of the whole). A corrupt entry in
-    Numba's on-disk cache is dropped and its kernels compiled again."""
+    kept); `rows=(y0, y1)` and `columns=(x0, x1)` make only the pixels y0 <= y < y1,
+    x0 <= x < x1 of the image (the result's rgba and AOVs are those pixels, identical to the
+    same pixels of the whole: the bands that hold the rows are rasterized whole, and only
+    the columns are shaded). A corrupt entry in Numba's on-disk cache is dropped and its
+    kernels compiled again."""
     from .jit import retry_on_corrupt_cache
-    height = scene.render.height
+    width, height = scene.render.width, scene.render.height
     y0, y1 = (0, height) if rows is None else (int(rows[0]), int(rows[1]))
     if not 0 <= y0 < y1 <= height:
         raise ValueError(f"rows {rows} are not a part of rows 0..{height}")
+    x0, x1 = (0, width) if columns is None else (int(columns[0]), int(columns[1]))
+    if not 0 <= x0 < x1 <= width:
+        raise ValueError(f"columns {columns} are not a part of columns 0..{width}")
     return retry_on_corrupt_cache(lambda: _render(scene, aovs, meshes, progress, effects, drop,
-                                                  reuse, y0, y1))
+                                                  reuse, y0, y1, x0, x1, meshes_key))
 
 
-def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
+def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1, meshes_key):
     from . import raster, resolve, shadows, variants
     from .jit import get_threads, run_workers
     from .pack import (FLAT, GOURAUD, M_OPACITY, Image, Lighting, Surfaces, pack_scene,
@@ -300,10 +347,13 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
             progress(name)
         return time.perf_counter()
 
-    preflight(scene, aovs)
+    unknown = set(aovs) - set(AOV_NAMES)
+    if unknown:
+        raise ValueError(f"unknown AOV {sorted(unknown)}; known: {AOV_NAMES}")
+    check_resources(scene, aovs, (y0, y1), (x0, x1))
     seconds = {}
     t = stage("load")
-    geometry = _geometry(scene, meshes, reuse)
+    geometry = _geometry(scene, meshes, reuse, meshes_key)
     # The effects the scene turns on, without the lights that reach nothing.
     reach = light_reach(scene, geometry.bounds if drop else None)
     effects = scene_effects(scene, reach=reach) if effects is None else sorted(effects)
@@ -356,7 +406,8 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
     two_sided = not r.cull_backfaces
     want_aovs = "depth" in aovs or "normal" in aovs
     threads = get_threads()
-    scratch = _scratch(reuse, threads, r.width, s, transparent is not None, want_aovs)
+    columns = x1 - x0
+    scratch = _scratch(reuse, threads, r.width, s, transparent is not None, want_aovs, columns)
     n_vertices = len(packed.positions_world)
     gouraud_faces = packed.face_mode == GOURAUD
     vertex_colors = np.zeros((1, 2, 3), np.float32)
@@ -378,16 +429,16 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
     surfaces = Surfaces(packed.positions_world, packed.positions32, packed.normals_world,
                         packed.faces, packed.face_material, packed.face_mode, vertex_colors,
                         face_colors)
-    whole = (y0, y1) == (0, r.height)
+    whole = (y0, y1, x0, x1) == (0, r.height, 0, r.width)
     count_inline = "fragments" in aovs and s == 1 and transparent is None and whole
     n_bands = len(setup.band_start) - 1
     rows = y1 - y0
-    rgba = _output(reuse, "rgba", (rows, r.width, 4))
-    depth = np.zeros((rows, r.width) if want_aovs else (1, 1), dtype=np.float32)
-    normal = np.zeros((rows, r.width, 3) if want_aovs else (1, 1, 3), dtype=np.float32)
+    rgba = _output(reuse, "rgba", (rows, columns, 4))
+    depth = np.zeros((rows, columns) if want_aovs else (1, 1), dtype=np.float32)
+    normal = np.zeros((rows, columns, 3) if want_aovs else (1, 1, 3), dtype=np.float32)
     fragments = np.zeros(r.width * r.height if count_inline else 1, np.int32)
     covered = np.zeros(n_bands, np.int64)
-    image = Image(rgba, depth, normal, fragments, covered, y0)
+    image = Image(rgba, depth, normal, fragments, covered, y0, x0)
     layers_fit = layer_capacity(threads)
     band_status = np.zeros(n_bands, np.int64)
     run_workers(resolve.render_bands, shade.shade_points, setup, glass, surfaces, lighting,
@@ -400,9 +451,11 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
                             f"{need / 2**30:.1f} GiB of transparent fragments; "
                             f"{available_bytes() / 2**30:.1f} GiB available")
     if "fragments" in aovs and not count_inline:
-        fragments = raster.count_fragments(packed.positions_world, packed.faces,
-                                           packed.clip_from_world, r.width, r.height,
-                                           cull_backfaces=r.cull_backfaces)
+        # Counted at the pixel centres, over the bands that hold the rows only.
+        fragments = raster.count_fragments(
+            packed.positions_world, packed.faces, packed.clip_from_world, r.width, r.height,
+            cull_backfaces=r.cull_backfaces, rows=None if whole else (y0, y1),
+            vertices=vertices if s == 1 else None)
     seconds["shade"] = time.perf_counter() - t
 
     out_aovs = {}
@@ -411,12 +464,15 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
     if "normal" in aovs:
         out_aovs["normal"] = normal
     if "fragments" in aovs:
-        out_aovs["fragments"] = fragments.reshape(r.height, r.width, 1)[y0:y1].astype(
-            np.float32)
+        counted = fragments.reshape(-1, r.width, 1)
+        if counted.shape[0] == r.height:
+            counted = counted[y0:y1]
+        out_aovs["fragments"] = counted[:, x0:x1].astype(np.float32)
     stats = {
         "width": r.width,
         "height": r.height,
         "rows": [y0, y1],
+        "columns": [x0, x1],
         "samples": r.samples,
         "triangles": drawn,
         "pixels_shaded": int(covered.sum()),

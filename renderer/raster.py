@@ -333,8 +333,9 @@ def _top_left(dx, dy):
 def raster_band(band, row0, setup, mode, samples, layers):
     """Rasterize band `band`'s triangles into buffers whose row 0 is sample row `row0` (0 for
     a whole-image buffer, the band's first row for a band of its own); the layer lists are
-    indexed the same way, `samples.fragments` (counted when longer than 1) as a whole image.
-    Returns the fragments counted for the layers (COUNT_LAYERS), else 0."""
+    indexed the same way, `samples.fragments` as a whole image (counted when it is one),
+    or in COUNT_ONLY mode as the rows from `row0` on. Returns the fragments counted for the
+    layers (COUNT_LAYERS), else 0."""
     # Arrays out of their bundles once, not at every sample.
     faces, (vx, vy, vq, _), (piece_x, piece_y, piece_attr, piece_source), \
         perspective_correct, band_rows, band_start, band_tris, ws, hs = setup
@@ -342,7 +343,8 @@ def raster_band(band, row0, setup, mode, samples, layers):
     lstart, lfill, lq, lid, lb1, lb2 = layers
     band_lo = band * band_rows
     band_hi = min(band_lo + band_rows, hs) - 1
-    count_fragments = sfragments.shape[0] == ws * hs
+    count_fragments = mode == COUNT_ONLY or sfragments.shape[0] == ws * hs
+    fragment_row0 = row0 if mode == COUNT_ONLY else 0
     total = np.int64(0)
     for i in range(band_start[band], band_start[band + 1]):
         t = band_tris[i]
@@ -396,7 +398,7 @@ def raster_band(band, row0, setup, mode, samples, layers):
                 continue
             row = (np.int64(y) - row0) * ws
             if count_fragments:
-                image_row = np.int64(y) * ws
+                image_row = (np.int64(y) - fragment_row0) * ws
                 for x in range(x_lo, x_hi + 1):
                     sfragments[image_row + x] += 1
             if mode == COUNT_ONLY:
@@ -465,6 +467,15 @@ def _raster_image(worker, workers, setup, mode, samples, layers, totals):
     """Bands worker, worker + workers, ... of a whole-image buffer."""
     for band in range(worker, setup.band_start.shape[0] - 1, workers):
         totals[band] = raster_band(band, 0, setup, mode, samples, layers)
+
+
+@kernel
+def _count_bands(worker, workers, setup, first_band, last_band, samples, layers):
+    """COUNT_ONLY over bands first_band..last_band into `samples.fragments`, whose row 0 is
+    the first band's first row."""
+    row0 = first_band * setup.band_rows
+    for band in range(first_band + worker, last_band + 1, workers):
+        raster_band(band, row0, setup, np.int64(COUNT_ONLY), samples, layers)
 
 
 # --------------------------------------------------------------------------------------------
@@ -579,12 +590,27 @@ def render_depth(positions_world, faces, clip_from_world, resolution, orthograph
 
 
 def count_fragments(positions_world, faces, clip_from_world, width, height, *,
-                    cull_backfaces=True):
+                    cull_backfaces=True, rows=None, vertices=None):
     """How many triangle fragments cover each pixel centre, before any depth test: (height *
-    width,) int32."""
+    width,) int32, or with `rows=(y0, y1)` only those rows ((y1 - y0) * width,), the same
+    counts. `vertices` may pass the vertices already projected at width x height."""
     setup, _ = prepare(positions_world, faces, clip_from_world, width, height,
-                       cull_backfaces=cull_backfaces)
-    fragments = np.zeros(width * height, np.int32)
-    unused = np.zeros(1, np.float32)
-    draw(setup, COUNT_ONLY, Samples(unused, np.zeros(1, np.int32), unused, unused, fragments))
-    return fragments
+                       cull_backfaces=cull_backfaces, vertices=vertices)
+    if rows is None:
+        fragments = np.zeros(width * height, np.int32)
+        unused = np.zeros(1, np.float32)
+        draw(setup, COUNT_ONLY, Samples(unused, np.zeros(1, np.int32), unused, unused,
+                                        fragments))
+        return fragments
+    # Only the bands that hold the rows, counted into a buffer of those bands' rows.
+    y0, y1 = int(rows[0]), int(rows[1])
+    first_band, last_band = y0 // setup.band_rows, (y1 - 1) // setup.band_rows
+    row0 = first_band * setup.band_rows
+    held = min((last_band + 1) * setup.band_rows, height) - row0
+    fragments = np.zeros(held * width, np.int32)
+    if len(setup.band_tris):
+        unused = np.zeros(1, np.float32)
+        run_workers(_count_bands, setup, first_band, last_band,
+                    Samples(unused, np.zeros(1, np.int32), unused, unused, fragments),
+                    no_layers())
+    return fragments[(y0 - row0) * width:(y1 - row0) * width]

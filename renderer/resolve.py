@@ -279,26 +279,29 @@ def _sort_fragments(lq, lid, lo, count, order):
 
 
 @inline_kernel
-def _shade_pixel_row(shade_fn, gy, first_row, band, layers, has_layers, chunk, row, order,
+def _shade_pixel_row(shade_fn, gy, first_row, ws, band, layers, has_layers, chunk, row, order,
                      surfaces, lighting, image, per_axis, background, gain, want_aovs):
-    """Row gy of pixels from its per_axis rows of samples, rows first_row.. of the band's
-    buffers: shade the opaque surface of every sample, composite its transparent fragments
-    over it, box-filter each group of samples into its pixel."""
+    """Row gy of pixels (the image's columns only) from its per_axis rows of samples, rows
+    first_row.. of the band's buffers (ws samples wide): shade the opaque surface of every
+    sample, composite its transparent fragments over it, box-filter each group of samples
+    into its pixel."""
     bq, bid, bb1, bb2, _ = band
     lstart, _, lq, lid, lb1, lb2 = layers
     f, slot, tri, material_of = chunk
     colour, alpha, normal = row
-    rgba, depth_out, normal_out, _, _, first_image_row = image
+    rgba, depth_out, normal_out, _, _, first_image_row, first_column = image
     iy = gy - first_image_row                 # the row of the part of the image made here
-    width = rgba.shape[1]
-    ws = width * per_axis
-    total = per_axis * ws
+    width = rgba.shape[1]                     # the pixels of the row made here
+    cws = width * per_axis                    # their samples per row of samples
+    skip = ws - cws                           # the samples of a row outside them
+    total = per_axis * cws
     # Phase 0: the opaque surfaces (the background where there is none); phase 1: the
     # transparent fragments. Points go to the chunk as they come; a full chunk is shaded.
     for phase in range(2 if has_layers else 1):
         deliver = (SET_WITH_NORMAL if want_aovs else SET) if phase == 0 else OVER
-        cursor = 0             # the sample, sy * ws + x
-        bs = first_row * ws    # its place in the band's buffers
+        cursor = 0             # the sample made here, sy * cws + cx
+        cx = 0                 # its column among those made here
+        bs = first_row * ws + first_column * per_axis    # its place in the band's buffers
         next_fragment = 0      # phase 1: of the cursor's fragments, the next to shade
         count = 0
         while cursor < total:
@@ -320,6 +323,10 @@ def _shade_pixel_row(shade_fn, gy, first_row, band, layers, has_layers, chunk, r
                         alpha[cursor] = _ZERO
                     cursor += 1
                     bs += 1
+                    cx += 1
+                    if cx == cws:
+                        cx = 0
+                        bs += skip
                     continue
                 lo = lstart[bs]
                 if next_fragment == 0:
@@ -338,6 +345,10 @@ def _shade_pixel_row(shade_fn, gy, first_row, band, layers, has_layers, chunk, r
                     next_fragment = 0
                     cursor += 1
                     bs += 1
+                    cx += 1
+                    if cx == cws:
+                        cx = 0
+                        bs += skip
             if n > 0:
                 _shade_chunk(shade_fn, np.int64(n), f, slot, tri, material_of, colour, alpha,
                              normal, surfaces, lighting, np.int64(deliver), rgba[iy],
@@ -354,8 +365,8 @@ def _shade_pixel_row(shade_fn, gy, first_row, band, layers, has_layers, chunk, r
         best_q = _ZERO
         best = 0
         for sy in range(per_axis):
-            brow = (first_row + sy) * ws + gx * per_axis
-            crow = sy * ws + gx * per_axis
+            brow = (first_row + sy) * ws + (first_column + gx) * per_axis
+            crow = sy * cws + gx * per_axis
             for sx in range(per_axis):
                 cs = crow + sx
                 r += colour[cs, 0]
@@ -384,24 +395,24 @@ def _shade_pixel_row(shade_fn, gy, first_row, band, layers, has_layers, chunk, r
 
 
 @inline_kernel
-def _shade_pixel_row_direct(shade_fn, gy, first_row, band, chunk, row, surfaces, lighting,
+def _shade_pixel_row_direct(shade_fn, gy, first_row, ws, band, chunk, row, surfaces, lighting,
                             image, background, gain, want_aovs):
-    """Row gy of pixels, one sample each and no transparent fragments: each pixel's value
-    straight from its sample (the background times gain where nothing is); returns how many
-    a surface covers."""
+    """Row gy of pixels (the image's columns only), one sample each and no transparent
+    fragments: each pixel's value straight from its sample (the background times gain where
+    nothing is); returns how many a surface covers."""
     bq, bid, bb1, bb2, _ = band
     f, slot, tri, material_of = chunk
     colour, alpha, normal = row
-    rgba, depth_out, normal_out, _, _, first_image_row = image
+    rgba, depth_out, normal_out, _, _, first_image_row, first_column = image
     iy = gy - first_image_row                 # the row of the part of the image made here
     rgba_row = rgba[iy]
     normal_row = normal_out[iy] if want_aovs else normal_out[0]
     deliver = np.int64(PIXEL_WITH_NORMAL if want_aovs else PIXEL)
-    width = rgba.shape[1]
+    width = rgba.shape[1]                     # the pixels of the row made here
     bg_r = min(background[0] * gain, _MAX)
     bg_g = min(background[1] * gain, _MAX)
     bg_b = min(background[2] * gain, _MAX)
-    bs = first_row * width
+    bs = first_row * ws + first_column        # the band's sample of the first pixel
     shaded = 0
     n = 0
     for x in range(width + 1):
@@ -473,13 +484,13 @@ def _render_band(shade_fn, band, setup, glass, surfaces, lighting, image, scratc
     last_row = min(band_hi // per_axis, image.first_row + image.rgba.shape[0])
     for gy in range(first_row, last_row):
         if per_axis == 1 and not has_layers:
-            shaded += _shade_pixel_row_direct(shade_fn, gy, gy - band_lo, samples, chunk, row,
-                                              surfaces, lighting, image, background, gain,
+            shaded += _shade_pixel_row_direct(shade_fn, gy, gy - band_lo, ws, samples, chunk,
+                                              row, surfaces, lighting, image, background, gain,
                                               want_aovs)
         else:
-            shaded += _shade_pixel_row(shade_fn, gy, gy * per_axis - band_lo, samples, layers,
-                                       has_layers, chunk, row, order, surfaces, lighting, image,
-                                       per_axis, background, gain, want_aovs)
+            shaded += _shade_pixel_row(shade_fn, gy, gy * per_axis - band_lo, ws, samples,
+                                       layers, has_layers, chunk, row, order, surfaces,
+                                       lighting, image, per_axis, background, gain, want_aovs)
     image.covered[band] = shaded
     return total
 

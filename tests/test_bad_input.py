@@ -200,11 +200,22 @@ CASES = [
          files={"m.obj": "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 9\n"}),
     case("file normals missing", "m.obj", "objects[0].mesh", "no vertex normals",
          obj='normals = "file"'),
-    # --- a resolution the memory cannot hold, refused before allocating
-    case("too large for memory", "scene.toml", "render.width", "GiB",
-         args=["--width", "200000", "--height", "200000"]),
+    # --- a resolution the memory cannot hold even in bands, refused before allocating
+    case("too large for memory", "scene.toml", "render.width", "GiB", "--max-memory 64M",
+         args=["--width", "200000", "--height", "200000", "--max-memory", "64M"]),
     case("too large with samples", "scene.toml", "render.width", "GiB",
-         args=["--width", "40000", "--height", "40000", "--samples", "64"]),
+         args=["--width", "40000", "--height", "40000", "--samples", "64",
+               "--max-memory", "64M"]),
+    # --- a part of the image, a budget, and a format that cannot take the image in parts
+    case("region outside the image", "scene.toml", "--region", "render.width",
+         args=["--region", "0,0,17,12"]),
+    case("region malformed", "--region", "X0,Y0,X1,Y1", args=["--region", "1,2,3"]),
+    case("region empty", "--region", "x0 < x1", args=["--region", "4,2,4,6"]),
+    case("budget malformed", "--max-memory", "size", args=["--max-memory", "12X"]),
+    case("budget zero", "--max-memory", "larger than zero", args=["--max-memory", "0"]),
+    case("format that cannot stream", "out.webp", "cannot be written in parts", "bands",
+         args=["--width", "2000", "--height", "2000", "--max-memory", "8M"],
+         target="out.webp"),
     case("too many samples per side", "scene.toml", "render.width", "1048576",
          args=["--width", "1048577", "--height", "1"]),
     # --- the output path
@@ -332,9 +343,12 @@ def test_validate_refuses_everything_render_refuses(tmp_path, monkeypatch, text,
 
 @pytest.mark.parametrize("args, words", [
     (["--set", "render.width=1000000000"], ["render.width", "1048576"]),
-    (["--width", "60000", "--height", "60000"], ["render.width", "GiB"]),
-    (["--set", "render.width=60000", "--set", "render.height=60000"], ["render.width", "GiB"]),
-    (["--samples", "64", "--width", "40000", "--height", "40000"], ["render.width", "GiB"]),
+    (["--width", "60000", "--height", "60000", "--max-memory", "16M"], ["render.width", "GiB"]),
+    (["--set", "render.width=60000", "--set", "render.height=60000", "--max-memory", "16M"],
+     ["render.width", "GiB"]),
+    (["--samples", "64", "--width", "40000", "--height", "40000", "--max-memory", "256M"],
+     ["render.width", "GiB"]),
+    (["--region", "0,0,16,13"], ["--region", "render.width"]),
 ])
 def test_validate_refuses_a_frame_render_cannot_hold(tmp_path, args, words):
     # No output named: the frame's size is still checked, as render checks it first.

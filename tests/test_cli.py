@@ -229,10 +229,11 @@ def test_a_render_whose_aov_file_cannot_be_written_leaves_the_image_alone(scene,
     assert folder_bytes(tmp_path) == before and (tmp_path / "keep.depth.exr").is_dir()
 
 
-def test_too_large_for_memory_is_refused(scene, tmp_path):
+def test_too_large_for_memory_even_in_bands_is_refused(scene, tmp_path):
     r = invoke("render", scene, "-o", tmp_path / "x.exr", "--width", 200000, "--height",
-               200000)
+               200000, "--max-memory", "64M")
     assert r.exit_code == 2 and "render.width" in r.stderr and "GiB" in r.stderr, r.stderr
+    assert "--max-memory 64M" in r.stderr and list(tmp_path.iterdir()) == [scene]
 
 
 def test_validate(scene, tmp_path):
