@@ -120,8 +120,8 @@ class BandPlan:
 
     def why_banded(self):
         return (f"its {self.width}x{self.height} frame buffers need "
-                f"{format_size(self.whole_bytes)}, over the {format_size(self.allowed)} allowed "
-                f"(--max-memory), so it is rendered in {len(self.bands)} bands")
+                f"{format_size(self.whole_bytes)}, over the {format_size(self.allowed)} that "
+                f"--max-memory allows: {len(self.bands)} bands")
 
 
 def write_bytes(aovs=()):

@@ -126,10 +126,11 @@ def check_streamable(path, why=""):
     fmt = _format_name(path)
     if fmt not in STREAMING_FORMATS:
         ext = os.path.splitext(path)[1]
-        names = ", ".join(sorted({e for e in _writable_extensions()
-                                  if _format_of_extension(e) in STREAMING_FORMATS}))
-        raise OutputError(path, f"format '{ext}' cannot be written in parts, and this image "
-                                f"must be{': ' + why if why else ''}; formats that can: {names}")
+        names = ", ".join("." + e for e in _writable_extensions()
+                          if _format_of_extension(e) in STREAMING_FORMATS)
+        raise OutputError(path, f"format '{ext}' cannot be written in parts, as this image "
+                                f"must be{' (' + why + ')' if why else ''}; formats that can: "
+                                f"{names}")
 
 
 def _format_of_extension(ext):
