@@ -1,5 +1,5 @@
-"""The end of `make bench`: issue 8's targets printed as one summary, and every table and
-figure of docs/BENCHMARKS.md rendered from the bench JSON.
+"""The end of `make bench`: issue 8's and issue 10's targets printed as one summary, and every
+table and figure of docs/BENCHMARKS.md rendered from the bench JSON.
 
     python bench/report.py            # print the summary; rewrite docs/BENCHMARKS.md's sections
     python bench/report.py --check    # exit 1 where docs/BENCHMARKS.md is not what the JSON gives
@@ -137,7 +137,7 @@ def section_summary(srcs):
 
 def print_summary(srcs):
     rows = target_rows(srcs)
-    print("\nissue 8's targets (bench/report.py):")
+    print("\nissue 8's and issue 10's targets (bench/report.py):")
     width = max((len(r["target"]) for r in rows), default=10)
     for r in rows:
         print(f"  {r['target']:<{width}}  {limit_text(r):>8}  {value_text(r):>8}  "
@@ -482,10 +482,43 @@ def section_write(srcs):
             + "\n".join(notes[1:]))
 
 
+# -------------------------------------------------------------------------------------------
+# Large images
+
+def section_bands(srcs):
+    src = srcs.get("bands")
+    missing = not_measured(src, "Large images", "rows")
+    if missing:
+        return missing
+    d = src["data"]
+    rows = d["rows"]
+    base = rows[0]["wall_s"] / rows[0]["pixels"]
+    body = table(["image", "pieces", "whole process (s)", "Mpx/s", "s per pixel ÷ the first row's",
+                  "peak resident memory", "file"],
+                 [[f"{r['size']}×{r['size']}",
+                   "one" if r["bands"] == 1 else f"{r['bands']} bands",
+                   f"{r['wall_s']:.2f}" + (f" [{min(r['runs_s']):.2f}–{max(r['runs_s']):.2f}]"
+                                          if len(r.get("runs_s", [])) > 1 else ""),
+                   f"{r['pixels_per_s'] / 1e6:.2f}",
+                   f"{r['wall_s'] / r['pixels'] / base:.2f}",
+                   f"{r['peak_rss_bytes'] / 2 ** 30:.2f} GiB",
+                   f"{r['file_bytes'] / 1e6:.1f} MB"] for r in rows])
+    runs = sorted({len(r.get("runs_s", [])) for r in rows})
+    notes = [f"`{d['command']}` in a process of its own at the default `--max-memory`, "
+             + ("once per size" if runs == [1] else
+                f"{runs[-1]} runs of each size below 16384² (the median shown, [min–max]) and "
+                "one of each larger")
+             + "; the peak resident memory is the process's own, from `resource.getrusage`."]
+    if d.get("slope") is not None:
+        notes.append(f"Seconds against pixels, least-squares log-log slope over the row: "
+                     f"{d['slope']:.3f} (1 is linear).")
+    return source_line(src, "Large images") + "\n\n" + body + "\n\n" + " ".join(notes)
+
+
 SECTIONS = {"summary": section_summary, "machine": section_machine, "frames": section_frames,
             "stages": section_stages, "threads": section_threads, "process": section_process,
             "normals": section_normals, "compile": section_compile, "effects": section_effects,
-            "write": section_write}
+            "write": section_write, "bands": section_bands}
 
 
 # -------------------------------------------------------------------------------------------

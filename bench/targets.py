@@ -1,9 +1,9 @@
-"""Issue 8's targets, each computed from the JSON of the bench that measures it.
+"""Issue 8's and issue 10's targets, each computed from the JSON of the bench that measures it.
 
 `evaluate(name, data)` gives the target rows of one bench file (bench/NAME.json): each a dict
 of target (what is compared), limit (the largest value that passes), value (the measured
 ratio or seconds; None when the run did not measure it), passed (None then too), unit ("x"
-for a ratio, "s" for seconds), measured (the figures behind the value, as text) and issue
+for a ratio, "s" for seconds, "GiB" for memory), measured (the figures behind the value, as text) and issue
 (where the target is written). Every bench script stores its rows in its JSON ("targets");
 bench/report.py recomputes them from the rest of the file, prints them all at the end of
 `make bench` and renders them into docs/BENCHMARKS.md. Standard library only.
@@ -20,6 +20,12 @@ COST_COLD = (20.0, "item 4: `cost` on scenes/effects.toml from empty caches <= 2
 NORMALS = (0.5, "item 1: smooth normals of 1.3 million triangles <= 0.5 s")
 NORMALS_TRIANGLES = 1_310_720
 TARGET_THREADS = 2
+BANDS_MEMORY = (2.0, "issue 10, Targets: 32768x32768 to a half-float EXR, peak resident "
+                     "memory <= 2 GiB")
+BANDS_THROUGHPUT = (1.3, "issue 10, Targets: 32768x32768 throughput within 1.3x of a "
+                         "4096x4096 render")
+BANDS_LINEAR = (1.1, "issue 10, Targets: cost against size, 4096² to 32768², linear in "
+                     "pixels (a log-log slope of at most 1.1)")
 
 
 def _row(target, limit, value, unit, measured, issue):
@@ -118,9 +124,44 @@ def _write_rows(data):
     return out
 
 
+def _bands_rows(data):
+    rows = {r["size"]: r for r in data.get("rows", [])}
+    big, small = rows.get(32768), rows.get(4096)
+    out = []
+    limit, issue = BANDS_MEMORY
+    what = "peak resident memory, shadeline render 32768x32768 --half to EXR"
+    out.append(_row(what, limit, big["peak_rss_bytes"] / 2 ** 30 if big else None, "GiB",
+                    f"{big['peak_rss_bytes'] / 2 ** 30:.2f} GiB in {big['bands']} bands" if big
+                    else "not measured (no 32768² row)", issue))
+    limit, issue = BANDS_THROUGHPUT
+    what = "throughput, 4096x4096 ÷ 32768x32768 (pixels per second, whole process)"
+    if big and small:
+        out.append(_row(what, limit, small["pixels_per_s"] / big["pixels_per_s"], "x",
+                        f"{small['pixels_per_s'] / 1e6:.2f} / {big['pixels_per_s'] / 1e6:.2f} "
+                        "Mpx/s", issue))
+    else:
+        out.append(_row(what, limit, None, "x", "not measured (no 4096² and 32768² rows)",
+                        issue))
+    limit, issue = BANDS_LINEAR
+    what = "cost against size: log-log slope of seconds against pixels, 4096² to 32768²"
+    span = sorted(s for s in rows if 4096 <= s <= 32768)
+    if span[:1] == [4096] and span[-1:] == [32768] and len(span) >= 2:
+        import math
+        xs = [math.log(rows[s]["pixels"]) for s in span]
+        ys = [math.log(rows[s]["wall_s"]) for s in span]
+        mx, my = sum(xs) / len(xs), sum(ys) / len(ys)
+        k = sum((x - mx) * (y - my) for x, y in zip(xs, ys)) / sum((x - mx) ** 2 for x in xs)
+        out.append(_row(what, limit, k, "", f"{len(span)} sizes", issue))
+    else:
+        out.append(_row(what, limit, None, "", "not measured (the row lacks 4096² to 32768²)",
+                        issue))
+    return out
+
+
 EVALUATORS = {"results": (_frame_rows, _process_rows, _normals_rows),
               "compile": (_compile_rows,),
-              "write": (_write_rows,)}
+              "write": (_write_rows,),
+              "bands": (_bands_rows,)}
 
 
 def evaluate(name, data):
@@ -134,11 +175,15 @@ def verdict(row):
     return "pass" if row["passed"] else "FAIL"
 
 
+def _unit(row, times):
+    return times if row["unit"] == "x" else f" {row['unit']}" if row["unit"] else ""
+
+
 def value_text(row, times="x"):
     if row["value"] is None:
         return "-"
-    return f"{row['value']:.2f}" + (times if row["unit"] == "x" else " s")
+    return f"{row['value']:.2f}" + _unit(row, times)
 
 
 def limit_text(row, at_most="<=", times="x"):
-    return f"{at_most} {row['limit']:.1f}" + (times if row["unit"] == "x" else " s")
+    return f"{at_most} {row['limit']:.1f}" + _unit(row, times)

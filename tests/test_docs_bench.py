@@ -199,3 +199,26 @@ def test_a_changed_frame_changes_the_page_where_it_is_shown():
     summary = report.section_summary(changed)
     assert "12.3 ms / 24.7 ms | 0.50× | **pass**" in summary
     assert report.section_frames(srcs) != frames
+
+
+def bands_row(size, seconds, peak_gib=0.5, bands=1):
+    return dict(size=size, pixels=size * size, wall_s=seconds, pixels_per_s=size * size / seconds,
+                peak_rss_bytes=int(peak_gib * 2 ** 30), bands=bands)
+
+
+def test_the_large_image_targets_take_the_32768_row_against_the_4096_one():
+    # 64 times the pixels in 80 times the time: 1.25x the 4096² row's seconds per pixel.
+    rows = [bands_row(4096, 4.0), bands_row(8192, 16.0), bands_row(32768, 320.0, 1.9, 342)]
+    memory, throughput, linear = targets.evaluate("bands", {"rows": rows})
+    assert memory["value"] == pytest.approx(1.9, abs=1e-9) and memory["passed"] is True
+    assert "342 bands" in memory["measured"]
+    assert throughput["value"] == pytest.approx(1.25) and throughput["passed"] is True
+    assert 1.0 < linear["value"] < 1.1 and linear["passed"] is True
+    rows[-1] = bands_row(32768, 340.0, 2.01, 342)
+    memory, throughput, _ = targets.evaluate("bands", {"rows": rows})
+    assert memory["passed"] is False and throughput["value"] == pytest.approx(1.328125)
+    assert throughput["passed"] is False
+    # Without the 32768² row (a --quick run) nothing is measured.
+    quick = targets.evaluate("bands", {"rows": [bands_row(1024, 1.0), bands_row(4096, 3.0)]})
+    assert [r["passed"] for r in quick] == [None, None, None]
+    assert targets.limit_text(memory) == "<= 2.0 GiB" and targets.value_text(memory) == "2.01 GiB"
