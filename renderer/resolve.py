@@ -165,59 +165,123 @@ def shade_faces(shade_fn, positions, faces, face_material, face_mode, lighting, 
 # --------------------------------------------------------------------------------------------
 # Samples into pixels
 
+RUN = 4        # Phong points of one triangle in a row, at least: resolved in one vector loop
+
+
+@kernel
+def _resolve_phong_run(g, count, corners, flip, eye):
+    """Points 0..count-1 of the columns `g` (a view of a chunk's, from the run's first
+    point), all of one Phong-shaded triangle whose corner positions and normals are
+    `corners` (18 float32: P0 P1 P2 N0 N1 N2): the same arithmetic as _resolve's, a loop the
+    compiler vectorizes. The normal is flipped when `flip`; a zero normal is left zero."""
+    (p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z,
+     n0x, n0y, n0z, n1x, n1y, n1z, n2x, n2y, n2z) = corners
+    ex, ey, ez = eye[0], eye[1], eye[2]
+    for j in range(count):
+        b1 = max(g[B1 + j], _ZERO)
+        b2 = max(g[B2 + j], _ZERO)
+        total = b1 + b2
+        over = total > _ONE
+        b1 = b1 / total if over else b1
+        b2 = b2 / total if over else b2
+        w0 = _ONE - b1 - b2
+        px = w0 * p0x + b1 * p1x + b2 * p2x
+        py = w0 * p0y + b1 * p1y + b2 * p2y
+        pz = w0 * p0z + b1 * p1z + b2 * p2z
+        g[PX + j], g[PY + j], g[PZ + j] = px, py, pz
+        nx, ny, nz = normalize(w0 * n0x + b1 * n1x + b2 * n2x,
+                               w0 * n0y + b1 * n1y + b2 * n2y,
+                               w0 * n0z + b1 * n1z + b2 * n2z)
+        g[NX + j] = -nx if flip else nx
+        g[NY + j] = -ny if flip else ny
+        g[NZ + j] = -nz if flip else nz
+        g[VX + j], g[VY + j], g[VZ + j] = normalize(np.float32(ex - px), np.float32(ey - py),
+                                                    np.float32(ez - pz))
+
+
 @kernel
 def _resolve(n, f, tri, material_of, surfaces, eye, want_normal):
     """Points 0..n-1 of a chunk from their sample records (tri, the barycentric columns):
     position, and for Phong shading normal (facing the viewer) and vector to the eye, to be
     lit (material_of = its material row); for flat and Gouraud the interpolated colour,
-    unlit (material_of = -1)."""
+    unlit (material_of = -1). A run of RUN or more Phong points of one triangle goes
+    through _resolve_phong_run (the same values, several points at once)."""
     positions, positions32, normals, faces, face_material, face_mode, vertex_colors, \
         face_colors = surfaces
-    for k in range(n):
+    k = 0
+    while k < n:
         sid = tri[k]
         t = sid >> 1
-        back = sid & 1
-        w0, w1, w2 = _clamp_barycentrics(f[B1 + k], f[B2 + k])
-        a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
-        mode = face_mode[t]
-        px = w0 * positions32[a, 0] + w1 * positions32[b, 0] + w2 * positions32[c, 0]
-        py = w0 * positions32[a, 1] + w1 * positions32[b, 1] + w2 * positions32[c, 1]
-        pz = w0 * positions32[a, 2] + w1 * positions32[b, 2] + w2 * positions32[c, 2]
-        f[PX + k], f[PY + k], f[PZ + k] = px, py, pz
-        nx, ny, nz = _ZERO, _ZERO, _ZERO
-        if mode == PHONG:
-            nx, ny, nz = normalize(w0 * normals[a, 0] + w1 * normals[b, 0] + w2 * normals[c, 0],
-                                   w0 * normals[a, 1] + w1 * normals[b, 1] + w2 * normals[c, 1],
-                                   w0 * normals[a, 2] + w1 * normals[b, 2] + w2 * normals[c, 2])
-            if nx == _ZERO and ny == _ZERO and nz == _ZERO:
-                nx, ny, nz = _face_normal(positions, faces, t)    # the normals cancel
-            if back:
-                nx, ny, nz = -nx, -ny, -nz
-            f[VX + k], f[VY + k], f[VZ + k] = _view_dir(eye, px, py, pz)
-            material_of[k] = face_material[t]
-        else:
-            if mode == FLAT:
-                f[CR + k] = face_colors[t, back, 0]
-                f[CG + k] = face_colors[t, back, 1]
-                f[CB + k] = face_colors[t, back, 2]
-                if want_normal:
+        end = k + 1
+        while end < n and tri[end] == sid:
+            end += 1
+        if end - k >= RUN and face_mode[t] == PHONG:
+            a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+            corners = (positions32[a, 0], positions32[a, 1], positions32[a, 2],
+                       positions32[b, 0], positions32[b, 1], positions32[b, 2],
+                       positions32[c, 0], positions32[c, 1], positions32[c, 2],
+                       normals[a, 0], normals[a, 1], normals[a, 2],
+                       normals[b, 0], normals[b, 1], normals[b, 2],
+                       normals[c, 0], normals[c, 1], normals[c, 2])
+            _resolve_phong_run(f[k:], end - k, corners, (sid & 1) == 1, eye)
+            m = face_material[t]
+            for j in range(k, end):
+                material_of[j] = m
+                if f[NX + j] == _ZERO and f[NY + j] == _ZERO and f[NZ + j] == _ZERO:
+                    # The corner normals cancel here: the face's own normal.
                     nx, ny, nz = _face_normal(positions, faces, t)
+                    if sid & 1:
+                        nx, ny, nz = -nx, -ny, -nz
+                    f[NX + j], f[NY + j], f[NZ + j] = nx, ny, nz
+            k = end
+            continue
+        # Points one at a time.
+        for j in range(k, end):
+            t = sid >> 1
+            back = sid & 1
+            w0, w1, w2 = _clamp_barycentrics(f[B1 + j], f[B2 + j])
+            a, b, c = faces[t, 0], faces[t, 1], faces[t, 2]
+            mode = face_mode[t]
+            px = w0 * positions32[a, 0] + w1 * positions32[b, 0] + w2 * positions32[c, 0]
+            py = w0 * positions32[a, 1] + w1 * positions32[b, 1] + w2 * positions32[c, 1]
+            pz = w0 * positions32[a, 2] + w1 * positions32[b, 2] + w2 * positions32[c, 2]
+            f[PX + j], f[PY + j], f[PZ + j] = px, py, pz
+            nx, ny, nz = _ZERO, _ZERO, _ZERO
+            if mode == PHONG:
+                nx, ny, nz = normalize(
+                    w0 * normals[a, 0] + w1 * normals[b, 0] + w2 * normals[c, 0],
+                    w0 * normals[a, 1] + w1 * normals[b, 1] + w2 * normals[c, 1],
+                    w0 * normals[a, 2] + w1 * normals[b, 2] + w2 * normals[c, 2])
+                if nx == _ZERO and ny == _ZERO and nz == _ZERO:
+                    nx, ny, nz = _face_normal(positions, faces, t)    # the normals cancel
+                if back:
+                    nx, ny, nz = -nx, -ny, -nz
+                f[VX + j], f[VY + j], f[VZ + j] = _view_dir(eye, px, py, pz)
+                material_of[j] = face_material[t]
             else:
-                f[CR + k] = (w0 * vertex_colors[a, back, 0] + w1 * vertex_colors[b, back, 0]
-                             + w2 * vertex_colors[c, back, 0])
-                f[CG + k] = (w0 * vertex_colors[a, back, 1] + w1 * vertex_colors[b, back, 1]
-                             + w2 * vertex_colors[c, back, 1])
-                f[CB + k] = (w0 * vertex_colors[a, back, 2] + w1 * vertex_colors[b, back, 2]
-                             + w2 * vertex_colors[c, back, 2])
-                if want_normal:
-                    nx, ny, nz = normalize(
-                        w0 * normals[a, 0] + w1 * normals[b, 0] + w2 * normals[c, 0],
-                        w0 * normals[a, 1] + w1 * normals[b, 1] + w2 * normals[c, 1],
-                        w0 * normals[a, 2] + w1 * normals[b, 2] + w2 * normals[c, 2])
-            if back:
-                nx, ny, nz = -nx, -ny, -nz
-            material_of[k] = -1
-        f[NX + k], f[NY + k], f[NZ + k] = nx, ny, nz
+                if mode == FLAT:
+                    f[CR + j] = face_colors[t, back, 0]
+                    f[CG + j] = face_colors[t, back, 1]
+                    f[CB + j] = face_colors[t, back, 2]
+                    if want_normal:
+                        nx, ny, nz = _face_normal(positions, faces, t)
+                else:
+                    f[CR + j] = (w0 * vertex_colors[a, back, 0] + w1 * vertex_colors[b, back, 0]
+                                 + w2 * vertex_colors[c, back, 0])
+                    f[CG + j] = (w0 * vertex_colors[a, back, 1] + w1 * vertex_colors[b, back, 1]
+                                 + w2 * vertex_colors[c, back, 1])
+                    f[CB + j] = (w0 * vertex_colors[a, back, 2] + w1 * vertex_colors[b, back, 2]
+                                 + w2 * vertex_colors[c, back, 2])
+                    if want_normal:
+                        nx, ny, nz = normalize(
+                            w0 * normals[a, 0] + w1 * normals[b, 0] + w2 * normals[c, 0],
+                            w0 * normals[a, 1] + w1 * normals[b, 1] + w2 * normals[c, 1],
+                            w0 * normals[a, 2] + w1 * normals[b, 2] + w2 * normals[c, 2])
+                if back:
+                    nx, ny, nz = -nx, -ny, -nz
+                material_of[j] = -1
+            f[NX + j], f[NY + j], f[NZ + j] = nx, ny, nz
+        k = end
 
 
 @kernel
