@@ -132,7 +132,7 @@ def _clip_one(polys, count, t, gx, gy, out_clip, out_bary, out_orig):
     n = 3
     src = 0
     for plane in range(6):
-        n = _clip_polygon(polys[src], n, plane, gx, gy, polys[1 - src])
+        n = _clip_polygon(polys[src], np.int64(n), np.int64(plane), gx, gy, polys[1 - src])
         src = 1 - src
         if n < 3:
             break
@@ -162,7 +162,8 @@ def _clip_triangles(positions_clip, faces, to_clip, gx, gy, out_clip, out_bary, 
                 polys[0, k, c] = positions_clip[faces[t, k], c]
             polys[0, k, 4] = 1.0 if k == 1 else 0.0
             polys[0, k, 5] = 1.0 if k == 2 else 0.0
-        count = _clip_one(polys, count, t, gx, gy, out_clip, out_bary, out_orig)
+        count = _clip_one(polys, np.int64(count), np.int64(t), gx, gy, out_clip, out_bary,
+                          out_orig)
     return count
 
 
@@ -180,7 +181,8 @@ def _clip_world_faces(positions_world, faces, listed, m, gx, gy, out_clip, out_b
             polys[0, k, 0], polys[0, k, 1], polys[0, k, 2], polys[0, k, 3] = x, y, z, w
             polys[0, k, 4] = 1.0 if k == 1 else 0.0
             polys[0, k, 5] = 1.0 if k == 2 else 0.0
-        count = _clip_one(polys, count, t, gx, gy, out_clip, out_bary, out_orig)
+        count = _clip_one(polys, np.int64(count), np.int64(t), gx, gy, out_clip, out_bary,
+                          out_orig)
     return count
 
 

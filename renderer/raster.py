@@ -464,7 +464,8 @@ def raster_band(band, row0, setup, mode, samples, layers):
 def _raster_image(worker, workers, setup, mode, samples, layers, totals):
     """Bands worker, worker + workers, ... of a whole-image buffer."""
     for band in range(worker, setup.band_start.shape[0] - 1, workers):
-        totals[band] = raster_band(band, 0, setup, mode, samples, layers)
+        totals[band] = raster_band(np.int64(band), np.int64(0), setup, np.int64(mode),
+                                   samples, layers)
 
 
 # --------------------------------------------------------------------------------------------
