@@ -28,6 +28,7 @@ import numpy as np  # noqa: E402
 
 from renderer import metrics  # noqa: E402
 from renderer import study as lib  # noqa: E402
+from renderer import study_report as report  # noqa: E402
 
 OUT = os.path.join("docs", "accuracy")
 SCENES = os.path.join(OUT, "scenes")
@@ -83,11 +84,11 @@ def run(name, reference=None):
                           reference_samples=spec.get("reference_samples"),
                           progress=lambda m: print(f"  {m}", file=sys.stderr, flush=True))
     folder = os.path.join(OUT, name)
-    lib.write_all(study, folder, metric=spec.get("metric", "rmse"),
+    report.write_all(study, folder, metric=spec.get("metric", "rmse"),
                   timing=spec.get("time", "total"))
     with open(os.path.join(folder, "command.txt"), "w") as f:
         f.write(command_line(name, spec, reference) + "\n")
-    print(lib.format_table(study))
+    print(report.format_table(study))
     print(f"  ({time.perf_counter() - started:.0f} s)")
     return study
 
@@ -121,8 +122,8 @@ def analyse_shading(study):
         subs = [r["settings"][key] for r, _, _ in sel]
         faces = [20 * 4 ** s for s in subs]
         fit = [(f, r) for f, s, (r, _, _) in zip(faces, subs, sel) if 2 <= s <= 6]
-        slope_all, _ = lib.fit_loglog([f for f, _ in fit], [r["rmse"] for _, r in fit])
-        slope_in, _ = lib.fit_loglog([f for f, _ in fit], [r["rmse_interior"] for _, r in fit])
+        slope_all, _ = report.fit_loglog([f for f, _ in fit], [r["rmse"] for _, r in fit])
+        slope_in, _ = report.fit_loglog([f for f, _ in fit], [r["rmse_interior"] for _, r in fit])
         out["modes"][mode] = {
             "faces": faces,
             "rmse": [r["rmse"] for r, _, _ in sel],
@@ -140,7 +141,7 @@ def analyse_shading(study):
         m = out["modes"][mode]
         m["rmse_core"] = core
         fit = [(f, c) for f, c, s in zip(m["faces"], core, range(len(core))) if 2 <= s <= 6]
-        m["slope_rmse_core_per_face"] = lib.fit_loglog(*zip(*fit))[0]
+        m["slope_rmse_core_per_face"] = report.fit_loglog(*zip(*fit))[0]
         m["order_in_edge_length_core"] = -2 * m["slope_rmse_core_per_face"]
     # The floor: Phong at the finest tessellations, the float32 formula's own error, and the
     # error the rasterizer's 1/256-sample vertex snap accounts for.

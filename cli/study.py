@@ -46,7 +46,7 @@ def study(scene, varies, reference, repeat, reference_samples, overrides, metric
     """Render every combination of the --vary keys of SCENE, time each and measure its error
     against a reference."""
     from renderer import jit
-    from renderer import study as lib
+    from renderer import study as lib, study_report as report
 
     started = time.perf_counter()
 
@@ -55,7 +55,7 @@ def study(scene, varies, reference, repeat, reference_samples, overrides, metric
             click.echo(f"study: {time.perf_counter() - started:7.1f} s  {message}", err=True)
 
     parsed = lib.parse_varies(varies)
-    lib.check_output_folder(folder)
+    report.check_output_folder(folder)
     if threads:
         jit.set_threads(threads)
     result = lib.run_study(scene, parsed, reference=reference, repeat=repeat,
@@ -63,8 +63,8 @@ def study(scene, varies, reference, repeat, reference_samples, overrides, metric
                            progress=progress,
                            warn=lambda message: click.echo(f"warning: {message}", err=True))
     progress("writing tables" + ("" if no_plots else " and plots"))
-    paths = lib.write_all(result, folder, metric=metric, plots=not no_plots, images=images,
+    paths = report.write_all(result, folder, metric=metric, plots=not no_plots, images=images,
                           timing=timing)
-    click.echo(lib.format_table(result))
+    click.echo(report.format_table(result))
     progress("wrote " + ", ".join(paths))
     sys.stdout.flush()

@@ -15,6 +15,7 @@ from click.testing import CliRunner
 
 from cli.main import cli
 from renderer import study as study_lib
+from renderer import study_report
 from renderer.errors import OutputError, RenderError
 
 SCENE = """
@@ -107,9 +108,9 @@ def test_a_failed_study_file_write_is_an_output_error_and_leaves_nothing(tmp_pat
 
     def fail(src, dst):
         raise PermissionError(13, "Permission denied", dst)
-    monkeypatch.setattr(study_lib.os, "replace", fail)
+    monkeypatch.setattr(study_report.os, "replace", fail)
     with pytest.raises(OutputError) as raised:
-        with study_lib._atomic(str(target)) as temp:
+        with study_report._atomic(str(target)) as temp:
             with open(temp, "w") as f:
                 f.write("half")
     assert str(target) in str(raised.value) and "Permission denied" in str(raised.value)
@@ -210,7 +211,7 @@ def test_ctrl_c_while_writing_leaves_no_partial_file(scene, tmp_path, monkeypatc
 def test_ctrl_c_in_a_study_exits_130_and_leaves_no_partial_file(scene, tmp_path, monkeypatch):
     def interrupted(*args, **kwargs):
         raise KeyboardInterrupt
-    monkeypatch.setattr(study_lib.json, "dump", interrupted)
+    monkeypatch.setattr(study_report.json, "dump", interrupted)
     r = CliRunner().invoke(cli, ["study", str(scene), "--vary", "render.samples=1",
                                  "--repeat", "1", "--no-plots", "-q", "-o",
                                  str(tmp_path / "s")])

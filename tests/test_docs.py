@@ -64,7 +64,7 @@ def docs_image_commands():
 def accuracy_images():
     """Images `make accuracy` (bench/accuracy.py) writes: each study's plots (as
     renderer.study.write_all names them) and the plots it draws itself."""
-    from renderer import study
+    from renderer import study_report as study
     source = (ROOT / "bench" / "accuracy.py").read_text()
     tree = ast.parse(source)
     studies = next(node.value for node in tree.body if isinstance(node, ast.Assign)

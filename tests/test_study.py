@@ -11,6 +11,7 @@ from click.testing import CliRunner
 from cli.main import cli
 from renderer import metrics
 from renderer import study as lib
+from renderer import study_report as report
 from renderer.scene_file import parse_scene
 
 SCENE = """
@@ -116,12 +117,12 @@ def test_combinations_first_key_slowest():
 
 def test_pareto_front():
     pts = [(1.0, 5.0), (2.0, 3.0), (2.5, 4.0), (3.0, 1.0), (0.5, 9.0), (3.0, 1.0)]
-    assert lib.pareto_front(pts) == [4, 0, 1, 3]
+    assert report.pareto_front(pts) == [4, 0, 1, 3]
 
 
 def test_loglog_slope():
     x = np.array([10.0, 100.0, 1000.0])
-    slope, intercept = lib.fit_loglog(x, 3.0 * x ** -0.5)
+    slope, intercept = report.fit_loglog(x, 3.0 * x ** -0.5)
     assert slope == pytest.approx(-0.5) and 10 ** intercept == pytest.approx(3.0)
 
 
@@ -365,7 +366,7 @@ CLUSTERED = [(9.0e-3, 5.4e-2), (11.9e-3, 2.46e-2), (16.0e-3, 1.36e-2), (23.9e-3,
 
 
 def test_pareto_labels_do_not_overlap_each_other_or_the_legend(tmp_path, saved_figures):
-    lib.plot_pareto(_fake_study(CLUSTERED), tmp_path / "p.png")
+    report.plot_pareto(_fake_study(CLUSTERED), tmp_path / "p.png")
     ((fig, renderer),) = saved_figures
     (ax,) = fig.axes
     boxes = [t.get_window_extent(renderer) for t in ax.texts]
@@ -379,7 +380,7 @@ def test_pareto_labels_do_not_overlap_each_other_or_the_legend(tmp_path, saved_f
 
 @pytest.mark.parametrize("rows, shape", [(3, (32, 90)), (12, (24, 32)), (1, (60, 40))])
 def test_sheet_labels_and_titles_lie_inside_the_figure(tmp_path, saved_figures, rows, shape):
-    lib.plot_sheet(_fake_study(CLUSTERED[:rows], shape), tmp_path / "s.png")
+    report.plot_sheet(_fake_study(CLUSTERED[:rows], shape), tmp_path / "s.png")
     ((fig, renderer),) = saved_figures
     texts = [t for ax in fig.axes for t in (ax.xaxis.label, ax.yaxis.label, ax.title)
              if t.get_text()]
