@@ -13,10 +13,13 @@ from fractions import Fraction
 
 import numpy as np
 
-SUB = 256                  # the rasterizer's grid: 1/256 of a sample
+from .clip import GUARD_BAND_SAMPLES as GUARD      # the promise the clipper keeps
+from .raster import SUBPIXEL as SUB               # the rasterizer's grid: 1/256 of a sample
+
 SPAN_BOUND = 1e-5          # promise 3: a 16384-sample span stays this close to exact
-SCALE_BOUND = 2e-5         # promise 4: the largest pixel difference of a scaled scene
-GUARD = 2.0 ** 21          # clip.GUARD_BAND_SAMPLES, the promise the clipper keeps
+#: promise 4: the largest difference of any channel of any pixel of the scaled scene
+#: (measured: ~4e-6); the test suite holds the same bound
+SCALE_BOUND = 2e-5
 
 
 @dataclass
@@ -439,10 +442,10 @@ def shading_finite():
     return bad == 0, f"{renders} renders: {bad} NaN or infinite values"
 
 
-_SCALED = """
+SCALED_SCENE = """
 [render]
-width = 48
-height = 36
+width = 64
+height = 48
 samples = 4
 cull_backfaces = false
 [camera]
@@ -457,6 +460,11 @@ intensity = 0.05
 color = [0.9, 0.3, 0.2]
 specular = 0.6
 shininess = 50.0
+[materials.blinn]
+color = [0.2, 0.6, 0.9]
+specular = 0.5
+shininess = 20.0
+highlight = "blinn"
 [[lights]]
 type = "point"
 position = [{l1}, {l1}, {l2}]
@@ -467,43 +475,51 @@ position = [{s1}, {s2}, {s3}]
 direction = [0.5, -1.0, -0.5]
 cutoff = 35.0
 exponent = 4.0
+[[lights]]
+type = "directional"
+direction = [-1.0, -1.0, 0.0]
+intensity = 0.3
 [[objects]]
 primitive = "icosphere"
-subdivisions = 2
+subdivisions = 3
 material = "shiny"
 scale = {r1}
+translate = [{t1}, 0.0, 0.0]
 shading = "phong"
 [[objects]]
 primitive = "torus"
-material = "shiny"
+material = "blinn"
 scale = {r2}
-translate = [{t2}, 0.0, 0.0]
+translate = [{t2}, {t3}, 0.0]
 rotate = [60.0, 0.0, 20.0]
 shading = "gouraud"
 [[objects]]
 primitive = "plane"
 size = {p1}
+divisions = 4
 translate = [0.0, {p2}, 0.0]
 shading = "flat"
 """
 
 
-def _scaled(s):
+def scaled_scene(s):
+    """One scene with every length times s: camera, clip planes, lights (attenuation
+    coefficients by 1/s and 1/s^2, so that A is unchanged), objects."""
     v = {"a": 0.5, "b": 1.0, "c": 4.0, "near": 0.1, "far": 100.0, "l1": 3.0, "l2": 4.0,
-         "s1": -2.0, "s2": 4.0, "s3": 2.0, "r1": 0.8, "r2": 0.7, "t2": 1.2, "p1": 8.0,
-         "p2": -1.0}
+         "s1": -2.0, "s2": 4.0, "s3": 2.0, "r1": 0.8, "t1": -0.6, "r2": 0.7, "t2": 0.9,
+         "t3": 0.2, "p1": 8.0, "p2": -1.0}
     v = {k: repr(x * s) for k, x in v.items()}
-    return _SCALED.format(lin=repr(0.1 / s), quad=repr(0.01 / (s * s)), **v)
+    return SCALED_SCENE.format(lin=repr(0.1 / s), quad=repr(0.01 / (s * s)), **v)
 
 
 def scale_invariance():
     """The same scene with every length times 1e-4 and 1e5 (camera, lights, clip planes)."""
     from .pipeline import render
     from .scene_file import parse_scene
-    base = render(parse_scene(_scaled(1.0), "<selftest>"))
+    base = render(parse_scene(scaled_scene(1.0), "<selftest>"))
     worst, moved = 0.0, 0
     for s in (1e-4, 1e5):
-        img = render(parse_scene(_scaled(s), "<selftest>")).rgba
+        img = render(parse_scene(scaled_scene(s), "<selftest>")).rgba
         worst = max(worst, float(np.abs(img - base.rgba).max()))
         moved += int((img[..., 3] != base.rgba[..., 3]).sum())
     return (worst <= SCALE_BOUND and moved == 0,
@@ -522,7 +538,7 @@ def thread_counts():
     try:
         for n in counts:
             used = jit.set_threads(n)
-            res = render(parse_scene(_scaled(1.0), "<selftest>"), aovs=("depth", "normal"))
+            res = render(parse_scene(scaled_scene(1.0), "<selftest>"), aovs=("depth", "normal"))
             images.append((used, res.rgba.tobytes() + res.aovs["depth"].tobytes()
                            + res.aovs["normal"].tobytes()))
     finally:

@@ -29,6 +29,7 @@ from renderer import pipeline
 from renderer.clip import GUARD_BAND_SAMPLES, clip_triangles
 from renderer.raster import SUBPIXEL, rasterize
 from renderer.scene_file import parse_scene
+from renderer.selftest import SCALE_BOUND, scaled_scene   # the selftest's own scene and bound
 from renderer.transform import clip_from_camera
 from tests import exact_raster, naive
 from tests.exercised import exercised, mostly_exercised
@@ -914,78 +915,6 @@ def test_zero_and_cancelling_vertex_normals_stay_finite(shading):
         assert err.max() <= tolerance, (kind, err.max())
 
 
-SCALED_SCENE = """
-[render]
-width = 64
-height = 48
-samples = 4
-cull_backfaces = false
-[camera]
-position = [{a}, {b}, {c}]
-look_at = [0.0, 0.0, 0.0]
-near = {near}
-far = {far}
-fov = 40.0
-[ambient]
-intensity = 0.05
-[materials.shiny]
-color = [0.9, 0.3, 0.2]
-specular = 0.6
-shininess = 50.0
-[materials.blinn]
-color = [0.2, 0.6, 0.9]
-specular = 0.5
-shininess = 20.0
-highlight = "blinn"
-[[lights]]
-type = "point"
-position = [{l1}, {l1}, {l2}]
-attenuation = [1.0, {lin}, {quad}]
-[[lights]]
-type = "spot"
-position = [{s1}, {s2}, {s3}]
-direction = [0.5, -1.0, -0.5]
-cutoff = 35.0
-exponent = 4.0
-[[lights]]
-type = "directional"
-direction = [-1.0, -1.0, 0.0]
-intensity = 0.3
-[[objects]]
-primitive = "icosphere"
-subdivisions = 3
-material = "shiny"
-scale = {r1}
-translate = [{t1}, 0.0, 0.0]
-shading = "phong"
-[[objects]]
-primitive = "torus"
-material = "blinn"
-scale = {r2}
-translate = [{t2}, {t3}, 0.0]
-rotate = [60.0, 0.0, 20.0]
-shading = "gouraud"
-[[objects]]
-primitive = "plane"
-size = {p1}
-divisions = 4
-translate = [0.0, {p2}, 0.0]
-shading = "flat"
-"""
-
-
-def scaled_scene(s):
-    """One scene with every length times s: camera, clip planes, lights (attenuation
-    coefficients by 1/s and 1/s^2, so that A is unchanged), objects."""
-    v = {"a": 0.5, "b": 1.0, "c": 4.0, "near": 0.1, "far": 100.0, "l1": 3.0, "l2": 4.0,
-         "s1": -2.0, "s2": 4.0, "s3": 2.0, "r1": 0.8, "t1": -0.6, "r2": 0.7, "t2": 0.9,
-         "t3": 0.2, "p1": 8.0, "p2": -1.0}
-    v = {k: repr(x * s) for k, x in v.items()}
-    return SCALED_SCENE.format(lin=repr(0.1 / s), quad=repr(0.01 / (s * s)), **v)
-
-
-#: the bound on the largest difference of any channel of any pixel (measured: ~4e-6)
-SCALE_BOUND = 2e-5
 
 
 @pytest.mark.parametrize("s", [1e-4, 1e5])
