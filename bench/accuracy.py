@@ -453,6 +453,8 @@ def analyse_blinn(size=384):
 
 
 def analyse_perspective(study):
+    # The exact image's brightest channel: what the affine error is measured against.
+    reference_max = float(max(ref[..., :3].max() for ref in study.reference_images))
     out = []
     for d in STUDIES["perspective"]["vary"][1].split("=")[1].split(","):
         d = int(d)
@@ -464,7 +466,7 @@ def analyse_perspective(study):
                     "rmse_perspective": pc["rmse"], "rmse_affine": af["rmse"],
                     "max_perspective": pc["max_abs"], "max_affine": af["max_abs"],
                     "ms_perspective": pc["seconds"] * 1e3, "ms_affine": af["seconds"] * 1e3})
-    return save("perspective", {"lines": out})
+    return save("perspective", {"lines": out, "reference_max_channel": reference_max})
 
 
 def area_reference(folder):
@@ -495,40 +497,56 @@ def main():
         with open(summary_path) as f:
             summary = json.load(f)
     started = time.perf_counter()
+    # What docs/ACCURACY.md says about the run: the machine, and per part its seconds and
+    # the load average around it (the timings of a loaded machine are labelled as such).
+    sys.path.insert(0, HERE)
+    from common import load_average, machine_facts
+    summary["machine"] = machine_facts()
+    runs = summary.setdefault("runs", {})
     for part in parts:
-        if part == "blinn":
-            print("\n$ python bench/accuracy.py --only blinn")
-            summary["blinn"] = analyse_blinn()
-            continue
-        if part == "area":
-            with tempfile.TemporaryDirectory() as tmp:
-                study = run("area", reference=area_reference(tmp))
-            summary["area"] = save("area", {
-                "rows": [{"samples": r["settings"]["lights[0].samples"],
-                          "ms": r["seconds"] * 1e3, "rmse": r["rmse"],
-                          "max_abs": r["max_abs"]} for r in study.rows],
-                "analytic_sampling_error": area_sampling()})
-            continue
-        study = run(part)
-        if part == "shading":
-            summary["shading"] = analyse_shading(study)
-        elif part == "highlight":
-            summary["highlight"] = analyse_highlight(study)
-        elif part == "perspective":
-            summary["perspective"] = analyse_perspective(study)
-        elif part == "effects":
-            summary["effects"] = save("effects", {
-                "rows": [{**r["settings"], "ms": r["seconds"] * 1e3,
-                          **{m: r[m] for m in metrics.METRICS}} for r in study.rows],
-                "fresnel_formula": fresnel_check()})
-        else:
-            summary[part] = {"rows": [{**r["settings"], "ms": r["seconds"] * 1e3,
-                                       **{m: r[m] for m in metrics.METRICS}}
-                                      for r in study.rows]}
+        runs[part] = {"load_average_at_start": load_average(),
+                      "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+        part_started = time.perf_counter()
+        run_part(part, summary)
+        runs[part].update(seconds=time.perf_counter() - part_started,
+                          load_average_at_end=load_average())
     with open(summary_path, "w") as f:
         json.dump(summary, f, indent=1, allow_nan=False, default=float)
         f.write("\n")
     print(f"\nwrote {summary_path} ({time.perf_counter() - started:.0f} s)")
+
+
+def run_part(part, summary):
+    """Run one part of make accuracy; its figures go into `summary` under its name."""
+    if part == "blinn":
+        print("\n$ python bench/accuracy.py --only blinn")
+        summary["blinn"] = analyse_blinn()
+        return
+    if part == "area":
+        with tempfile.TemporaryDirectory() as tmp:
+            study = run("area", reference=area_reference(tmp))
+        summary["area"] = save("area", {
+            "rows": [{"samples": r["settings"]["lights[0].samples"],
+                      "ms": r["seconds"] * 1e3, "rmse": r["rmse"],
+                      "max_abs": r["max_abs"]} for r in study.rows],
+            "analytic_sampling_error": area_sampling()})
+        return
+    study = run(part)
+    if part == "shading":
+        summary["shading"] = analyse_shading(study)
+    elif part == "highlight":
+        summary["highlight"] = analyse_highlight(study)
+    elif part == "perspective":
+        summary["perspective"] = analyse_perspective(study)
+    elif part == "effects":
+        summary["effects"] = save("effects", {
+            "rows": [{**r["settings"], "ms": r["seconds"] * 1e3,
+                      **{m: r[m] for m in metrics.METRICS}} for r in study.rows],
+            "fresnel_formula": fresnel_check()})
+    else:
+        summary[part] = {"rows": [{**r["settings"], "ms": r["seconds"] * 1e3,
+                                   **{m: r[m] for m in metrics.METRICS}}
+                                  for r in study.rows]}
 
 
 if __name__ == "__main__":
