@@ -9,13 +9,14 @@ Sources: for each bench of common.BENCHES, the committed bench/NAME.json (a full
 bench/NAME-quick.json (a --quick run, labelled as such wherever it is shown), else nothing
 ("not measured"). The docs are generated text between markers, `<!-- bench:KEY -->` and
 `<!-- /bench:KEY -->`, one pair for each of SECTIONS; the prose around them is hand-written
-and states no measured figure (tests/test_docs_bench.py checks both). Standard library only:
-the docs test imports this module.
+and states no measured figure (tests/test_docs_bench.py checks both). The markers are
+bench/sections.py's, the mechanism every page of docs/ shares (it says how to add a
+section); `make docs` regenerates every page. Standard library only: the docs test imports
+this module.
 """
 import argparse
 import json
 import os
-import re
 import statistics
 import sys
 
@@ -23,12 +24,14 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
+import sections as generated  # noqa: E402
 from common import BENCHES  # noqa: E402
+from sections import table  # noqa: E402,F401  (the tables of every section below)
 from targets import evaluate, limit_text, value_text, verdict  # noqa: E402
 
 DOC = os.path.join(ROOT, "docs", "BENCHMARKS.md")
-MARKER = re.compile(r"<!-- bench:(?P<key>[\w-]+) -->\n(?P<body>.*?)<!-- /bench:(?P=key) -->",
-                    re.S)
+PREFIX = "bench"
+MARKER = generated.marker(PREFIX)
 
 
 # -------------------------------------------------------------------------------------------
@@ -83,15 +86,6 @@ def ms_spread(median, low, high):
 
 def s_spread(median, low, high):
     return f"{median:.2f} [{low:.2f}–{high:.2f}]"
-
-
-def table(header, rows, right_from=1, left=()):
-    """A markdown table; columns from `right_from` on are right-aligned, but those in
-    `left`."""
-    align = ["---" if i < right_from or i in left else "---:" for i in range(len(header))]
-    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(align) + " |"]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
 
 
 def not_measured(src, what, key):
@@ -498,19 +492,15 @@ def render_sections(srcs):
 def fill(text, sections):
     """`text` with the body between each pair of markers replaced by its section; a marker
     SECTIONS lacks, or a section without its markers, is an error."""
-    found = [m.group("key") for m in MARKER.finditer(text)]
-    unknown = sorted(set(found) - set(sections))
-    absent = sorted(set(sections) - set(found))
-    repeated = sorted({k for k in found if found.count(k) > 1})
-    if unknown or absent or repeated:
-        raise ValueError(f"docs/BENCHMARKS.md: markers unknown {unknown}, missing {absent}, "
-                         f"repeated {repeated}")
-    return MARKER.sub(lambda m: f"<!-- bench:{m['key']} -->\n{sections[m['key']]}"
-                                f"<!-- /bench:{m['key']} -->", text)
+    return generated.fill(text, sections, PREFIX, "docs/BENCHMARKS.md")
 
 
 def expected_doc(doc_text, folder=HERE):
     return fill(doc_text, render_sections(sources(folder)))
+
+
+#: the page, for bench/docs.py (`make docs`)
+PAGE = generated.Page("docs/BENCHMARKS.md", PREFIX, SECTIONS, sources)
 
 
 def main():
