@@ -6,7 +6,11 @@ pieces (raster.rasterize, clip.clip_triangles, pipeline.render, scene_file.parse
 small references of their own; the full proofs are the test suite's (docs/ROBUSTNESS.md).
 Seconds, not minutes, once the kernels are compiled.
 """
+import json
 import math
+import os
+import platform
+import tempfile
 import time
 from dataclasses import dataclass
 from fractions import Fraction
@@ -577,3 +581,52 @@ def format_table(results):
     lines.append(f"all {len(results)} cases passed in {total:.1f} s" if not failed
                  else f"{failed} of {len(results)} cases FAILED ({total:.1f} s)")
     return "\n".join(lines)
+
+
+def as_json(results, seconds=None):
+    """The results as a JSON-ready dict: each case's name, result, figure and seconds, the
+    bounds the cases hold, and the machine (cores, threads, versions, load average), for
+    docs/ROBUSTNESS.md (bench/robustness.py) or a bug report."""
+    from . import __version__, jit
+    import numba
+    return {"cases": [{"name": r.name, "passed": r.passed, "figure": r.figure,
+                       "seconds": r.seconds} for r in results],
+            "passed": all(r.passed for r in results),
+            "cases_seconds": sum(r.seconds for r in results),
+            "seconds": seconds,
+            "bounds": {"span_drift": SPAN_BOUND, "scale_invariance": SCALE_BOUND},
+            "machine": {"shadeline": __version__, "python": platform.python_version(),
+                        "numpy": np.__version__, "numba": numba.__version__,
+                        "platform": platform.platform(), "cpus": os.cpu_count(),
+                        "threads": jit.get_threads(),
+                        "load_average": (list(os.getloadavg())
+                                         if hasattr(os, "getloadavg") else None)}}
+
+
+def check_json_path(path):
+    """Raise OutputError unless `path` can take the JSON file; run before the cases."""
+    from .errors import OutputError
+    path = os.fspath(path)
+    if os.path.isdir(path):
+        raise OutputError(path, "is a directory")
+    folder = os.path.dirname(path) or "."
+    if not os.path.isdir(folder):
+        raise OutputError(path, f"folder does not exist: {folder}")
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise OutputError(path, f"folder is not writable: {folder}")
+
+
+def write_json(path, data):
+    """Write `data` to `path` whole or not at all (a temporary file beside it, renamed)."""
+    path = os.fspath(path)
+    fd, temp = tempfile.mkstemp(dir=os.path.dirname(path) or ".", prefix=".selftest.",
+                                suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(data, f, indent=1)
+            f.write("\n")
+        os.replace(temp, path)
+    except BaseException:
+        if os.path.exists(temp):
+            os.unlink(temp)
+        raise
