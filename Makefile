@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test scenes bench bench-quick accuracy docs-images clean
+.PHONY: demo test scenes bench bench-quick accuracy robustness docs docs-images clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -55,8 +55,21 @@ bench-quick: $(BENCH_STAMP)
 	$(PY) bench/bench_write.py --quick
 	$(PY) bench/report.py --quick
 
+# The studies of docs/ACCURACY.md (docs/accuracy/), then the page rendered from them.
 accuracy: $(STAMP)
 	$(PY) bench/accuracy.py
+	$(PY) bench/report_accuracy.py
+
+# The figures of docs/ROBUSTNESS.md: the tests it names under the CI profile, sweeps of their
+# generators and the errors they bound, into docs/robustness.json (minutes); then the page.
+robustness: $(STAMP)
+	$(PY) bench/robustness.py
+	$(PY) bench/report_robustness.py
+
+# Every generated section of docs/ from the committed JSON, measuring nothing
+# (bench/sections.py: the markers, and how to add a section).
+docs: $(STAMP)
+	$(PY) bench/docs.py
 
 # Every picture of README.md and docs/images/, each from one shadeline command (the
 # docs/accuracy/ plots come from `make accuracy`); tests/test_docs.py re-runs these commands

@@ -24,6 +24,7 @@ on the page is one it printed:
 Parts not run keep their figures from the existing docs/robustness.json.
 """
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -43,6 +44,7 @@ sys.path.insert(0, HERE)
 os.chdir(ROOT)
 
 import numpy as np  # noqa: E402
+import pytest  # noqa: E402
 from hypothesis import HealthCheck, Phase, given, settings, strategies as st  # noqa: E402
 
 import tests.conftest  # noqa: E402,F401  (registers and loads the CI profile)
@@ -130,6 +132,19 @@ class _Collect:
 
     def __init__(self):
         self.tests = {}
+        #: measurements taken inside a test's own run (its examples, as this run drew them)
+        self.inside = {}
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_call(self, item):
+        """Around the tests whose figures are per example: record them as they run."""
+        record = INSIDE.get(item.name)
+        if record is None:
+            yield
+            return
+        with record(item.module) as figures:
+            yield
+        self.inside[item.name] = figures
 
     def _entry(self, nodeid):
         return self.tests.setdefault(nodeid.split("[")[0], {
@@ -157,14 +172,13 @@ class _Collect:
 
 
 def part_suite(args):
-    import pytest
     plugin = _Collect()
     started = time.perf_counter()
     status = pytest.main(["-q", "-p", "no:cacheprovider", "-W", "ignore::DeprecationWarning",
                           *SUITE], plugins=[plugin])
     from tests.exercised import FRACTION
     return {"tests": plugin.tests, "exit_status": int(status), "seconds": seconds(started),
-            "exercised_fraction": FRACTION}
+            "exercised_fraction": FRACTION, **plugin.inside}
 
 
 # -------------------------------------------------------------------------------------------
@@ -299,7 +313,11 @@ def guard_band_headroom():
 
 def part_sweeps(args):
     started = time.perf_counter()
-    out = {"examples": args.sweep, "huge": sweep_huge(args.sweep),
+    from tests import exact_raster
+    # The snap band's widest point, sqrt(2)/512 sample and the 2 % slack (tests/exact_raster).
+    out = {"examples": args.sweep,
+           "snap_band_max": math.sqrt(2) * float(exact_raster.SNAP * exact_raster.SLACK),
+           "huge": sweep_huge(args.sweep),
            "clipping": sweep_clipping(args.sweep),
            "near_plane_magnitudes": near_plane_magnitudes(args.near_sweep),
            "guard_band": guard_band_headroom()}
@@ -484,14 +502,14 @@ def zero_normals():
     return out
 
 
-def kernel_twin():
-    """test_shade.test_kernel_matches_twin run as the suite runs it (its settings, the CI
-    profile: the same examples), each example's |got - want| over its bound recorded."""
+@contextlib.contextmanager
+def kernel_twin(ts):
+    """Around test_shade.test_kernel_matches_twin (module `ts`) as the suite runs it: each
+    example's |got - want| over its bound. (Hypothesis draws some values from the constants
+    of the modules loaded, so the examples are those of this run of the test.)"""
     from tests import naive
-    from tests import test_shade as ts
-    ratios, left_out = [], [0]
+    figures, ratios, left_out, last = {}, [], [0], {}
     real_bound, real_shade = ts.kernel_error_bound, ts.shade
-    last = {}
 
     def bound(*a, **k):
         try:
@@ -511,13 +529,40 @@ def kernel_twin():
         return got
     ts.kernel_error_bound, ts.shade = bound, shade
     try:
-        ts.test_kernel_matches_twin()
+        yield figures
     finally:
         ts.kernel_error_bound, ts.shade = real_bound, real_shade
-    settings_ = ts.test_kernel_matches_twin._hypothesis_internal_use_settings
-    return {"examples": len(ratios), "left_out": left_out[0],
-            "max_examples": settings_.max_examples, "largest_over_bound": max(ratios),
-            "median_over_bound": statistics.median(ratios)}
+        figures.update(examples=len(ratios), left_out=left_out[0],
+                       max_examples=ts.test_kernel_matches_twin
+                       ._hypothesis_internal_use_settings.max_examples,
+                       largest_over_bound=max(ratios, default=None),
+                       median_over_bound=statistics.median(ratios) if ratios else None)
+
+
+@contextlib.contextmanager
+def fuzz_outcomes(tb):
+    """Around test_bad_input's fuzz test (module `tb`) as the suite runs it: its examples by
+    outcome (the test records each as a hypothesis event)."""
+    figures, outcomes = {}, {}
+    real_event = tb.event
+
+    def event(value, *a, **k):
+        outcomes[value] = outcomes.get(value, 0) + 1
+        return real_event(value, *a, **k)
+    tb.event = event
+    try:
+        yield figures
+    finally:
+        tb.event = real_event
+        figures.update(outcomes=dict(sorted(outcomes.items())),
+                       examples=sum(outcomes.values()),
+                       max_examples=tb.test_fuzzed_documents_render_or_exit_2_with_one_error_line
+                       ._hypothesis_internal_use_settings.max_examples)
+
+
+#: test name -> the recorder of its figures, around its run in the suite
+INSIDE = {"test_kernel_matches_twin": kernel_twin,
+          "test_fuzzed_documents_render_or_exit_2_with_one_error_line": fuzz_outcomes}
 
 
 def scale(scales=(1e-4, 1e5), extra=(1e-15, 1e-8, 1e8, 1e15)):
@@ -547,8 +592,7 @@ def scale(scales=(1e-4, 1e5), extra=(1e-15, 1e-8, 1e8, 1e15)):
 
 
 def part_shading(args):
-    return {"hard_cases": hard_cases(), "zero_normals": zero_normals(),
-            "kernel_twin": kernel_twin(), "scale": scale()}
+    return {"hard_cases": hard_cases(), "zero_normals": zero_normals(), "scale": scale()}
 
 
 # -------------------------------------------------------------------------------------------
@@ -599,7 +643,6 @@ def refusal_times(repeat=5):
     through CliRunner, as the bad-input test runs it): median of `repeat`."""
     from pathlib import Path
 
-    import pytest
     from click.testing import CliRunner
     from cli.main import cli
     from tests import test_bad_input as tb
@@ -617,44 +660,28 @@ def refusal_times(repeat=5):
                                                   str(folder / target), *cli_args])
                 times.append(seconds(started))
                 assert result.exit_code == 2, result.output
-        out.append({"case": name, "args": list(cli_args), "median_s": statistics.median(times),
+        out.append({"case": name, "args": list(cli_args), "runs": repeat,
+                    "median_s": statistics.median(times),
                     "min_s": min(times), "error": result.stderr.strip().replace(str(folder), "DIR")})
     return out
 
 
 def fuzz(n):
-    """test_fuzzed_documents_render_or_exit_2_with_one_error_line: its own examples (the
-    suite's, under the CI profile) and `n` more of its generator, by outcome."""
+    """`n` more documents of test_fuzzed_documents_render_or_exit_2_with_one_error_line's
+    generator, through its own body, by outcome (its own examples: the suite part)."""
     from pathlib import Path
     from tests import test_bad_input as tb
-    test = tb.test_fuzzed_documents_render_or_exit_2_with_one_error_line
-    inner = test.hypothesis.inner_test
-    outcomes = {}
-    real_event = tb.event
-
-    def event(value, *a, **k):
-        outcomes[value] = outcomes.get(value, 0) + 1
-        return real_event(value, *a, **k)
-    out = {}
-    tb.event = event
-    try:
-        for label, run in (("suite", test),
-                           ("sweep", given(doc=tb.documents)(sweep_settings(n)(inner)))):
-            outcomes.clear()
-            with tempfile.TemporaryDirectory() as folder:
-                (Path(folder) / "m.obj").write_text(tb.GOOD_OBJ)
-                try:
-                    run(fuzz_dir=Path(folder))
-                    failure = None
-                except Exception as e:          # a failing example: reported, not hidden
-                    failure = f"{type(e).__name__}: {str(e)[:300]}"
-            out[label] = {"outcomes": dict(sorted(outcomes.items())),
-                          "examples": sum(outcomes.values()), "failure": failure}
-    finally:
-        tb.event = real_event
-    out["suite"]["max_examples"] = test._hypothesis_internal_use_settings.max_examples
-    out["limit"], out["max_exposure"] = tb.LIMIT, tb.MAX_EXPOSURE
-    return out
+    inner = tb.test_fuzzed_documents_render_or_exit_2_with_one_error_line.hypothesis.inner_test
+    run = given(doc=tb.documents)(sweep_settings(n)(inner))
+    with tempfile.TemporaryDirectory() as folder, fuzz_outcomes(tb) as figures:
+        (Path(folder) / "m.obj").write_text(tb.GOOD_OBJ)
+        try:
+            run(fuzz_dir=Path(folder))
+            failure = None
+        except Exception as e:          # a failing example: reported, not hidden
+            failure = f"{type(e).__name__}: {str(e)[:300]}"
+    figures.pop("max_examples", None)
+    return {**figures, "failure": failure, "limit": tb.LIMIT, "max_exposure": tb.MAX_EXPOSURE}
 
 
 def part_bad_input(args):

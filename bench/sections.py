@@ -111,6 +111,29 @@ class Page:
         return True
 
 
+def main(pages, argv=None):
+    """`--check`: exit 1 (with a diff) where a page is not what its JSON renders; without
+    it, rewrite each page's sections. Returns the exit status."""
+    import argparse
+    import sys
+    ap = argparse.ArgumentParser(description="Render the generated sections of "
+                                 + ", ".join(p.doc for p in pages) + " from their JSON.")
+    ap.add_argument("--check", action="store_true",
+                    help="only check that every page is what its JSON renders")
+    args = ap.parse_args(argv)
+    status = 0
+    for page in pages:
+        if args.check:
+            diff = page.differs()
+            if diff:
+                print(f"{page.doc} differs from its JSON: run `make docs`\n{diff}",
+                      file=sys.stderr)
+                status = 1
+        elif page.write():
+            print(f"rewrote {page.doc}'s sections from its JSON", file=sys.stderr)
+    return status
+
+
 # -------------------------------------------------------------------------------------------
 # Formatting
 
