@@ -109,8 +109,9 @@ def section_source(d):
             f"{m.get('cpus', '–')} cores, Python {m.get('python', '–')}, Numba "
             f"{m.get('numba', '–')}, shadeline {m.get('shadeline', '–')} at commit "
             f"{m.get('commit', '–')}; {took / 60:.0f} minutes, {load}. The suite's figures are "
-            f"the named tests run under the CI profile (derandomized: the examples "
-            f"`CI=true make test` draws); the sweeps draw "
+            f"the named tests run under the CI profile (derandomized; Hypothesis also draws "
+            f"constants from the modules a run has loaded, so `CI=true make test`, which loads "
+            f"every test module, may draw a few other examples); the sweeps draw "
             f"{count(sweeps.get('examples', 0))} further examples of each exact-reference "
             f"generator. Float32 kernels, `fastmath` off.*")
 
@@ -551,7 +552,7 @@ def section_bad_input(d):
     t = _test(d, name)
     run = d.get("runs", {}).get("bad_input", {})
     refusals = ", ".join(
-        f"{' '.join(r['args'])}: {sig(r['median_s'] * 1e3)} ms" for r in b["refusal"])
+        f"`{' '.join(r['args'])}`: {sig(r['median_s'] * 1e3)} ms" for r in b["refusal"])
     validate = suite_cell(d, "tests/test_bad_input.py::test_validate_refuses_everything_"
                              "render_refuses")
     return (f"`tests/test_bad_input.py::test_bad_input_is_one_error_line_exit_2_and_nothing_"
@@ -573,13 +574,15 @@ def section_fuzz(d):
         o = r["outcomes"]
         rendered, refused = o.get("exit 0", 0), o.get("exit 2", 0)
         other = r["examples"] - rendered - refused
-        return (f"{rendered} rendered ({share(rendered, r['examples'])}), {refused} exit 2, "
+        return (f"{count(rendered)} rendered ({share(rendered, r['examples'])}), "
+                f"{count(refused)} exit 2, "
                 + ("nothing else" if not other and not failure
                    else f"**{other} other: {failure}**"))
     test = suite_cell(d, "tests/test_bad_input.py::test_fuzzed_documents_render_or_exit_2_"
                          "with_one_error_line")
     limit = f"{sweep['limit']:.0e}".replace("e+", "e")
-    return (f"{suite['examples']} examples in the suite ({test}): {outcomes(suite)}; an extra "
+    return (f"{suite['examples']} examples in the suite ({test.split()[-1]}): "
+            f"{outcomes(suite)}; an extra "
             f"run of {count(sweep['examples'])} examples: {outcomes(sweep, sweep['failure'])}. "
             f"Numbers reach ±{limit}, exposures ±{sweep['max_exposure']:g} and text any "
             f"character.")

@@ -165,8 +165,10 @@ def sig(x, digits=2):
         return "0"
     if not 1e-3 <= abs(x) < 1e5:
         return sci(x, digits - 1)
-    places = max(digits - 1 - math.floor(math.log10(abs(x))), 0)
-    return f"{x:.{places}f}"
+    places = digits - 1 - math.floor(math.log10(abs(x)))
+    # 0.998 to two figures is 1.0, not 1.00: count the places of the rounded value
+    places = digits - 1 - math.floor(math.log10(abs(round(x, places))))
+    return f"{round(x, places):.0f}" if places < 0 else f"{x:.{places}f}"
 
 
 def count(n):
