@@ -123,14 +123,16 @@ def test_attenuation_spot_and_ambient_emission():
 # Where the kernel branches (N.L > 0, the spot's cone) the float32 value may take the other
 # branch than the exact one only when it lies within its bound of the edge; and a vector
 # whose length is below 1e-15 or within rounding of 0 (L + V for L ~ -V) has no float32
-# direction. Those examples are left out (`assume`: 3 of the CI profile's 600, 3 % of
-# 20000 random ones), nothing else; a light exactly at the point (d = 0 in float32, L = N)
-# is compared like any other.
+# direction. Those examples are left out (`assume`: a few of the CI profile's, about 3 % of
+# random ones), nothing else; a light exactly at the point (d = 0 in float32, L = N) is
+# compared like any other.
 #
-# Measured (the CI profile's 600 examples): the largest |got - want| is 0.83 of its bound,
-# the median 0.15 (20000 random ones: none over it, the largest 0.999999 of it: a single
-# rounding of a sum lying near the midpoint of two float32 numbers, the bound's own worst
-# case). A change of 1e-5 (relative) in the
+# How close the errors come to the bound, and how many examples are left out, are measured
+# by `make robustness` (docs/robustness.json, ROBUSTNESS.md section 4): the derandomized
+# examples depend on which modules are loaded, so the figures belong to that run. Over
+# 20000 random examples none passed the bound, the largest a single rounding of a sum lying
+# near the midpoint of two float32 numbers: the bound's own worst case. A change of 1e-5
+# (relative) in the
 # highlight, the diffuse term or the quadratic attenuation coefficient fails the test, and so
 # does 1e-3 in c, l, the spot factor, the exponent n, the ambient term, the emission, the
 # radiance, R's factor 2 or V in Blinn's H.
