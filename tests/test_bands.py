@@ -357,7 +357,7 @@ def test_bands_rendered_on_a_dask_cluster_are_the_bands_rendered_here(tmp_path, 
                              "bands": ((0, 16), (16, 32), (32, 48), (48, 64), (64, 70))})
     here = list(bands.local_bands(s, plan, AOVS))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None,
+                                  host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                   silence_logs=40) as cluster, \
             distributed.Client(cluster) as client:
         there = list(bands.cluster_bands(client, s, plan, AOVS, lookahead=2))

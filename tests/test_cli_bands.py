@@ -297,6 +297,9 @@ def test_peak_memory_stays_within_a_budget_that_forces_bands(tmp_path):
     s = tmp_path / "plain.toml"
     s.write_text(PLAIN)
     size = ["--width", 2400, "--height", 2400]
+    # Once to compile and cache the kernels (compiling takes memory of its own), then the
+    # process's memory with an image of 64 x 64 pixels: what every run has.
+    peak_bytes(tmp_path, "render", s, "-o", tmp_path / "tiny.exr", "-q")
     baseline = peak_bytes(tmp_path, "render", s, "-o", tmp_path / "tiny.exr", "-q")
     whole = peak_bytes(tmp_path, "render", s, "-o", tmp_path / "whole.exr", "-q", *size)
     budget = 24 * 2 ** 20
