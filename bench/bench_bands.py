@@ -1,6 +1,6 @@
 """Large images bench (part of `make bench`): issue 10's targets. A sphere over a plane
 rendered by `shadeline render -o out.exr --half -q --stats` at a row of sizes, each in a
-process of its own that reports its peak resident memory (`resource.getrusage`, the
+process of its own that reports its peak resident memory (`bands.peak_resident_bytes`, the
 kernel's high-water mark of the whole process) and its wall time:
 
 - 4096², 8192², 16384² and 32768² (--quick: 1024², 2048², 4096²), at the default
@@ -61,7 +61,7 @@ translate = [0.0, -1.0, 0.0]
 
 #: the child: the CLI in this process, then its exit status, peak memory and wall time
 MEASURE = textwrap.dedent("""
-    import resource, sys, time
+    import sys, time
     started = time.perf_counter()
     import cli.main
     try:
@@ -70,7 +70,8 @@ MEASURE = textwrap.dedent("""
     except SystemExit as e:
         status = e.code or 0
     with open(sys.argv[1], "w") as f:
-        f.write(f"{status} {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024} "
+        from renderer.bands import peak_resident_bytes
+        f.write(f"{status} {peak_resident_bytes()} "
                 f"{time.perf_counter() - started}")
 """)
 
@@ -138,6 +139,7 @@ def main():
                 load_average_at_start=load_before, load_average_at_end=load_average(),
                 scene=SCENE, command="shadeline render SCENE -o out.exr --half -q --stats "
                                      "--width N --height N",
+                peak_memory="VmHWM of /proc/self/status (bands.peak_resident_bytes)",
                 rows=rows, slope=slope(rows) if len(rows) > 1 else None,
                 seconds=time.perf_counter() - started)
     from targets import evaluate

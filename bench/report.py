@@ -502,7 +502,8 @@ def section_bands(srcs):
              + ("once per size" if runs == [1] else
                 f"{runs[-1]} runs of each size below 16384² (the median shown, [min–max]) and "
                 "one of each larger")
-             + "; the peak resident memory is the process's own, from `resource.getrusage`."]
+             + "; the peak resident memory is the process's own, from "
+             + d.get("peak_memory", "`resource.getrusage`") + "."]
     if d.get("slope") is not None:
         notes.append(f"Seconds against pixels, least-squares log-log slope over the row: "
                      f"{d['slope']:.3f} (1 is linear).")

@@ -425,6 +425,23 @@ def render_to_file(scene, path, band_plan, *, aovs=(), bits=8, half=False, metad
     return stats, files
 
 
+def peak_resident_bytes():
+    """This process's peak resident memory in bytes: VmHWM, the high-water mark of its own
+    memory map, where /proc has it; else getrusage's ru_maxrss, which on Linux also counts
+    the process it was forked from before its exec (the parent's peak, with vfork)."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    import resource
+    import sys
+    scale = 1 if sys.platform == "darwin" else 1024
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * scale
+
+
 def time_left(done, total, elapsed, since=0.0):
     """Seconds left for `total - done` more bands at the pace of the first `done` (which took
     `elapsed` seconds, `since` seconds ago); None before the first is done."""

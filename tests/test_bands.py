@@ -124,10 +124,15 @@ def test_bands_cover_the_region_in_order_within_the_budget(width, height, sample
         try:
             plan = bands.plan(s, aovs, region=(x0, y0, x1, y1), max_memory=budget)
         except ResourceError as e:
-            # Refused only when a band of 16 rows does not fit.
+            # Refused only when neither the region in one piece nor three bands of 16 rows
+            # in flight (each pixel's buffers, and the writer's copy of one band) fit.
             assert "bands of 16 rows" in str(e)
-            fixed = pipeline.fixed_bytes(s, aovs, x1 - x0)
-            assert fixed + 16 * (x1 - x0) * 3 * pipeline.pixel_bytes(aovs) > budget
+            w, h = x1 - x0, y1 - y0
+            fixed = pipeline.fixed_bytes(s, aovs, w)
+            pixel, write = pipeline.pixel_bytes(aovs), bands.write_bytes(aovs)
+            counts = 4 * width if "fragments" in aovs and w < width else 0
+            assert fixed + h * (w * (pixel + write) + counts) > budget
+            assert fixed + 16 * (w * (3 * pixel + write) + 3 * counts) > budget
             return
     finally:
         p.available_bytes, p._threads = p_avail, p_threads
@@ -298,6 +303,8 @@ def test_streamed_bands_are_the_image_in_one_piece(tmp_path, memory, samples):
     before = dict(pipeline.REUSE.builds)
     stats, files = bands.render_to_file(s, tmp_path / "b.exr", plan, aovs=AOVS)
     assert stats["bands"] == 4 and stats["region"] == list(region)
+    assert {"shadows", "transparency"} <= set(stats["effects"])
+    assert stats["transparent_fragments"] > 0 and stats["samples"] == samples
     built = {k: pipeline.REUSE.builds[k] - before[k] for k in before}
     assert built["geometry"] <= 1 and built["mesh"] <= 3     # once for all the bands
     pixels, spec = read(files[0])
@@ -356,6 +363,7 @@ def test_bands_rendered_on_a_dask_cluster_are_the_bands_rendered_here(tmp_path, 
     plan = bands.BandPlan(**{**bands.plan(s, AOVS).__dict__,
                              "bands": ((0, 16), (16, 32), (32, 48), (48, 64), (64, 70))})
     here = list(bands.local_bands(s, plan, AOVS))
+    environ = dict(os.environ)            # a Nanny sets its workers' variables here too
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
                                   host="127.0.0.1", dashboard_address="127.0.0.1:0",
                                   silence_logs=40) as cluster, \
@@ -363,6 +371,8 @@ def test_bands_rendered_on_a_dask_cluster_are_the_bands_rendered_here(tmp_path, 
         there = list(bands.cluster_bands(client, s, plan, AOVS, lookahead=2))
         stats, files = bands.render_to_file(s, tmp_path / "c.exr", plan, aovs=AOVS,
                                             client=client)
+    os.environ.clear()
+    os.environ.update(environ)
     assert len(there) == len(here) == 5
     for a, b in zip(here, there):
         assert a.rgba.tobytes() == b.rgba.tobytes()

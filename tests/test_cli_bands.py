@@ -191,6 +191,9 @@ def test_banded_is_the_render_in_one_piece(scene, tmp_path, samples, ext, extra)
     assert one_stats["bands"] == 1 and many_stats["bands"] == n > 1
     for key in ("pixels_shaded", "triangles", "effects", "transparent_fragments"):
         assert one_stats[key] == many_stats[key], key
+    # What bands must carry over: the spot light's shadow map, the glass, the samples.
+    assert {"shadows", "spot", "transparency"} <= set(many_stats["effects"])
+    assert many_stats["transparent_fragments"] > 0 and many_stats["samples"] == samples
     files = sorted(os.listdir(tmp_path))
     for name in files:
         if name.startswith("one."):
@@ -269,6 +272,9 @@ def test_progress_counts_bands_with_the_time_left():
 
 # ---- memory, measured in a process of its own ----
 
+# The peak of the process's own memory map, VmHWM: getrusage's ru_maxrss carries over the
+# exec from the fork (the peak of this test process, which a Dask cluster or a render here
+# makes larger than what is measured).
 MEASURE = textwrap.dedent("""
     import resource, sys
     import cli.main
@@ -276,8 +282,9 @@ MEASURE = textwrap.dedent("""
         cli.main.main(sys.argv[2:])
     except SystemExit as e:
         status = e.code
+    from renderer.bands import peak_resident_bytes
     with open(sys.argv[1], "w") as f:
-        f.write(f"{status} {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024}")
+        f.write(f"{status} {peak_resident_bytes()}")
 """)
 
 
