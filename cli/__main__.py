@@ -1,4 +1,5 @@
 """`python -m cli` is `shadeline`."""
-from cli.main import console
+if __name__ == "__main__":          # not when a spawned worker process imports it
+    from cli.main import console
 
-console()
+    console()

@@ -1,156 +1,71 @@
-"""`shadeline render SCENE`: load, render, write; every option of CLI.md."""
-import contextlib
+"""`shadeline render SCENE...`: every option of CLI.md, for one image or many.
+
+Thin: the library plans the images (renderer.batch.plan: every frame validated, every name
+checked), renders and writes them (renderer.batch.run, renderer.render_file); this module
+parses the options, prints the statistics and maps a run's failures to its exit status.
+"""
 import json
-import os
-import sys
-import threading
-import time
 
 import click
 
-SHADING = click.Choice(["flat", "gouraud", "phong"])
-AOVS = click.Choice(["depth", "normal", "fragments"])
+from renderer.frames import default_output  # noqa: F401  (the default name, for scripts)
+from renderer.progress import Progress  # noqa: F401  (the display, where tests find it)
 
-
-class Progress:
-    """A one-line progress display on stderr, shown only for renders longer than ~1 s, only
-    on a terminal, and never with -q. While Numba compiles kernels (a cold first run) the
-    line says so instead of the stage. `clock` (seconds) may be replaced, for tests."""
-
-    DELAY = 1.0
-    COMPILING = "compiling kernels (first run)…"
-
-    def __init__(self, enabled, clock=time.perf_counter):
-        self.enabled = enabled and sys.stderr.isatty()
-        self.clock = clock
-        self.stage = "starting"
-        self.started = clock()
-        self.shown = False
-        self.compiling = 0               # kernels being compiled now (nested)
-        self._width = 0                  # the longest line shown
-        self._done = threading.Event()
-        self._thread = None
-        self._watch = contextlib.ExitStack()
-
-    def __call__(self, stage):
-        self.stage = stage
-
-    def line(self, elapsed):
-        """The text of the display `elapsed` seconds in."""
-        what = self.COMPILING if self.compiling else self.stage
-        return f"shadeline: {what:<10} {elapsed:6.1f} s"
-
-    def __enter__(self):
-        if self.enabled:
-            from renderer.jit import watching_compiles
-            self._watch.enter_context(watching_compiles(self._compile_started,
-                                                        self._compile_ended))
-            self._thread = threading.Thread(target=self._run, daemon=True)
-            self._thread.start()
-        return self
-
-    def _compile_started(self):
-        self.compiling += 1
-
-    def _compile_ended(self):
-        self.compiling = max(self.compiling - 1, 0)
-
-    def _run(self):
-        while not self._done.wait(0.2):
-            self.tick()
-
-    def tick(self):
-        """Show the stage (or that kernels compile) and the time so far, once DELAY has
-        passed (the thread's step)."""
-        elapsed = self.clock() - self.started
-        if self.enabled and elapsed >= self.DELAY:
-            text = self.line(elapsed)
-            sys.stderr.write("\r" + text.ljust(self._width))   # over a longer line
-            sys.stderr.flush()
-            self._width = max(self._width, len(text))
-            self.shown = True
-
-    def __exit__(self, *exc):
-        self._done.set()
-        if self._thread is not None:
-            self._thread.join()
-        self._watch.close()
-        if self.shown:
-            sys.stderr.write("\r" + " " * self._width + "\r")
-            sys.stderr.flush()
-        return False
-
-
-def default_output(scene_path):
-    """The scene file's name with .png in place of .toml, in the current folder."""
-    stem = os.path.basename(scene_path)
-    if stem.endswith(".toml"):
-        stem = stem[:-5]
-    return stem + ".png"
+from . import options
 
 
 @click.command()
-@click.argument("scene", type=click.Path(dir_okay=False))
-@click.option("-o", "--output", type=click.Path(dir_okay=False),
-              help="Image to write; the extension picks the format. Default: SCENE's name .png.")
-@click.option("--bits", type=click.Choice(["8", "16"]), default="8", show_default=True,
-              help="Integer depth for PNG and TIFF.")
-@click.option("--half", is_flag=True, help="16-bit half floats in an EXR (default 32-bit).")
-@click.option("--width", type=click.IntRange(min=1), help="Override [render] width.")
-@click.option("--height", type=click.IntRange(min=1), help="Override [render] height.")
-@click.option("--shading", type=SHADING, help="Override the shading of every object.")
-@click.option("--samples", type=click.IntRange(min=1), help="Override [render] samples.")
-@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
-              help="Override any scene key by its dotted path (repeatable, in order).")
-@click.option("--aov", "aovs", multiple=True, type=AOVS,
-              help="Also write an extra channel set (repeatable).")
-@click.option("--stats", is_flag=True, help="Print a JSON object of statistics when done.")
-@click.option("--threads", type=click.IntRange(min=1), help="Worker threads (default: all).")
-@click.option("-q", "--quiet", is_flag=True, help="Nothing on stderr but errors.")
-def render(scene, output, bits, half, width, height, shading, samples, overrides, aovs, stats,
-           threads, quiet):
-    """Render one SCENE file to an image."""
-    import renderer
-    from renderer import jit, pipeline
-    from renderer.scene import effective_settings
-    from renderer.scene_file import override_shading
+@click.argument("scenes", nargs=-1, required=True, type=click.Path(dir_okay=False),
+                metavar="SCENE...")
+@click.option("-o", "--output", metavar="PATH|PATTERN",
+              help="Image to write; the extension picks the format. With several images a "
+                   "pattern: # runs are the zero-padded frame, {scene} the scene's name, "
+                   "{frame} the frame. Default: {scene}.png, {scene}_####.png for frames.")
+@options.bits()
+@options.half()
+@options.size_and_samples()
+@options.shading()
+@options.overrides()
+@options.aovs()
+@options.frames()
+@click.option("--resume", is_flag=True,
+              help="Skip every image whose files exist; remove what an interrupted run left.")
+@click.option("--jobs", type=click.IntRange(min=1), default=1, show_default=True,
+              help="Local worker processes, each with its share of the cores.")
+@click.option("--scheduler", metavar="ADDRESS",
+              help="Render on a running Dask cluster: tcp://host:port or a scheduler file.")
+@click.option("--retries", type=click.IntRange(min=0),
+              help="Times a failed image is tried again (default 0; 2 with --scheduler).")
+@click.option("--stats", is_flag=True, help="Print a JSON object per image (JSON Lines).")
+@options.threads()
+@options.quiet()
+@click.pass_context
+def render(ctx, scenes, output, bits, half, width, height, shading, samples, overrides, aovs,
+           frames, resume, jobs, scheduler, retries, stats, threads, quiet):
+    """Render SCENE files to images: one each, or the frames of their [animation]."""
+    from renderer import batch
+    from renderer.render_file import ImageOptions, scene_overrides
 
-    started = time.perf_counter()
-    # Load: the scene with the command-line overrides applied before validation.
-    options = [f"render.{k}={v}" for k, v in
-               (("width", width), ("height", height), ("samples", samples)) if v is not None]
-    loaded = renderer.load_scene(scene, list(overrides) + options)
-    if shading:
-        loaded = override_shading(loaded, shading)
-    output = output or default_output(scene)
-    aovs = tuple(dict.fromkeys(aovs))
-    pipeline.preflight(loaded, aovs, output, bits=int(bits), half=half)
-    if threads:
-        jit.set_threads(threads)
-    parse_seconds = time.perf_counter() - started
+    # Plan: every frame of every scene validated, every output checked, before any render.
+    image_options = ImageOptions(bits=int(bits), half=half, aovs=aovs)
+    plan = batch.plan(list(scenes), image_options,
+                      overrides=scene_overrides(overrides, width, height, samples),
+                      shading=shading, frames=frames, pattern=output, resume=resume)
+    debug = (ctx.find_root().obj or {}).get("debug", False)
 
-    # Render, then write atomically with the settings in the header.
-    with Progress(enabled=not quiet) as progress:
-        result = pipeline.render(loaded, aovs=aovs, progress=progress)
-        progress("write")
-        t = time.perf_counter()
-        metadata = {
-            "Software": f"shadeline {renderer.__version__}",
-            "shadeline:scene": os.path.abspath(scene),
-            "shadeline:settings": json.dumps(effective_settings(loaded), sort_keys=True),
-            "shadeline:render_seconds": round(time.perf_counter() - started, 6),
-        }
-        renderer.write_image(output, result.rgba, bits=int(bits), half=half,
-                             aovs=result.aovs, metadata=metadata)
-        write_seconds = time.perf_counter() - t
+    with Progress(enabled=not quiet, images=len(plan.jobs)) as progress:
+        def on_image(image_stats):
+            if stats:
+                click.echo(json.dumps(image_stats))
 
-    if stats:
-        s = dict(result.stats)
-        seconds = dict(s["seconds"])
-        seconds["load"] = seconds.get("load", 0.0) + parse_seconds
-        seconds["write"] = write_seconds
-        seconds["total"] = time.perf_counter() - started
-        s["seconds"] = {k: round(v, 6) for k, v in seconds.items()}
-        s["threads"] = jit.get_threads()
-        s["output"] = output
-        click.echo(json.dumps(s, indent=2))
+        def on_failure(failure):
+            progress.clear()
+            if debug and failure.traceback:
+                click.echo(failure.traceback.rstrip(), err=True)
+            click.echo(f"error: {failure.job.label}: {failure.message}", err=True)
+
+        failures = batch.run(plan.jobs, image_options, workers=jobs, threads=threads,
+                             scheduler=scheduler, retries=retries,
+                             events=batch.Events(on_image, on_failure, progress))
+    if failures:
+        raise batch.failed_summary(failures, plan.images)

@@ -1,55 +1,69 @@
 """`shadeline validate SCENE...`: check scene files against the contract without rendering.
 
-Every check `render` makes before rendering is made here too (`pipeline.preflight`: the
-frame fits in memory, and with -o the image can be written), with the same options."""
+Every check `render` makes before rendering is made here too, with the same options: every
+frame of the scene's [animation] (or of --frames), its meshes, the frame's memory, and with
+-o the output names (the pattern) and whether each image can be written."""
 import click
 
 from renderer.errors import ShadelineError
 
-from .render import AOVS
+from . import options
 
 
 @click.command()
 @click.argument("scenes", nargs=-1, required=True, type=click.Path(dir_okay=False))
-@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
-              help="Override a scene key by its dotted path before validating (repeatable).")
-@click.option("--width", type=click.IntRange(min=1), help="Check with this [render] width.")
-@click.option("--height", type=click.IntRange(min=1), help="Check with this [render] height.")
-@click.option("--samples", type=click.IntRange(min=1), help="Check with these [render] samples.")
-@click.option("--aov", "aovs", multiple=True, type=AOVS,
-              help="Check the memory with this extra channel set (repeatable).")
-@click.option("-o", "--output", type=click.Path(dir_okay=False),
-              help="Also check that this image path can be written (as render would).")
-@click.option("--bits", type=click.Choice(["8", "16"]), default="8", show_default=True,
-              help="With -o: the integer depth to check the format for.")
-@click.option("--half", is_flag=True, help="With -o: check the format takes half floats.")
-def validate(scenes, overrides, width, height, samples, aovs, output, bits, half):
+@options.overrides("Override a scene key by its dotted path before validating (repeatable).")
+@options.size_and_samples("Check with this")
+@options.aovs("Check the memory with this extra channel set (repeatable).")
+@options.frames("Check these frames: 7, 1-48, 1-48:4 or a comma list (default: the scene's "
+                "[animation] start-end).")
+@click.option("-o", "--output", metavar="PATH|PATTERN",
+              help="Also check that these images can be written (as render would).")
+@options.bits("With -o: the integer depth to check the format for.")
+@options.half("With -o: check the format takes half floats.")
+def validate(scenes, overrides, width, height, samples, aovs, frames, output, bits, half):
     """Check SCENES (and the meshes they name) as render would before rendering; exit 0
     when all are valid, else 2."""
+    from renderer import batch
+    from renderer.frames import parse_frames
     from renderer.pipeline import check_meshes, preflight
-    from renderer.scene_file import check_scene, load_scene
+    from renderer.render_file import ImageOptions, scene_overrides
+    from renderer.scene_file import read_scene
 
     from .main import one_line
 
-    overrides = list(overrides) + [f"render.{k}={v}" for k, v in
-                                   (("width", width), ("height", height), ("samples", samples))
-                                   if v is not None]
+    overrides = scene_overrides(overrides, width, height, samples)
+    wanted = None if frames is None else parse_frames(frames)
+    image_options = ImageOptions(bits=int(bits), half=half, aovs=aovs)
     problems = 0
     for path in scenes:
-        errors = check_scene(path, overrides)
+        source = read_scene(path, overrides)
+        errors = source.check(wanted)
         if not errors:
-            scene = load_scene(path, overrides)
-            # What render checks before rendering, then the meshes (part of the scene).
-            for check in (lambda: preflight(scene, tuple(dict.fromkeys(aovs)), output,
-                                            bits=int(bits), half=half),
-                          lambda: check_meshes(scene)):
+            # What render checks before rendering (each frame's memory), then the meshes.
+            for frame in (source.frames if wanted is None else wanted):
                 try:
-                    check()
+                    preflight(source.scene(frame), image_options.aovs)
                 except ShadelineError as e:
                     errors.append(e)
+                    break
+                if not source.animated:
+                    break
+            try:
+                check_meshes(source.scene(None if wanted is None else wanted[0]))
+            except ShadelineError as e:
+                errors.append(e)
         for e in errors:
             click.echo(f"error: {one_line(str(e))}", err=True)
         problems += len(errors)
+    if not problems and output is not None:
+        # The names and the outputs, as render plans them.
+        try:
+            batch.plan(list(scenes), image_options, overrides=overrides, frames=frames,
+                       pattern=output)
+        except ShadelineError as e:
+            click.echo(f"error: {one_line(str(e))}", err=True)
+            problems += 1
     if problems:
         raise click.exceptions.Exit(2)
     if len(scenes) > 1:

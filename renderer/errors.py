@@ -15,12 +15,18 @@ class ShadelineError(Exception):
 class SceneError(ShadelineError):
     """A scene file that breaks the contract: names the file, the key path and what was expected."""
 
-    def __init__(self, file, key_path, message):
+    def __init__(self, file, key_path, message, frame=None):
         self.file = str(file)
         self.key_path = key_path
         self.message = message
-        where = f"{self.file}: {key_path}" if key_path else self.file
+        self.frame = frame               # the animation frame whose scene breaks it, if any
+        where = self.file + (f": frame {frame}" if frame is not None else "")
+        where += f": {key_path}" if key_path else ""
         super().__init__(f"{where}: {message}")
+
+    def at_frame(self, frame):
+        """The same problem, found in the scene of animation frame `frame`."""
+        return SceneError(self.file, self.key_path, self.message, frame)
 
 
 class MeshError(ShadelineError):

@@ -105,4 +105,26 @@ def explain(scene):
     out.append("lights:")
     out += [_light_line(light, reach.get(i)) for i, light in enumerate(scene.lights)] \
         or ["  (none)"]
+    out += _animation_lines(scene)
     return "\n".join(out)
+
+
+def _value(v):
+    return _vec(v) if isinstance(v, tuple) else f"{v:g}"
+
+
+def _animation_lines(scene):
+    """The frame and each track's value at it, when the scene has an [animation]."""
+    a = scene.animation
+    if a is None:
+        return []
+    from .animation import value_at
+    out = ["", f"animation: frame {scene.frame} of {a.start}-{a.end} at {a.fps:g} fps "
+               f"(t = {a.time_of(scene.frame):g} s)"]
+    for i, track in enumerate(a.tracks):
+        keys = ", ".join(f"{f}: {_value(v)}" for f, v in zip(track.frames, track.values))
+        out.append(f"  tracks[{i}] {track.path} = {_value(value_at(track, scene.frame))} "
+                   f"({track.interpolation} between {keys})")
+    if not a.tracks:
+        out.append("  (no tracks: every frame is the same scene)")
+    return out

@@ -4,7 +4,9 @@
 file to a hidden temporary beside its final name and renames them all only once all are written.
 OpenImageIO is imported inside the functions to keep start-up fast.
 """
+import functools
 import os
+import re
 import secrets
 
 import numpy as np
@@ -48,17 +50,27 @@ def _writable_extensions():
 
 def _format_name(path):
     """The OpenImageIO writer name for path's extension, or OutputError when there is none."""
-    import OpenImageIO as oiio
-
     ext = os.path.splitext(path)[1]
     if not ext or ext == ".":
         raise OutputError(path, "no file extension to choose the format from "
                                 f"(OpenImageIO writes: {', '.join(_writable_extensions())})")
-    out = oiio.ImageOutput.create(path)
-    oiio.geterror()  # clear the "could not find a format writer" message
-    if out is None or out.format_name() in NOT_FILES:
+    name = _writer_of_extension(ext)
+    if name is None:
         raise OutputError(path, f"unknown output format '{ext}' "
                                 f"(OpenImageIO writes: {', '.join(_writable_extensions())})")
+    return name
+
+
+@functools.lru_cache(maxsize=64)
+def _writer_of_extension(ext):
+    """OpenImageIO's writer for files ending in `ext` (None when none writes files): asked
+    once per extension, not once per image of a sequence."""
+    import OpenImageIO as oiio
+
+    out = oiio.ImageOutput.create("image" + ext)
+    oiio.geterror()  # clear the "could not find a format writer" message
+    if out is None or out.format_name() in NOT_FILES:
+        return None
     return out.format_name()
 
 
@@ -92,6 +104,29 @@ def _temp_name(path):
     folder, name = os.path.split(path)
     ext = os.path.splitext(name)[1]
     return os.path.join(folder, f".{name}.tmp-{secrets.token_hex(6)}{ext}")
+
+
+def temporaries_of(path):
+    """The temporary files a write of `path` left beside it (`_temp_name`'s names), when a
+    process was killed between writing them and renaming them into place."""
+    folder, name = os.path.split(os.fspath(path))
+    ext = os.path.splitext(name)[1]
+    pattern = re.compile(rf"\.{re.escape(name)}\.tmp-[0-9a-f]{{12}}{re.escape(ext)}")
+    try:
+        entries = os.listdir(folder or ".")
+    except OSError:
+        return []
+    return sorted(os.path.join(folder, e) for e in entries if pattern.fullmatch(e))
+
+
+def files_for(path, aovs=()):
+    """Every file `write_image(path, ..., aovs=...)` writes: the image, and beside any format
+    but EXR one EXR per AOV (out.png -> out.depth.exr), in AOV_CHANNELS' order."""
+    path = os.fspath(path)
+    if not aovs or _format_name(path) == "openexr":
+        return [path]
+    stem = os.path.splitext(path)[0]
+    return [path] + [f"{stem}.{name}.exr" for name in AOV_CHANNELS if name in aovs]
 
 
 def _write_one(final, temp, pixels, channels, formats, metadata, attributes=()):

@@ -22,7 +22,7 @@ import numpy as np
 from .effects import as_rendered, light_reach, object_bounds, scene_effects
 from .errors import ResourceError
 
-AOV_NAMES = ("depth", "normal", "fragments")
+from .render_file import AOV_NAMES
 MAX_SAMPLE_EXTENT = 2 ** 20        # width x sqrt(samples): the guard band needs the headroom
 
 

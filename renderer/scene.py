@@ -18,6 +18,7 @@ LIGHT_TYPES = ("directional", "point", "spot", "area")
 PRIMITIVES = ("sphere", "icosphere", "cube", "plane", "cylinder", "torus")
 NORMAL_MODES = ("smooth", "faceted", "file")
 FOG_MODES = ("linear", "exp", "exp2")
+INTERPOLATIONS = ("linear", "smooth", "step")
 
 # Parameters of each primitive and their defaults (SCENE_FORMAT.md, "Primitive parameters").
 PRIMITIVE_PARAMS = {
@@ -127,6 +128,9 @@ class SceneObject:
     normals: str = "smooth"
     crease_angle_degrees: float = 60.0
 
+    def __reduce__(self):
+        return _rebuild, (type(self), _plain_fields(self))
+
 
 @dataclass(frozen=True)
 class Fog:
@@ -135,6 +139,33 @@ class Fog:
     start: float = 0.0
     end: float = 100.0
     density: float = 0.05
+
+
+@dataclass(frozen=True)
+class Track:
+    """One [[animation.tracks]] entry: the key `path` (as --set takes it) holds `values[i]`
+    at key frame `frames[i]`; vectors are tuples."""
+    path: str
+    frames: tuple[int, ...]
+    values: tuple
+    interpolation: str = "linear"       # one of INTERPOLATIONS
+
+
+@dataclass(frozen=True)
+class Animation:
+    """The [animation] table: the frames a render covers by default, their rate, the tracks."""
+    start: int = 1
+    end: int = 1
+    fps: float = 24.0
+    tracks: tuple[Track, ...] = ()
+
+    @property
+    def frames(self) -> range:
+        return range(self.start, self.end + 1)
+
+    def time_of(self, frame: int) -> float:
+        """Frame `frame`'s time in seconds: (frame - start) / fps."""
+        return (frame - self.start) / self.fps
 
 
 @dataclass(frozen=True)
@@ -150,9 +181,34 @@ class Scene:
     fog: Optional[Fog] = None
     #: the effective tables after --set overrides (for image metadata and `explain`)
     raw: Mapping = field(default_factory=lambda: MappingProxyType({}))
+    #: the [animation] table (None: a single frame, frame 1) and the frame this scene is
+    animation: Optional[Animation] = None
+    frame: int = 1
+    #: the file's tables as read and the --set overrides, from which animation.frame_scene
+    #: makes the scene of any other frame
+    source: Mapping = field(default_factory=lambda: MappingProxyType({}))
+    overrides: tuple[str, ...] = ()
 
     def shading_of(self, obj: SceneObject) -> str:
         return obj.shading or self.render.shading
+
+    def __reduce__(self):
+        # Pickled (for worker processes and Dask tasks) with its read-only tables as dicts.
+        return _rebuild, (type(self), _plain_fields(self))
+
+
+def _plain_fields(record):
+    """A record's fields, each read-only mapping as a dict."""
+    from dataclasses import fields
+    return {f.name: dict(v) if isinstance(v, MappingProxyType) else v
+            for f in fields(record) for v in (getattr(record, f.name),)}
+
+
+def _rebuild(cls, values):
+    """The record `cls(**values)` with its mappings read-only again (the pickle's inverse)."""
+    return cls(**{k: MappingProxyType(v) if isinstance(v, dict) else v
+                  for k, v in values.items()})
+
 
 
 def effective_settings(scene: Scene) -> dict:
@@ -162,7 +218,8 @@ def effective_settings(scene: Scene) -> dict:
 
     def plain(x):
         if is_dataclass(x):
-            return {f.name: plain(getattr(x, f.name)) for f in fields(x) if f.name != "raw"}
+            return {f.name: plain(getattr(x, f.name)) for f in fields(x)
+                    if f.name not in ("raw", "source", "overrides")}
         if isinstance(x, Mapping):
             return {str(k): plain(v) for k, v in x.items()}
         if isinstance(x, (tuple, list)):

@@ -8,6 +8,11 @@ Three layers, in the manner of pbrt-v4's parser:
 Validation happens here and only here. It never stops at the first problem: every problem
 goes into a `_Problems` list, so `check_scene` (for `shadeline validate`) reports them all
 and `load_scene` raises the first. The contract is SCENE_FORMAT.md; `--set` is CLI.md.
+
+An `[animation]` makes the file a sequence of frames (`SceneSource`): the table is read from
+the tables with the overrides applied; the scene of frame f is then the file's tables with
+every track's value at f assigned as a `--set` would (renderer/animation.py computes the
+values), then the overrides, then validated. A problem that only some frame has names it.
 """
 import copy
 import dataclasses
@@ -21,9 +26,10 @@ from pathlib import Path
 from types import MappingProxyType
 
 from .errors import SceneError
-from .scene import (FOG_MODES, FRESNEL_MODELS, HIGHLIGHTS, LIGHT_TYPES, NORMAL_MODES,
-                    PRIMITIVE_PARAMS, PRIMITIVES, SHADING_MODES, Ambient, Camera, Fog, Light,
-                    Material, RenderSettings, Scene, SceneObject)
+from .scene import (FOG_MODES, FRESNEL_MODELS, HIGHLIGHTS, INTERPOLATIONS, LIGHT_TYPES,
+                    NORMAL_MODES, PRIMITIVE_PARAMS, PRIMITIVES, SHADING_MODES, Ambient,
+                    Animation, Camera, Fog, Light, Material, RenderSettings, Scene,
+                    SceneObject, Track)
 
 # Below this sine of the angle between two vectors they count as parallel.
 PARALLEL_SINE = 1e-6
@@ -33,25 +39,46 @@ PARALLEL_SINE = 1e-6
 # Public API
 # ---------------------------------------------------------------------------------------
 
-def load_scene(path, overrides=()):
-    """Read, override and validate a scene file; raise the first problem as a SceneError."""
-    scene, problems = _analyse_file(path, overrides)
-    if problems:
-        raise problems[0]
-    return scene
+def load_scene(path, overrides=(), frame=None):
+    """Read, override and validate a scene file (the scene of animation frame `frame`; by
+    default the animation's first, frame 1 without one); raise the first problem as a
+    SceneError."""
+    return read_scene(path, overrides).scene(frame)
 
 
-def check_scene(path, overrides=()):
-    """Every problem of a scene file (a list of SceneError, empty when the scene is valid)."""
-    return _analyse_file(path, overrides)[1]
+def check_scene(path, overrides=(), frames=None):
+    """Every problem of a scene file (a list of SceneError, empty when the scene is valid), in
+    every frame of `frames` (by default the animation's start to end)."""
+    return read_scene(path, overrides).check(frames)
 
 
-def parse_scene(text, path="<string>", overrides=()):
+def parse_scene(text, path="<string>", overrides=(), frame=None):
     """A scene from TOML text; `path` names it in messages and anchors its mesh paths."""
-    scene, problems = _analyse_text(text, path, overrides)
-    if problems:
-        raise problems[0]
-    return scene
+    return SceneSource.from_text(text, path, overrides).scene(frame)
+
+
+def read_scene(path, overrides=()):
+    """The scene file at `path` read once (a SceneSource), its overrides applied to it."""
+    # Read the bytes ourselves, so an unreadable file and non-UTF-8 text get their own message.
+    try:
+        data = Path(path).read_bytes()
+    except (OSError, ValueError) as e:
+        reason = getattr(e, "strerror", None) or str(e)
+        return SceneSource.broken(path, SceneError(path, None,
+                                                   f"cannot read scene file: {reason}"))
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        return SceneSource.broken(path, SceneError(
+            path, None, f"invalid TOML: not UTF-8 text (byte {e.start})"))
+    return SceneSource.from_text(text, path, overrides)
+
+
+def scene_of_frame(scene, frame):
+    """The scene of animation frame `frame` of the file `scene` was read from (the same file
+    tables and overrides), validated; raises its first problem (naming the frame)."""
+    source = SceneSource(copy.deepcopy(dict(scene.source)), scene.path, scene.overrides)
+    return source.scene(frame)
 
 
 def apply_override(tables, assignment, file):
@@ -111,39 +138,129 @@ class _Invalid(Exception):
         self.at = at
 
 
-def _analyse_file(path, overrides):
-    # Read the bytes ourselves, so an unreadable file and non-UTF-8 text get their own message.
-    try:
-        data = Path(path).read_bytes()
-    except (OSError, ValueError) as e:
-        reason = getattr(e, "strerror", None) or str(e)
-        return None, [SceneError(path, None, f"cannot read scene file: {reason}")]
-    try:
-        text = data.decode("utf-8")
-    except UnicodeDecodeError as e:
-        return None, [SceneError(path, None, f"invalid TOML: not UTF-8 text (byte {e.start})")]
-    return _analyse_text(text, path, overrides)
+class SceneSource:
+    """A scene file read once: its tables as read, the overrides, its [animation], and the
+    problems of the file itself (syntax, a bad override, a bad [animation]); `scene(f)` and
+    `frame_problems(f)` make and check the scene of frame f."""
 
+    def __init__(self, tables, path, overrides, problems=None):
+        self.path = path
+        self.tables = tables                     # the file's tables, never changed
+        self.overrides = tuple(overrides)
+        self.problems = _Problems(path)
+        if problems is not None:                 # unreadable: no tables at all
+            self.problems.extend(problems)
+            self.animation, self.overridden = None, None
+            return
+        # The tables with the overrides, in order; a bad one is reported and skipped.
+        self.overridden = copy.deepcopy(tables)
+        for assignment in self.overrides:
+            try:
+                apply_override(self.overridden, assignment, path)
+            except SceneError as e:
+                self.problems.append(e)
+        self.animation = _animation(self.overridden, self.problems)
+        self._static = None
 
-def _analyse_text(text, path, overrides):
-    """(scene or None, problems): syntax, then overrides, then validation."""
-    problems = _Problems(path)
-    # Layer 1: syntax.
-    try:
-        tables = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        return None, [SceneError(path, None, f"invalid TOML: {e}")]
-    except (ValueError, RecursionError) as e:       # a 5000-digit integer, arrays nested too deep
-        return None, [SceneError(path, None, f"invalid TOML: {type(e).__name__}: {e}")]
-    # Layer 2: overrides, in order; a bad one is reported and skipped.
-    for assignment in overrides:
+    @classmethod
+    def broken(cls, path, error):
+        return cls(None, path, (), problems=[error])
+
+    @classmethod
+    def from_text(cls, text, path, overrides):
         try:
-            apply_override(tables, assignment, path)
-        except SceneError as e:
-            problems.append(e)
-    # Layer 3: validation.
-    scene = _validate(tables, Path(str(path)), problems)
-    return (None if problems else scene), list(problems)
+            tables = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            return cls.broken(path, SceneError(path, None, f"invalid TOML: {e}"))
+        except (ValueError, RecursionError) as e:   # a 5000-digit integer, arrays nested too deep
+            return cls.broken(path, SceneError(path, None,
+                                               f"invalid TOML: {type(e).__name__}: {e}"))
+        return cls(tables, path, overrides)
+
+    @property
+    def frames(self):
+        """The frames a render without --frames covers: start..end, or frame 1."""
+        return self.animation.frames if self.animation is not None else range(1, 2)
+
+    @property
+    def animated(self):
+        return self.animation is not None and bool(self.animation.tracks)
+
+    def _validate_static(self):
+        """(scene, problems) of the tables with the overrides and no track applied."""
+        if self._static is None:
+            problems = _Problems(self.path)
+            scene = _validate(self.overridden, Path(str(self.path)), problems)
+            self._static = (scene, list(problems))
+        return self._static
+
+    def frame_problems(self, frame):
+        """(scene or None, problems) of frame `frame`; a problem that the scene without its
+        tracks does not have too names the frame."""
+        if self.problems:
+            if self.overridden is None:
+                return None, list(self.problems)
+            return None, list(self.problems) + self._validate_static()[1]
+        frame = self.frames[0] if frame is None else int(frame)
+        if not self.animated:
+            scene, problems = self._validate_static()
+        else:
+            tables = copy.deepcopy(self.tables)
+            problems = _Problems(self.path)
+            from .animation import track_values
+            # Tracks first, then the overrides (so an override of a tracked key wins).
+            for i, (parts, value) in enumerate(track_values(self.animation, frame)):
+                try:
+                    _assign(tables, parts, _as_toml(value))
+                except _Invalid as e:
+                    problems.add(f"animation.tracks[{i}].path", e.message)
+            for assignment in self.overrides:
+                apply_override(tables, assignment, self.path)
+            scene = _validate(tables, Path(str(self.path)), problems)
+            static = {(p.key_path, p.message) for p in self._validate_static()[1]}
+            problems = [p if (p.key_path, p.message) in static else p.at_frame(frame)
+                        for p in problems]
+        if problems:
+            return None, list(problems)
+        return dataclasses.replace(scene, animation=self.animation, frame=frame,
+                                   source=MappingProxyType(self.tables),
+                                   overrides=self.overrides), []
+
+    def scene(self, frame=None):
+        """The validated scene of frame `frame` (default: the first); raises its first problem."""
+        scene, problems = self.frame_problems(frame)
+        if problems:
+            raise problems[0]
+        return scene
+
+    def check(self, frames=None):
+        """Every problem of the frames `frames` (default: start..end): the file's own once, a
+        frame's own at the first frame that has it, with how many more frames have it."""
+        if self.problems:
+            return self.frame_problems(None)[1]
+        found, later = {}, {}
+        for frame in (self.frames if frames is None else frames):
+            for p in self.frame_problems(frame)[1]:
+                key = (p.key_path, p.message) if p.frame is None else (p.key_path, "frame")
+                if key not in found:
+                    found[key] = p
+                elif p.frame is not None:
+                    later[key] = later.get(key, 0) + 1
+            if not self.animated:
+                break                            # every frame is the same scene
+        out = []
+        for key, p in found.items():
+            if later.get(key):
+                n = later[key]
+                p = SceneError(p.file, p.key_path, f"{p.message} (and in {n} more "
+                                                   f"frame{'s' if n > 1 else ''})", p.frame)
+            out.append(p)
+        return out
+
+
+def _as_toml(value):
+    """A track's value as the tables hold it (vectors as lists, as TOML reads them)."""
+    return list(value) if isinstance(value, tuple) else value
 
 
 # ---------------------------------------------------------------------------------------
@@ -217,6 +334,10 @@ def _finite(value):
     return x
 
 
+# What a validator's key holds, for [[animation.tracks]]: only numbers and vectors animate.
+_finite.holds = "number"
+
+
 def _real(condition, test):
     """A finite number for which `test` holds; `condition` says so in words."""
     def check(value):
@@ -224,6 +345,7 @@ def _real(condition, test):
         if not test(x):
             raise _Invalid(f"expected a number {condition}, got {_show(value)}")
         return x
+    check.holds = "number"
     return check
 
 
@@ -271,6 +393,7 @@ def _vec3(element=_finite):
             except _Invalid as e:
                 raise _Invalid(e.message, f"[{i}]") from None
         return tuple(out)
+    check.holds = "vector"
     return check
 
 
@@ -292,6 +415,9 @@ def _direction(value):
     return u
 
 
+_direction.holds = "vector"
+
+
 def _scale(value):
     """A nonzero number s (meaning [s, s, s]) or 3 nonzero numbers; negative mirrors."""
     if isinstance(value, list):
@@ -302,12 +428,18 @@ def _scale(value):
     return (s, s, s)
 
 
+_scale.holds = "number or vector"
+
+
 def _attenuation(value):
     """[c, l, q], each >= 0, not all zero."""
     v = _vec3(_NONNEG)(value)
     if not any(v):
         raise _Invalid(f"expected [c, l, q] not all zero, got {_show(value)}")
     return v
+
+
+_attenuation.holds = "vector"
 
 
 def _is_square(n):
@@ -426,7 +558,8 @@ FOG_KEYS = {
     "density": _NONNEG,
 }
 
-TOP_LEVEL = ("render", "camera", "ambient", "materials", "lights", "objects", "fog")
+TOP_LEVEL = ("render", "camera", "ambient", "materials", "lights", "objects", "fog",
+             "animation")
 
 # TOML keys whose dataclass field has another name (the unit goes into the name).
 FIELD_NAMES = {"fov": "fov_y_degrees", "rotate": "rotate_degrees",
@@ -503,18 +636,20 @@ def _table(tables, name, problems):
     return table
 
 
-def _array_of_tables(tables, name, problems):
-    """(index, table) of each entry of the array of tables `name`; bad entries reported."""
+def _array_of_tables(tables, name, problems, where=None):
+    """(index, table) of each entry of the array of tables `name` (at key path `where`,
+    default `name`); bad entries reported."""
+    where = where or name
     array = tables.get(name, [])
     if not isinstance(array, list):
-        problems.add(name, f"expected an array of tables ([[{name}]]), got {_show(array)}")
+        problems.add(where, f"expected an array of tables ([[{where}]]), got {_show(array)}")
         return []
     good = []
     for i, table in enumerate(array):
         if isinstance(table, dict):
             good.append((i, table))
         else:
-            problems.add(f"{name}[{i}]", f"expected a table, got {_show(table)}")
+            problems.add(f"{where}[{i}]", f"expected a table, got {_show(table)}")
     return good
 
 
@@ -695,6 +830,164 @@ def _fog(tables, problems):
 
 
 # ---------------------------------------------------------------------------------------
+# [animation] and [[animation.tracks]]
+# ---------------------------------------------------------------------------------------
+
+def _any_integer(value):
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise _Invalid(f"expected an integer, got {_show(value)}")
+    return value
+
+
+ANIMATION_KEYS = {"start": _any_integer, "end": _any_integer, "fps": _POSITIVE,
+                  "tracks": _any}
+TRACK_KEYS = {"path": _string, "frames": _any, "values": _any,
+              "interpolation": _choice(INTERPOLATIONS)}
+TRACK_REQUIRED = ("path", "frames", "values")
+
+
+def _animation(tables, problems):
+    """The Animation of the [animation] table (None when there is none); problems recorded."""
+    if "animation" not in tables:
+        return None
+    before = len(problems)
+    table = _table(tables, "animation", problems)
+    values = _read_table(table, ANIMATION_KEYS, "animation", problems)
+    values.pop("tracks", None)
+    animation = Animation(**values)
+    if len(problems) == before and animation.start > animation.end:
+        problems.add("animation.end" if "end" in table else "animation.start",
+                     f"expected start <= end, got start = {animation.start}, "
+                     f"end = {animation.end}")
+    tracks, seen = [], {}
+    for i, track in _array_of_tables(table, "tracks", problems, where="animation.tracks"):
+        # Two tracks of one path (however it is written) are an error.
+        try:
+            parts = tuple(_parse_key(track["path"])) if isinstance(track.get("path"), str) \
+                else None
+        except _Invalid:
+            parts = None
+        if parts in seen:
+            problems.add(f"animation.tracks[{i}].path",
+                         f"{_path_text(parts)} is animated already by "
+                         f"animation.tracks[{seen[parts]}] (two tracks of one path)")
+            continue
+        if parts is not None:
+            seen[parts] = i
+        made = _track(i, track, tables, problems)
+        if made is not None:
+            tracks.append(made)
+    return dataclasses.replace(animation, tracks=tuple(tracks))
+
+
+def _track(i, table, tables, problems):
+    """The Track of [[animation.tracks]] entry i, or None when it is broken."""
+    where = f"animation.tracks[{i}]"
+    before = len(problems)
+    values = _read_table(table, TRACK_KEYS, where, problems, what="a track")
+    for key in TRACK_REQUIRED:
+        if key not in table:
+            problems.add(f"{where}.{key}", "missing required key for a track")
+    if len(problems) > before:
+        return None
+    # The path: one --set takes, to a key that holds a number or a vector of numbers.
+    try:
+        parts = _parse_key(values["path"])
+        check = _key_validator(tables, parts)
+    except _Invalid as e:
+        problems.add(f"{where}.path", e.message)
+        return None
+    frames = values["frames"]
+    if (not isinstance(frames, list) or not frames
+            or not all(isinstance(f, int) and not isinstance(f, bool) for f in frames)):
+        problems.add(f"{where}.frames", f"expected a non-empty array of integers, got "
+                                        f"{_show(frames)}")
+        return None
+    if any(b <= a for a, b in zip(frames, frames[1:])):
+        problems.add(f"{where}.frames", f"expected strictly increasing frames, got "
+                                        f"{_show(frames)}")
+        return None
+    keyed = values["values"]
+    if not isinstance(keyed, list) or len(keyed) != len(frames):
+        count = f"{len(keyed)} values" if isinstance(keyed, list) else _show(keyed)
+        problems.add(f"{where}.values", f"expected an array of {len(frames)} values, one per "
+                                        f"key frame, got {count}")
+        return None
+    # Each value valid for its key, and all of one kind (numbers, or vectors).
+    plain = []
+    for j, value in enumerate(keyed):
+        try:
+            check(value)
+        except _Invalid as e:
+            problems.add(f"{where}.values[{j}]{e.at}", f"for {values['path']}: {e.message}")
+            continue
+        if isinstance(value, list) != isinstance(keyed[0], list):
+            problems.add(f"{where}.values[{j}]", "expected the same kind of value at every "
+                                                 f"key frame as values[0], got {_show(value)}")
+            continue
+        plain.append(tuple(float(v) for v in value) if isinstance(value, list)
+                     else float(value))
+    if len(problems) > before:
+        return None
+    return Track(path=values["path"], frames=tuple(frames), values=tuple(plain),
+                 interpolation=values.get("interpolation", "linear"))
+
+
+def _key_validator(tables, parts):
+    """The validator of the key at `parts` when it holds a number or a vector of numbers (a
+    component of a vector counts as a number), else _Invalid saying why it cannot animate."""
+    shown = _path_text(parts)
+    element = isinstance(parts[-1], int)
+    key_parts = parts[:-1] if element else parts
+    schema = _schema_at(tables, key_parts)
+    key = key_parts[-1] if key_parts else None
+    if schema is None or not isinstance(key, str):
+        raise _Invalid(f"{shown} is not a key of the scene a track can animate (expected "
+                       "a path like objects[0].rotate, camera.position, lights[1].intensity "
+                       "or materials.NAME.shininess)")
+    if key not in schema:
+        hint = _did_you_mean(key, schema)
+        raise _Invalid(f"{shown}: unknown key" + (f" ({hint})" if hint else ""))
+    check = schema[key]
+    holds = getattr(check, "holds", None)
+    if holds is None:
+        raise _Invalid(f"{shown} holds no number or vector of numbers, so no track can "
+                       "animate it")
+    if element:
+        if holds == "number":
+            raise _Invalid(f"{_path_text(key_parts)} holds a number, not a vector: "
+                           f"{shown} is not a key")
+        return _finite
+    return check
+
+
+def _schema_at(tables, parts):
+    """The key -> validator table of the scene table `parts[:-1]` names, or None."""
+    head = parts[:-1]
+    tables_by_name = {"render": RENDER_KEYS, "camera": CAMERA_KEYS, "ambient": AMBIENT_KEYS,
+                      "fog": FOG_KEYS}
+    if len(head) == 1 and head[0] in tables_by_name:
+        return tables_by_name[head[0]]
+    if len(head) == 2 and head[0] == "materials" and isinstance(head[1], str):
+        return MATERIAL_KEYS
+    if len(head) == 2 and head[0] in ("lights", "objects") and isinstance(head[1], int):
+        entries = tables.get(head[0])
+        if not isinstance(entries, list) or head[1] >= len(entries):
+            n = len(entries) if isinstance(entries, list) else 0
+            raise _Invalid(f"index {head[1]} is past the end of {head[0]}, which has {n} "
+                           f"entr{'y' if n == 1 else 'ies'}")
+        entry = entries[head[1]] if isinstance(entries[head[1]], dict) else {}
+        if head[0] == "lights":
+            kind = entry.get("type")
+            return {**LIGHT_COMMON_KEYS, **LIGHT_TYPE_KEYS.get(
+                kind, {k: v for t in LIGHT_TYPE_KEYS.values() for k, v in t.items()})}
+        primitive = entry.get("primitive")
+        return {**OBJECT_KEYS, **(_params_of(primitive) if primitive in PRIMITIVES
+                                  else PARAM_KEYS)}
+    return None
+
+
+# ---------------------------------------------------------------------------------------
 # --set KEY=VALUE
 # ---------------------------------------------------------------------------------------
 
@@ -702,7 +995,16 @@ _SEGMENT = re.compile(r'\s*(?:([A-Za-z0-9_-]+)|"([^"\\]*)")((?:\[\s*\d+\s*\])*)\
 _INDEX = re.compile(r"\[\s*(\d+)\s*\]")
 
 # The tables --set may create: top-level tables, and new materials under [materials].
-CREATABLE = ("render", "camera", "ambient", "fog", "materials")
+CREATABLE = ("render", "camera", "ambient", "fog", "materials", "animation")
+
+
+def parse_key(key):
+    """A --set key path as its parts ('lights[0].color' -> ['lights', 0, 'color']), or a
+    ValueError saying what is malformed."""
+    try:
+        return _parse_key(key)
+    except _Invalid as e:
+        raise ValueError(e.message) from None
 
 
 def _parse_key(key):
@@ -763,7 +1065,7 @@ def _step(node, part, following, done, attach):
     if not _may_create(done, part):
         hint = _did_you_mean(part, node if done else TOP_LEVEL)
         raise _Invalid(f"{here} does not exist, and --set creates only the tables "
-                       "render, camera, ambient, fog and materials.NAME"
+                       "render, camera, ambient, fog, animation and materials.NAME"
                        + (f" ({hint})" if hint else ""))
     new = {}
     if attach:

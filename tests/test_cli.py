@@ -299,10 +299,10 @@ class _Clock:
 
 
 def test_progress_shows_on_a_terminal_only_after_the_delay(monkeypatch):
-    from cli import render as render_module
+    from renderer import progress as progress_module
     term, clock = _Terminal(), _Clock()
-    monkeypatch.setattr(render_module.sys, "stderr", term)
-    progress = render_module.Progress(enabled=True, clock=clock)
+    monkeypatch.setattr(progress_module.sys, "stderr", term)
+    progress = progress_module.Progress(enabled=True, clock=clock)
     progress("raster")
     clock.now += 0.75
     progress.tick()
@@ -321,10 +321,10 @@ def test_progress_shows_on_a_terminal_only_after_the_delay(monkeypatch):
 
 @pytest.mark.parametrize("enabled, tty", [(False, True), (True, False)])
 def test_progress_never_shows_with_quiet_or_off_a_terminal(monkeypatch, enabled, tty):
-    from cli import render as render_module
+    from renderer import progress as progress_module
     term, clock = _Terminal(tty), _Clock()
-    monkeypatch.setattr(render_module.sys, "stderr", term)
-    with render_module.Progress(enabled=enabled, clock=clock) as progress:
+    monkeypatch.setattr(progress_module.sys, "stderr", term)
+    with progress_module.Progress(enabled=enabled, clock=clock) as progress:
         progress("raster")
         clock.now += 100.0
         progress.tick()
@@ -334,10 +334,10 @@ def test_progress_never_shows_with_quiet_or_off_a_terminal(monkeypatch, enabled,
 def test_progress_thread_shows_the_line_by_itself(monkeypatch):
     # Entered on a terminal with the clock past the delay, the display's own thread writes
     # the line (waiting for it, however long that takes), and leaving wipes it.
-    from cli import render as render_module
+    from renderer import progress as progress_module
     term, clock = _Terminal(), _Clock()
-    monkeypatch.setattr(render_module.sys, "stderr", term)
-    with render_module.Progress(enabled=True, clock=clock) as progress:
+    monkeypatch.setattr(progress_module.sys, "stderr", term)
+    with progress_module.Progress(enabled=True, clock=clock) as progress:
         progress("shade")
         clock.now += 5.0
         assert term.written.wait(timeout=120)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numba
 
-from cli import render as render_module
+from renderer import progress as progress_module
 from renderer.jit import watching_compiles
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -52,14 +52,14 @@ def test_a_compile_is_seen_and_a_kernel_from_the_disk_cache_is_not(tmp_path):
 
 
 def test_the_progress_line_says_compiling_while_a_kernel_compiles(monkeypatch):
-    monkeypatch.setattr(render_module.sys, "stderr", _Terminal())
+    monkeypatch.setattr(progress_module.sys, "stderr", _Terminal())
     seen = []
 
     @numba.njit
     def fresh(x):                      # never compiled before: calling it compiles
         return x + 1.0
 
-    with render_module.Progress(enabled=True) as progress:
+    with progress_module.Progress(enabled=True) as progress:
         progress("load")
         before = progress.line(2.0)
         # A listener installed after the display's sees the line as it is mid-compile.
@@ -73,6 +73,6 @@ def test_the_progress_line_says_compiling_while_a_kernel_compiles(monkeypatch):
 
 
 def test_a_quiet_render_watches_nothing():
-    with render_module.Progress(enabled=False) as progress:
+    with progress_module.Progress(enabled=False) as progress:
         numba.njit(lambda x: x * 3.0)(1.0)
     assert progress.compiling == 0 and not progress.shown
