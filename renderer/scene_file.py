@@ -159,7 +159,8 @@ class SceneSource:
                 apply_override(self.overridden, assignment, path)
             except SceneError as e:
                 self.problems.append(e)
-        self.animation = _animation(self.overridden, self.problems)
+        # The animation as the overrides leave it; its tracks apply to the file's tables.
+        self.animation = _animation(self.overridden, self.problems, tables)
         self._static = None
 
     @classmethod
@@ -846,8 +847,9 @@ TRACK_KEYS = {"path": _string, "frames": _any, "values": _any,
 TRACK_REQUIRED = ("path", "frames", "values")
 
 
-def _animation(tables, problems):
-    """The Animation of the [animation] table (None when there is none); problems recorded."""
+def _animation(tables, problems, target):
+    """The Animation of the [animation] table of `tables` (None when there is none), its
+    tracks' paths checked in the tables `target` they apply to; problems recorded."""
     if "animation" not in tables:
         return None
     before = len(problems)
@@ -874,14 +876,15 @@ def _animation(tables, problems):
             continue
         if parts is not None:
             seen[parts] = i
-        made = _track(i, track, tables, problems)
+        made = _track(i, track, target, problems)
         if made is not None:
             tracks.append(made)
     return dataclasses.replace(animation, tracks=tuple(tracks))
 
 
-def _track(i, table, tables, problems):
-    """The Track of [[animation.tracks]] entry i, or None when it is broken."""
+def _track(i, table, target, problems):
+    """The Track of [[animation.tracks]] entry i (applying to the tables `target`), or None
+    when it is broken."""
     where = f"animation.tracks[{i}]"
     before = len(problems)
     values = _read_table(table, TRACK_KEYS, where, problems, what="a track")
@@ -893,7 +896,8 @@ def _track(i, table, tables, problems):
     # The path: one --set takes, to a key that holds a number or a vector of numbers.
     try:
         parts = _parse_key(values["path"])
-        check = _key_validator(tables, parts)
+        check = _key_validator(target, parts)
+        _assign(copy.deepcopy(target), parts, 0.0)     # a --set of it would be refused
     except _Invalid as e:
         problems.add(f"{where}.path", e.message)
         return None
