@@ -67,12 +67,13 @@ def image_files(path, options):
 def image_metadata(scene, render_seconds):
     """The header every image carries: the software, the scene file, every effective
     setting (defaults filled in), the render time, and with [animation] the frame, its time
-    and the frame rate."""
+    and the frame rate. (The scene file's absolute path is added where the image is written:
+    a relative path means the writer's folder, not a cluster worker's.)"""
     import renderer
     from .scene import effective_settings
     metadata = {
         "Software": f"shadeline {renderer.__version__}",
-        "shadeline:scene": os.path.abspath(scene.path),
+        "shadeline:scene": str(scene.path),
         "shadeline:settings": json.dumps(effective_settings(scene), sort_keys=True),
         "shadeline:render_seconds": round(render_seconds, 6),
     }
@@ -118,8 +119,10 @@ def write_rendered(rendered, path, options):
     statistics with the write time, the total and the output added."""
     from .output import write_image
     started = time.perf_counter()
+    metadata = dict(rendered.metadata)
+    metadata["shadeline:scene"] = os.path.abspath(metadata["shadeline:scene"])
     write_image(path, rendered.rgba, bits=options.bits, half=options.half,
-                aovs=rendered.aovs, metadata=rendered.metadata)
+                aovs=rendered.aovs, metadata=metadata)
     stats = dict(rendered.stats)
     seconds = dict(stats["seconds"])
     seconds["write"] = time.perf_counter() - started
