@@ -479,8 +479,178 @@ def area_reference(folder):
     return path
 
 
+# -------------------------------------------------------------------------------------------
+# Motion: the highlight of a turning low-polygon sphere, frame by frame
+
+MOTION_SCENE = os.path.join(SCENES, "turning_sphere.toml")
+#: segments of the UV sphere (rings: half as many); frames 1..13 turn it by one segment
+MOTION_SEGMENTS = (8, 12, 16, 24, 32, 48, 64, 96, 128, 192, 256, 384, 512)
+MOTION_STRIP_SEGMENTS = 16
+MOTION_MODES = ("flat", "gouraud", "phong")
+FLICKER_LIMIT = 1.0 / 255.0
+
+
+def motion_overrides(segments):
+    """The turning sphere with `segments` segments, its track turning it by one of them."""
+    return [f"objects[0].segments={segments}", f"objects[0].rings={segments // 2}",
+            f"animation.tracks[0].values=[[0.0, 0.0, 0.0], [0.0, {360.0 / segments!r}, 0.0]]"]
+
+
+def motion_frames(segments, mode):
+    """Every frame of the turning sphere (scene of each frame from its [animation], rendered
+    in one process as `shadeline render` renders a sequence): linear RGBA images."""
+    from renderer import render_file
+    from renderer.scene_file import read_scene
+    source = read_scene(MOTION_SCENE, motion_overrides(segments))
+    images = []
+    for frame in source.frames:
+        scene = render_file.with_shading(source.scene(frame), mode)
+        images.append(render_file.render_image(scene, render_file.ImageOptions()).rgba.copy())
+    return images
+
+
+def _display_levels(linear):
+    """Linear intensity in 8-bit sRGB levels (0..255)."""
+    return _srgb_levels(np.asarray(linear, dtype=np.float64))
+
+
+def flicker_of(images, exact_peak):
+    """The highlight's peak (brightest pixel's luminance) and its position per frame, their
+    frame-to-frame changes, and the image's own change between frames."""
+    peaks = [metrics.peak(img) for img in images]
+    values = [v for v, _ in peaks]
+    steps = [abs(b - a) for a, b in zip(values, values[1:])]
+    jumps = [math.hypot(pb[0] - pa[0], pb[1] - pa[1])
+             for (_, pa), (_, pb) in zip(peaks, peaks[1:])]
+    levels = _display_levels(values)
+    changes = [float(np.sqrt(np.mean((b[..., :3] - a[..., :3]) ** 2)))
+               for a, b in zip(images, images[1:])]
+    return {"peak": values, "position": [list(p) for _, p in peaks],
+            "peak_min": min(values), "peak_max": max(values),
+            "peak_error_min": min(values) - exact_peak, "peak_error_max": max(values) - exact_peak,
+            "flicker": max(steps), "flicker_mean": float(np.mean(steps)),
+            "flicker_levels": float(max(abs(b - a) for a, b in zip(levels, levels[1:]))),
+            "position_jump_max_px": max(jumps), "image_change_rmse_max": max(changes)}
+
+
+def analyse_motion():
+    """Flat, Gouraud and Phong on the turning sphere: per frame the peak highlight and its
+    position against the exact sphere's (which the turn does not change), the flicker (the
+    largest change of the peak from one frame to the next) against the facet count, the
+    facet count where Gouraud's flicker falls below 1/255, and a strip of frames."""
+    from renderer import primitives
+    from renderer.reference import render_analytic
+    from renderer.scene_file import load_scene
+    started = time.perf_counter()
+    folder = os.path.join(OUT, "motion")
+    os.makedirs(folder, exist_ok=True)
+    exact = [render_analytic(load_scene(MOTION_SCENE, motion_overrides(16), frame=f))
+             for f in (1, 7)]
+    exact_peak, exact_position = metrics.peak(exact[0])
+    out = {"scene": MOTION_SCENE, "frames": "1-13 (one segment of turn)",
+           "exact": {"peak": exact_peak, "position": list(exact_position),
+                     "frames_1_and_7_differ_by": metrics.max_abs(exact[0], exact[1])},
+           "flicker_limit": FLICKER_LIMIT, "sweep": {m: [] for m in MOTION_MODES}}
+    strip = {}
+    for segments in MOTION_SEGMENTS:
+        faces = len(primitives.primitive("sphere", {"radius": 1.0, "segments": segments,
+                                                     "rings": segments // 2})[1])
+        for mode in MOTION_MODES:
+            images = motion_frames(segments, mode)
+            line = {"segments": segments, "rings": segments // 2, "triangles": faces,
+                    **flicker_of(images, exact_peak)}
+            out["sweep"][mode].append(line)
+            if segments == MOTION_STRIP_SEGMENTS:
+                strip[mode] = images
+            print(f"  {mode:8s} {segments:4d} segments ({faces:6d} triangles): flicker "
+                  f"{line['flicker']:.4f} ({line['flicker_levels']:.1f} levels), peak "
+                  f"{line['peak_min']:.3f}-{line['peak_max']:.3f}", flush=True)
+    out["below_limit"] = {m: facets_below(out["sweep"][m], FLICKER_LIMIT) for m in MOTION_MODES}
+    out["seconds"] = time.perf_counter() - started
+    plot_motion_strip(strip, exact[0], exact_position,
+                      os.path.join(OUT, "motion", "strip.png"))
+    plot_flicker(out, os.path.join(OUT, "motion", "flicker.png"))
+    return save("motion", out)
+
+
+def facets_below(lines, limit):
+    """The first sweep point whose flicker is below `limit` (and every finer one too), and
+    the triangle count where the log-log line between it and the point before crosses it."""
+    for i, line in enumerate(lines):
+        if all(later["flicker"] < limit for later in lines[i:]):
+            if i == 0:
+                return {"segments": line["segments"], "triangles": line["triangles"],
+                        "crossing_triangles": None}
+            a, b = lines[i - 1], line
+            t = (math.log(limit) - math.log(a["flicker"])) / (
+                math.log(b["flicker"]) - math.log(a["flicker"]))
+            crossing = math.exp(math.log(a["triangles"]) + t * (math.log(b["triangles"])
+                                                               - math.log(a["triangles"])))
+            return {"segments": b["segments"], "triangles": b["triangles"],
+                    "previous_segments": a["segments"], "previous_triangles": a["triangles"],
+                    "crossing_triangles": crossing}
+    return None
+
+
+def plot_motion_strip(strip, exact, position, path, columns=(0, 2, 4, 6, 8, 10, 12), half=40):
+    """Rows flat, Gouraud, Phong and the exact sphere; columns every other frame; each a
+    crop around the exact highlight."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from renderer.output import srgb_encode
+    x, y = int(position[0]), int(position[1])
+    rows = [(m.capitalize() if m != "gouraud" else "Gouraud", strip[m]) for m in MOTION_MODES]
+    rows.append(("exact", [exact] * 13))
+    fig, axes = plt.subplots(len(rows), len(columns), figsize=(1.2 * len(columns) + 0.6, 5.2),
+                             dpi=100)
+    for r, (name, images) in enumerate(rows):
+        for c, frame in enumerate(columns):
+            ax = axes[r][c]
+            crop = images[frame][max(y - half, 0):y + half, max(x - half, 0):x + half, :3]
+            ax.imshow(srgb_encode(np.clip(crop, 0.0, 1.0)), interpolation="nearest")
+            ax.set_xticks([])
+            ax.set_yticks([])
+            if r == 0:
+                ax.set_title(f"frame {frame + 1}", fontsize=8)
+            if c == 0:
+                ax.set_ylabel(name, fontsize=9)
+    fig.suptitle(f"{MOTION_STRIP_SEGMENTS} segments turning by one segment (1.875° a frame): "
+                 "the highlight", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_flicker(data, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    colours = {"flat": "#1f77b4", "gouraud": "#ff7f0e", "phong": "#2ca02c"}
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), dpi=110)
+    for mode in MOTION_MODES:
+        line = next(x for x in data["sweep"][mode] if x["segments"] == MOTION_STRIP_SEGMENTS)
+        axes[0].plot(range(1, 14), line["peak"], "o-", ms=3, color=colours[mode], label=mode)
+        sweep = data["sweep"][mode]
+        axes[1].loglog([x["triangles"] for x in sweep], [x["flicker"] for x in sweep], "o-",
+                       ms=4, color=colours[mode], label=mode)
+    axes[0].axhline(data["exact"]["peak"], color="k", lw=1, ls="--", label="exact sphere")
+    axes[0].set_xlabel(f"frame ({MOTION_STRIP_SEGMENTS} segments, 1.875° a frame)")
+    axes[0].set_ylabel("peak highlight (brightest pixel's luminance)")
+    axes[0].legend(fontsize=8)
+    axes[1].axhline(data["flicker_limit"], color="k", lw=1, ls="--", label="1/255")
+    axes[1].set_xlabel("triangles (UV sphere, 8 to 512 segments)")
+    axes[1].set_ylabel("flicker: largest frame-to-frame change of the peak")
+    axes[1].legend(fontsize=8)
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.25)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 PARTS = ("shading", "highlight", "supersampling", "perspective", "blinn", "shadows", "effects",
-         "area")
+         "area", "motion")
 
 
 def main():
@@ -499,6 +669,14 @@ def main():
         if part == "blinn":
             print("\n$ python bench/accuracy.py --only blinn")
             summary["blinn"] = analyse_blinn()
+            continue
+        if part == "motion":
+            print("\n$ python bench/accuracy.py --only motion")
+            motion = analyse_motion()
+            summary["motion"] = {   # the headline; motion/analysis.json has every frame
+                "exact": motion["exact"], "below_limit": motion["below_limit"],
+                "flicker": {m: {str(x["triangles"]): x["flicker"] for x in motion["sweep"][m]}
+                            for m in MOTION_MODES}}
             continue
         if part == "area":
             with tempfile.TemporaryDirectory() as tmp:
