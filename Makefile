@@ -5,7 +5,7 @@ PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test scenes bench bench-quick accuracy docs-images clean
+.PHONY: demo test scenes animation bench bench-quick accuracy docs-images clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -26,9 +26,15 @@ scenes: $(STAMP)
 	@mkdir -p out/scenes
 	@for s in scenes/*.toml; do \
 	  n=$$(basename $$s .toml); \
-	  $(VENV)/bin/shadeline render $$s -o out/scenes/$$n.png -q || exit 1; \
+	  $(VENV)/bin/shadeline render $$s -o out/scenes/$$n.png --frames 1 -q || exit 1; \
 	  echo "out/scenes/$$n.png"; \
 	done
+
+# An animation: scenes/turntable.toml's 48 frames, rendered in one process into out/animation/.
+animation: $(STAMP)
+	@mkdir -p out/animation
+	$(VENV)/bin/shadeline render scenes/turntable.toml -o 'out/animation/turntable_####.png'
+	@echo "wrote out/animation/turntable_0001.png ... turntable_0048.png"
 
 # The benchmarks (docs/BENCHMARKS.md): each writes bench/NAME.json, then bench/report.py prints
 # issue 8's targets and regenerates docs/BENCHMARKS.md from the JSON. bench-quick: smaller
@@ -46,6 +52,7 @@ bench: $(BENCH_STAMP)
 	$(PY) bench/bench_effects.py
 	$(PY) bench/bench_mesh.py
 	$(PY) bench/bench_write.py
+	$(PY) bench/bench_batch.py
 	$(PY) bench/report.py
 
 bench-quick: $(BENCH_STAMP)
@@ -53,6 +60,7 @@ bench-quick: $(BENCH_STAMP)
 	$(PY) bench/bench_compile.py --quick
 	$(PY) bench/bench_effects.py --quick
 	$(PY) bench/bench_write.py --quick
+	$(PY) bench/bench_batch.py --quick
 	$(PY) bench/report.py --quick
 
 accuracy: $(STAMP)

@@ -1,4 +1,4 @@
-"""The end of `make bench`: issue 8's targets printed as one summary, and every table and
+"""The end of `make bench`: issues 8's and 9's targets printed as one summary, and every table and
 figure of docs/BENCHMARKS.md rendered from the bench JSON.
 
     python bench/report.py            # print the summary; rewrite docs/BENCHMARKS.md's sections
@@ -129,7 +129,7 @@ def section_summary(srcs):
     if quick:
         notes.append("From --quick runs: " + ", ".join(f"`{q}`" for q in quick)
                      + " (smaller rows, fewer runs, on whatever machine ran them: not the "
-                       "figures issue 8 is judged by).")
+                       "figures the issues are judged by).")
     if missing:
         notes.append("No file yet: " + ", ".join(missing) + ".")
     return body + "\n\n" + " ".join(notes)
@@ -137,7 +137,7 @@ def section_summary(srcs):
 
 def print_summary(srcs):
     rows = target_rows(srcs)
-    print("\nissue 8's targets (bench/report.py):")
+    print("\nissues 8's and 9's targets (bench/report.py):")
     width = max((len(r["target"]) for r in rows), default=10)
     for r in rows:
         print(f"  {r['target']:<{width}}  {limit_text(r):>8}  {value_text(r):>8}  "
@@ -482,10 +482,61 @@ def section_write(srcs):
             + "\n".join(notes[1:]))
 
 
+# -------------------------------------------------------------------------------------------
+# Many images
+
+def section_batch(srcs):
+    src = srcs.get("batch")
+    missing = not_measured(src, "Many images", "processes")
+    if missing:
+        return missing
+    d = src["data"]
+    p, q, w = d["processes"], d["sequence"], d["workers"]
+
+    def sec(x):
+        return s_spread(x["median_s"], x["min_s"], x["max_s"])
+
+    def msec(x):
+        return ms_spread(x["median_s"], x["min_s"], x["max_s"])
+
+    def fps(x):
+        return f"{x['frames_per_second']:.1f} [{x['min']:.1f}–{x['max']:.1f}]"
+    rows = [[f"{p['frames']} frames of {p['size'].replace('x', '×')} ({p['triangles']:,} "
+             "triangles), s", f"one process: {sec(p['one_process'])}",
+             f"{p['frames']} processes: {sec(p['separate_processes'])}", f"{p['ratio']:.2f}×"],
+            [f"a frame of {q['size'].replace('x', '×')}, ms", f"in a {q['frames']}-frame "
+             f"sequence: {msec(q['sequence'])}",
+             f"`renderer.render` + `write_image`: {msec(q['render_and_write'])}",
+             f"{q['ratio']:.2f}×"],
+            ["frames per second (81,920 triangles, 320×240)", f"--jobs 2: {fps(w['jobs_2'])}",
+             f"--jobs 1: {fps(w['jobs_1'])}", f"{w['jobs_speedup']:.2f}×"]]
+    if "dask" in w:
+        rows.append(["frames per second (the same)", f"--jobs 2: {fps(w['jobs_2'])}",
+                     f"Dask, 2 workers: {fps(w['dask'])}", f"{w['dask_over_jobs_2']:.2f}×"])
+    body = table(["what", "measured", "against", "ratio"], rows, right_from=1,
+                 left=(1, 2))
+    t = w["threads"]
+    notes = [f"- The worker rows' scene: {w['scene']}; its frame takes "
+             f"{ms(t['1']['median_s'])} ms at 1 thread and {ms(t['2']['median_s'])} ms at 2 "
+             "(medians), so a second thread does not speed it up: single-threaded-bound.",
+             f"- Frames per second as the images come out of a {w['frames']}-frame run, "
+             "from the image a quarter of the way in to the last (the workers' start left "
+             f"out), median [min–max] of {d['rounds']} rounds; whole commands: --jobs 1 "
+             f"{w['jobs_1']['whole_command_fps']:.1f}, --jobs 2 "
+             f"{w['jobs_2']['whole_command_fps']:.1f}"
+             + (f", Dask {w['dask']['whole_command_fps']:.1f}" if "dask" in w else "")
+             + " frames per second (the workers' start included)."]
+    if "dask" in w:
+        notes.append(f"- The cluster: {w['cluster']}, warmed by one run before the rounds.")
+    else:
+        notes.append(f"- The Dask row: {w.get('dask_skipped') or 'not measured'}.")
+    return (source_line(src, "Many images") + "\n\n" + body + "\n\n" + "\n".join(notes))
+
+
 SECTIONS = {"summary": section_summary, "machine": section_machine, "frames": section_frames,
             "stages": section_stages, "threads": section_threads, "process": section_process,
             "normals": section_normals, "compile": section_compile, "effects": section_effects,
-            "write": section_write}
+            "write": section_write, "batch": section_batch}
 
 
 # -------------------------------------------------------------------------------------------

@@ -1,10 +1,10 @@
-"""Issue 8's targets, each computed from the JSON of the bench that measures it.
+"""Issue 8's and issue 9's targets, each computed from the JSON of the bench that measures it.
 
 `evaluate(name, data)` gives the target rows of one bench file (bench/NAME.json): each a dict
-of target (what is compared), limit (the largest value that passes), value (the measured
-ratio or seconds; None when the run did not measure it), passed (None then too), unit ("x"
-for a ratio, "s" for seconds), measured (the figures behind the value, as text) and issue
-(where the target is written). Every bench script stores its rows in its JSON ("targets");
+of target (what is compared), limit (the largest value that passes; the smallest, where
+at_least is true), value (the measured ratio or seconds; None when the run did not measure
+it), passed (None then too), unit ("x" for a ratio, "s" for seconds), measured (the figures
+behind the value, as text) and issue (where the target is written). Every bench script stores its rows in its JSON ("targets");
 bench/report.py recomputes them from the rest of the file, prints them all at the end of
 `make bench` and renders them into docs/BENCHMARKS.md. Standard library only.
 """
@@ -20,11 +20,17 @@ COST_COLD = (20.0, "item 4: `cost` on scenes/effects.toml from empty caches <= 2
 NORMALS = (0.5, "item 1: smooth normals of 1.3 million triangles <= 0.5 s")
 NORMALS_TRIANGLES = 1_310_720
 TARGET_THREADS = 2
+# Issue 9.
+SEQUENCE_PROCESSES = (0.4, "issue 9: 12 frames of 320x240 in one process <= 0.4x 12 processes")
+SEQUENCE_FRAME = (1.2, "issue 9: a frame inside a sequence <= 1.2x renderer.render + its write")
+JOBS_SPEEDUP = (1.6, "issue 9: --jobs 2 >= 1.6x the frames per second of --jobs 1")
+DASK_JOBS = (1.3, "issue 9: a 2-worker loopback Dask cluster within 1.3x of --jobs 2")
 
 
-def _row(target, limit, value, unit, measured, issue):
+def _row(target, limit, value, unit, measured, issue, at_least=False):
+    passed = None if value is None else (value >= limit if at_least else value <= limit)
     return dict(target=target, limit=limit, value=value, unit=unit, measured=measured,
-                issue=issue, passed=None if value is None else value <= limit)
+                issue=issue, passed=passed, at_least=at_least)
 
 
 def _ms(seconds):
@@ -118,9 +124,42 @@ def _write_rows(data):
     return out
 
 
+def _batch_rows(data):
+    out = []
+    p = data.get("processes")
+    limit, issue = SEQUENCE_PROCESSES
+    what = "12 frames of 320x240: one shadeline render process / 12 processes"
+    out.append(_row(what, limit, p["ratio"] if p else None, "x",
+                    f"{p['one_process']['median_s']:.2f} s / "
+                    f"{p['separate_processes']['median_s']:.2f} s" if p else "not measured",
+                    issue))
+    q = data.get("sequence")
+    limit, issue = SEQUENCE_FRAME
+    what = "a frame inside a 24-frame sequence / renderer.render(scene) + write_image"
+    out.append(_row(what, limit, q["ratio"] if q else None, "x",
+                    f"{_ms(q['sequence']['median_s'])} / "
+                    f"{_ms(q['render_and_write']['median_s'])}" if q else "not measured",
+                    issue))
+    w = data.get("workers") or {}
+    limit, issue = JOBS_SPEEDUP
+    what = "frames per second, --jobs 2 / --jobs 1 (81,920 triangles, 320x240, turning)"
+    out.append(_row(what, limit, w.get("jobs_speedup"), "x",
+                    f"{w['jobs_2']['frames_per_second']:.1f} fps / "
+                    f"{w['jobs_1']['frames_per_second']:.1f} fps" if "jobs_2" in w
+                    else "not measured", issue, at_least=True))
+    limit, issue = DASK_JOBS
+    what = "frames per second, --jobs 2 / a 2-worker loopback Dask cluster"
+    out.append(_row(what, limit, w.get("dask_over_jobs_2"), "x",
+                    f"{w['jobs_2']['frames_per_second']:.1f} fps / "
+                    f"{w['dask']['frames_per_second']:.1f} fps" if "dask" in w
+                    else w.get("dask_skipped") or "not measured", issue))
+    return out
+
+
 EVALUATORS = {"results": (_frame_rows, _process_rows, _normals_rows),
               "compile": (_compile_rows,),
-              "write": (_write_rows,)}
+              "write": (_write_rows,),
+              "batch": (_batch_rows,)}
 
 
 def evaluate(name, data):
@@ -140,5 +179,10 @@ def value_text(row, times="x"):
     return f"{row['value']:.2f}" + (times if row["unit"] == "x" else " s")
 
 
-def limit_text(row, at_most="<=", times="x"):
-    return f"{at_most} {row['limit']:.1f}" + (times if row["unit"] == "x" else " s")
+def limit_text(row, at_most="<=", times="x", at_least=None):
+    """The limit with its sign: at most (<=), or at least (>=) for a row that must reach it."""
+    if row.get("at_least"):
+        sign = at_least or (">=" if at_most == "<=" else "≥")
+    else:
+        sign = at_most
+    return f"{sign} {row['limit']:.1f}" + (times if row["unit"] == "x" else " s")

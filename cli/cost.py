@@ -3,17 +3,18 @@ import json
 
 import click
 
+from . import options
+
 
 @click.command()
 @click.argument("scene", type=click.Path(dir_okay=False))
-@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
-              help="Override a scene key by its dotted path (repeatable).")
+@options.overrides("Override a scene key by its dotted path (repeatable).")
 @click.option("--repeat", type=click.IntRange(min=1), default=3, show_default=True,
               help="Timed warm renders per configuration, interleaved across them (the "
                    "median and min – max are reported; telling a cost from noise takes 2 "
                    "or more).")
 @click.option("--json", "as_json", is_flag=True, help="Print the rows as JSON instead.")
-@click.option("-q", "--quiet", is_flag=True, help="No progress on stderr.")
+@options.quiet("No progress on stderr.")
 def cost(scene, overrides, repeat, as_json, quiet):
     """Render SCENE with each of its effects removed in turn."""
     from renderer import load_scene

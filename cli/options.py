@@ -45,10 +45,8 @@ def frames(help="Which frames: 7, 1-48, 1-48:4 (every 4th) or a comma list of th
     return click.option("--frames", "frames", metavar="SPEC", help=help)
 
 
-def threads():
-    return click.option("--threads", type=click.IntRange(min=1),
-                        help="Worker threads (default: all cores; with --jobs, each worker's "
-                             "share).")
+def threads(help="Worker threads (default: all cores)."):
+    return click.option("--threads", type=click.IntRange(min=1), help=help)
 
 
 def quiet(help="Nothing on stderr but errors."):

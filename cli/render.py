@@ -37,7 +37,7 @@ from . import options
 @click.option("--retries", type=click.IntRange(min=0),
               help="Times a failed image is tried again (default 0; 2 with --scheduler).")
 @click.option("--stats", is_flag=True, help="Print a JSON object per image (JSON Lines).")
-@options.threads()
+@options.threads("Worker threads (default: all cores; with --jobs, each worker's share).")
 @options.quiet()
 @click.pass_context
 def render(ctx, scenes, output, bits, half, width, height, shading, samples, overrides, aovs,

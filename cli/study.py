@@ -11,6 +11,8 @@ import time
 
 import click
 
+from . import options
+
 METRIC_CHOICES = ["rmse", "rmse_interior", "max_abs", "silhouette_pixels", "coverage_error"]
 
 
@@ -28,8 +30,7 @@ METRIC_CHOICES = ["rmse", "rmse_interior", "max_abs", "silhouette_pixels", "cove
 @click.option("--reference-samples", type=click.IntRange(min=1),
               help="Samples per pixel of the reference (default: each render's own, or many "
                    "more when the study varies render.samples).")
-@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE",
-              help="Override a scene key for every combination (repeatable, before --vary).")
+@options.overrides("Override a scene key for every combination (repeatable, before --vary).")
 @click.option("--metric", type=click.Choice(METRIC_CHOICES), default="rmse", show_default=True,
               help="The error pareto.png plots against time.")
 @click.option("--time", "timing", type=click.Choice(["total", "frame"]), default="total",
@@ -37,10 +38,10 @@ METRIC_CHOICES = ["rmse", "rmse_interior", "max_abs", "silhouette_pixels", "cove
                                       "frame without building the meshes.")
 @click.option("--images", is_flag=True, help="Also write every image as an EXR in DIR/images.")
 @click.option("--no-plots", is_flag=True, help="Write the tables only.")
-@click.option("--threads", type=click.IntRange(min=1), help="Worker threads (default: all).")
+@options.threads()
 @click.option("-o", "--output", "folder", required=True, type=click.Path(file_okay=False),
               help="Folder for the tables and plots (created when missing).")
-@click.option("-q", "--quiet", is_flag=True, help="Nothing on stderr but errors and warnings.")
+@options.quiet("Nothing on stderr but errors and warnings.")
 def study(scene, varies, reference, repeat, reference_samples, overrides, metric, timing,
           images, no_plots, threads, folder, quiet):
     """Render every combination of the --vary keys of SCENE, time each and measure its error

@@ -248,7 +248,15 @@ def share_of_cores(workers, available=None):
     return max(1, (available or cores()) // workers)
 
 
+#: jobs handed to a worker at once: the one it renders and the next, so that it never waits
+#: for this process to hand it more
+WORKER_QUEUE = 2
+
+
 class _Worker:
+    """A worker process, its pipe, and the jobs handed to it (the first is the one it is
+    making: it takes them in order), each with the tries it has left."""
+
     def __init__(self, context, threads, options):
         from multiprocessing import Pipe
         self.conn, child = Pipe()
@@ -257,8 +265,11 @@ class _Worker:
                                        daemon=True, name="shadeline-worker")
         self.process.start()
         child.close()
-        self.job = None
-        self.tries_left = 0
+        self.jobs = []                   # [(job, tries left)], oldest first
+
+    def give(self, job, left):
+        self.conn.send(("job", job))
+        self.jobs.append((job, left))
 
     def stop(self, timeout=5.0):
         try:
@@ -276,8 +287,9 @@ class _Worker:
 
 
 def _run_workers(jobs, options, n, threads, retries, events):
-    """The jobs on `n` worker processes, one job at a time each, handed out as workers come
-    free; a worker that dies fails its job (tried again while retries last) and is replaced."""
+    """The jobs on `n` worker processes, handed out as workers come free (each holds the job
+    it makes and the next); a worker that dies fails the job it was making (tried again
+    while retries last), its next job goes back to the queue, and a new worker replaces it."""
     import multiprocessing
     from collections import deque
     from multiprocessing.connection import wait
@@ -285,21 +297,26 @@ def _run_workers(jobs, options, n, threads, retries, events):
     threads = threads or share_of_cores(n)
     queue = deque((job, retries) for job in jobs)
     workers = []
+
+    def replace(i):
+        workers[i].stop(timeout=1.0)
+        workers[i] = _Worker(context, threads, options)
+        return workers[i]
+
     try:
         workers = [_Worker(context, threads, options) for _ in range(n)]
-        while queue or any(w.job is not None for w in workers):
-            # Hand each idle worker the next job.
+        while queue or any(w.jobs for w in workers):
+            # Keep every worker's queue full.
             for i, w in enumerate(workers):
-                if w.job is None and queue:
+                while queue and len(w.jobs) < WORKER_QUEUE:
                     job, left = queue.popleft()
                     try:
-                        w.conn.send(("job", job))
-                    except (OSError, ValueError):    # it died idle: a new one takes the job
-                        w.stop(timeout=1.0)
-                        workers[i] = w = _Worker(context, threads, options)
-                        w.conn.send(("job", job))
-                    w.job, w.tries_left = job, left
-            busy = [w for w in workers if w.job is not None]
+                        w.give(job, left)
+                    except (OSError, ValueError):     # it died idle: a new one takes the job
+                        queue.extendleft(reversed([(job, left)] + w.jobs))
+                        w.jobs.clear()
+                        w = replace(i)
+            busy = [w for w in workers if w.jobs]
             ready = wait([w.conn for w in busy] + [w.process.sentinel for w in busy])
             for w in busy:
                 message = None
@@ -310,21 +327,20 @@ def _run_workers(jobs, options, n, threads, retries, events):
                         message = None
                 elif w.process.sentinel not in ready:
                     continue
-                job, left = w.job, w.tries_left
+                (job, left), rest = w.jobs[0], w.jobs[1:]
                 if message is not None and message[0] == "done":
-                    w.job = None
+                    w.jobs.pop(0)
                     events.done(job, message[1])
                     continue
                 if message is not None:              # ("failed", exit code, text, traceback)
+                    w.jobs.pop(0)
                     failure = Failure(job, message[2], message[1], message[3])
-                else:                                # the process died with the job
+                else:                                # the process died with its jobs
                     w.process.join(1.0)
                     failure = Failure(job, f"worker process died ({_death(w.process)})", 1)
-                    workers[workers.index(w)] = replacement = _Worker(context, threads,
-                                                                      options)
-                    w.conn.close()
-                    w = replacement
-                w.job = None
+                    queue.extendleft(reversed(rest))  # its next job is not its fault
+                    w.jobs.clear()
+                    replace(workers.index(w))
                 if left > 0:
                     queue.appendleft((job, left - 1))
                 else:

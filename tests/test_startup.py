@@ -104,6 +104,31 @@ def test_a_second_render_process_compiles_nothing_and_never_imports_trimesh(tmp_
         assert "numba" in r["heavy"]             # the kernels did run
 
 
+@pytest.mark.parametrize("extra", [[], ["--jobs", "2"]])
+def test_many_images_here_or_on_workers_never_import_dask(tmp_path, extra):
+    # Dask is imported by --scheduler only. The kernel cache is the user's own (warm).
+    from renderer.cache import cache_dir
+    scene = tmp_path / "turn.toml"
+    scene.write_text((REPO / "scenes" / "default.toml").read_text().replace(
+        "width = 640\nheight = 480", "width = 32\nheight = 24") + TURN)
+    r = run(["render", scene, "-o", tmp_path / "f_#.png", "-q", *extra], cache_dir(),
+            tmp_path)
+    assert r["status"] == 0, r["stderr"]
+    assert sorted(p.name for p in tmp_path.glob("f_*.png")) == ["f_1.png", "f_2.png"]
+    assert "dask" not in r["heavy"] and "distributed" not in r["heavy"]
+    assert "numba" in r["heavy"] or extra                       # rendered here, or by workers
+
+
+TURN = """
+[animation]
+end = 2
+[[animation.tracks]]
+path = "objects[0].rotate"
+frames = [1, 2]
+values = [[0, 0, 0], [0, 10, 0]]
+"""
+
+
 # The end of the process: `console` (the console script and `python -m cli`) skips the
 # interpreter's teardown, and keeps everything else an exit does.
 
