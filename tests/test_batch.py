@@ -134,6 +134,28 @@ def test_each_image_of_a_sequence_is_its_frame_rendered_from_nothing(scene, tmp_
         assert pixels[..., 4].tobytes() == fresh.aovs["depth"][..., 0].tobytes(), frame
 
 
+def test_frames_and_scenes_in_one_process_reuse_what_did_not_change(tmp_path):
+    # Only the camera moves: the two meshes, the geometry and the point light's six shadow
+    # maps are made once for all six frames, and once more for nothing in a second scene
+    # file of the same objects (its light elsewhere: its own maps).
+    moving_camera = SCENE[:SCENE.index("[[animation.tracks]]\npath = \"objects[0]")] + \
+        SCENE[SCENE.index("[[animation.tracks]]\npath = \"camera"):]
+    (tmp_path / "a.toml").write_text(moving_camera)
+    (tmp_path / "b.toml").write_text(moving_camera.replace("position = [3.0, 3.0, 4.0]",
+                                                           "position = [-3.0, 3.0, 4.0]"))
+    pipeline.REUSE.clear()
+    pipeline.REUSE.builds.update({k: 0 for k in pipeline.REUSE.builds})
+    r = invoke("render", tmp_path / "a.toml", tmp_path / "b.toml", "-q", "-o",
+               tmp_path / "{scene}_#.exr")
+    assert r.exit_code == 0, r.output
+    assert pipeline.REUSE.builds == {"mesh": 2, "geometry": 1, "shadow map": 12}
+    for name in ("a", "b"):
+        first = load_scene(tmp_path / f"{name}.toml")
+        for frame in (1, 6):
+            fresh = pipeline.render(animation.frame_scene(first, frame), reuse=None).rgba
+            assert read(tmp_path / f"{name}_{frame}.exr")[0].tobytes() == fresh.tobytes()
+
+
 def test_a_frame_past_the_end_holds_the_last_values(scene, tmp_path):
     r = invoke("render", scene, "-q", "-o", tmp_path / "f_##.png", "--frames", "6,9-10")
     assert r.exit_code == 0, r.output

@@ -103,7 +103,7 @@ def test_full_files_come_before_quick_ones_and_absent_ones_say_so(tmp_path):
     assert got["mesh"]["data"]["marker"] == "full" and not got["mesh"]["quick"]
     assert report.sources(str(tmp_path), quick_only=True)["mesh"]["data"]["marker"] == "quick"
     sections = report.render_sections({})
-    for key in ("frames", "compile", "effects", "write", "process"):
+    for key in ("frames", "compile", "effects", "write", "process", "batch"):
         assert "not measured yet" in sections[key], key
 
 
@@ -199,3 +199,53 @@ def test_a_changed_frame_changes_the_page_where_it_is_shown():
     summary = report.section_summary(changed)
     assert "12.3 ms / 24.7 ms | 0.50× | **pass**" in summary
     assert report.section_frames(srcs) != frames
+
+
+def batch_run(one=1.0, separate=10.0, sequence=0.011, bare=0.010, fps1=20.0, fps2=33.0,
+              dask=30.0):
+    def times(x):
+        return dict(median_s=x, min_s=x, max_s=x, runs=[x])
+
+    def rate(x):
+        return dict(frames_per_second=x, min=x, max=x, runs=[x], whole_command_fps=x / 2)
+    return dict(rounds=1,
+                processes=dict(frames=12, size="320x240", triangles=5120,
+                               one_process=times(one), separate_processes=times(separate),
+                               ratio=one / separate),
+                sequence=dict(frames=24, size="320x240", triangles=5120,
+                              sequence=times(sequence), render_and_write=times(bare),
+                              ratio=sequence / bare),
+                workers=dict(scene="s", frames=24, threads={"1": times(0.02), "2": times(0.02)},
+                             jobs_1=rate(fps1), jobs_2=rate(fps2), jobs_speedup=fps2 / fps1,
+                             dask=rate(dask), dask_over_jobs_2=fps2 / dask, cluster="c"))
+
+
+@pytest.mark.parametrize("kwargs, passed", [
+    (dict(), [True, True, True, True]),
+    (dict(one=4.0), [True, True, True, True]),                # 0.4: at the limit passes
+    (dict(one=4.1), [False, True, True, True]),
+    (dict(sequence=0.0121), [True, False, True, True]),       # past 1.2x
+    (dict(fps2=31.0), [True, True, False, True]),             # 1.55x: short of 1.6x
+    (dict(fps2=32.0), [True, True, True, True]),              # 1.6x: reaches it
+    (dict(dask=24.0), [True, True, True, False]),             # --jobs 2 1.375x the cluster
+])
+def test_issue_9s_targets_against_their_limits(kwargs, passed):
+    got = targets.evaluate("batch", batch_run(**kwargs))
+    assert [r["passed"] for r in got] == passed
+    assert [r["limit"] for r in got] == [0.4, 1.2, 1.6, 1.3]
+    assert [r["at_least"] for r in got] == [False, False, True, False]
+    assert targets.limit_text(got[2], "≤", "×") == "≥ 1.6×"
+    assert targets.limit_text(got[3], "≤", "×") == "≤ 1.3×"
+
+
+def test_the_batch_section_shows_the_run_and_unmeasured_rows_say_so():
+    section = report.section_batch({"batch": dict(path="bench/batch.json", quick=False,
+                                                  data=batch_run())})
+    assert "| 0.10× |" in section and "--jobs 2: 33.0 [33.0–33.0]" in section
+    data = batch_run()
+    del data["workers"]["dask"], data["workers"]["dask_over_jobs_2"]
+    data["workers"]["dask_skipped"] = "--no-dask"
+    rows = targets.evaluate("batch", data)
+    assert rows[3]["passed"] is None and rows[3]["measured"] == "--no-dask"
+    assert "The Dask row: --no-dask" in report.section_batch(
+        {"batch": dict(path="bench/batch.json", quick=False, data=data)})
