@@ -173,7 +173,7 @@ class Reuse:
         self.meshes = _LRU(meshes)
         self.geometries = _LRU(geometries)
         self.scratch = _LRU(scratch)
-        self.outputs = {}                # name -> the array a render last handed out
+        self.outputs = {}                # name -> the arrays renders last handed out
         self.builds = {"mesh": 0, "geometry": 0, "shadow map": 0}
 
     def clear(self):
@@ -435,18 +435,25 @@ def layer_capacity(threads):
     return int(0.8 * available_bytes() / 16 / threads)
 
 
+#: output arrays kept per name: the one a sequence writes on its writer thread while the
+#: next frame renders into the other
+KEPT_OUTPUTS = 2
+
+
 def _output(reuse, name, shape):
-    """A new float32 array for the caller to keep: the one handed out last time when nobody
-    holds it any more (its pages are already mapped: writing 33 MB of fresh pages costs a
-    few milliseconds of page faults), else a fresh one."""
+    """A new float32 array for the caller to keep: one of the last KEPT_OUTPUTS handed out
+    when nobody holds it any more (its pages are already mapped: writing 33 MB of fresh
+    pages costs a few milliseconds of page faults), else a fresh one."""
     if reuse is None:
         return np.empty(shape, np.float32)
-    kept = reuse.outputs.get(name)
-    # Referenced only by `reuse.outputs`, the argument and getrefcount's own argument.
-    if kept is not None and kept.shape == shape and sys.getrefcount(kept) <= 3:
-        return kept
+    kept = reuse.outputs.setdefault(name, [])
+    for i in range(len(kept)):
+        # Referenced only by `kept` and getrefcount's own argument.
+        if kept[i].shape == shape and sys.getrefcount(kept[i]) <= 2:
+            return kept[i]
     fresh = np.empty(shape, np.float32)
-    reuse.outputs[name] = fresh
+    kept.append(fresh)
+    del kept[:-KEPT_OUTPUTS]
     return fresh
 
 

@@ -163,3 +163,17 @@ def test_an_image_nobody_keeps_lends_its_memory_to_the_next(reuse):
     scene = parse_scene(SCENE)
     address = pipeline.render(scene, reuse=reuse).rgba.ctypes.data    # dropped at once
     assert pipeline.render(scene, reuse=reuse).rgba.ctypes.data == address
+
+
+def test_a_sequence_writing_one_image_while_the_next_renders_reuses_two_arrays(reuse):
+    # The writer thread holds frame k while frame k + 1 renders: k - 1's array, let go, is
+    # the one k + 1 gets; the one being written is never handed out.
+    scene = parse_scene(SCENE)
+    held = pipeline.render(scene, reuse=reuse).rgba
+    addresses = {held.ctypes.data}
+    for _ in range(4):
+        new = pipeline.render(scene, reuse=reuse).rgba
+        assert new.ctypes.data != held.ctypes.data
+        addresses.add(new.ctypes.data)
+        held = new
+    assert len(addresses) == 2
