@@ -90,7 +90,6 @@ def plan(scene_paths, options, *, overrides=(), shading=None, frames=None, patte
             t = time.perf_counter()
             scenes[path, frame] = (render_file.with_shading(source.scene(frame), shading),
                                    time.perf_counter() - t)
-        pipeline.check_meshes(scenes[path, wanted[0]][0])
     # Their names, and whether each can be written.
     frames_mode = frames is not None or any(s.animation is not None for s in sources)
     several_frames = any(len(wanted) > 1 for _, wanted in requests)
@@ -100,6 +99,11 @@ def plan(scene_paths, options, *, overrides=(), shading=None, frames=None, patte
                                      lambda out: render_file.image_files(out, options))
     for image in images:
         render_file.check_image(scenes[image.scene, image.frame][0], image.output, options)
+    if len(images) > 1:
+        # And each scene's meshes (tracks change no mesh file), not to fail frame after
+        # frame. One image's render reports them itself, reading each file once.
+        for path, wanted in requests:
+            pipeline.check_meshes(scenes[path, wanted[0]][0])
     todo, removed = images, []
     if resume:
         from .output import temporaries_of

@@ -198,6 +198,17 @@ def test_one_still_scene_is_one_image_as_before(tmp_path, monkeypatch):
     assert {"still_0001.png", "still_0002.png"} <= set(os.listdir(tmp_path))
 
 
+def test_a_bad_mesh_is_refused_before_the_first_of_many_images(tmp_path):
+    (tmp_path / "bad.obj").write_text("v nan 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n")
+    (tmp_path / "m.toml").write_text(SCENE + '[[objects]]\nmesh = "bad.obj"\n')
+    r = invoke("render", tmp_path / "m.toml", "-q", "-o", tmp_path / "f_#.png")
+    assert r.exit_code == 2, r.output
+    line, = r.stderr.strip().splitlines()
+    assert line.startswith(f"error: {tmp_path / 'm.toml'}: objects[2].mesh: ") and \
+        "bad.obj" in line
+    assert list(tmp_path.glob("f_*")) == []
+
+
 def test_a_malformed_frame_spec_is_exit_2(scene, tmp_path):
     r = invoke("render", scene, "-o", tmp_path / "f_#.png", "--frames", "3-1")
     assert r.exit_code == 2 and r.stderr.startswith("error: --frames 3-1"), r.output
