@@ -672,11 +672,15 @@ def main():
     # the load average around it (the timings of a loaded machine are labelled as such).
     sys.path.insert(0, HERE)
     from common import load_average, machine_facts
-    summary["machine"] = machine_facts()
     runs = summary.setdefault("runs", {})
+    for kept in runs.values():          # parts measured before the commit was kept per part
+        kept.setdefault("commit", summary.get("machine", {}).get("commit"))
+    summary["machine"] = machine_facts()
     for part in parts:
+        # The commit per part too: `--only` reruns some parts and keeps the others' figures.
         runs[part] = {"load_average_at_start": load_average(),
-                      "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+                      "started": time.strftime("%Y-%m-%d %H:%M:%S"),
+                      "commit": summary["machine"].get("commit")}
         part_started = time.perf_counter()
         run_part(part, summary)
         runs[part].update(seconds=time.perf_counter() - part_started,

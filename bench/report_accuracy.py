@@ -139,16 +139,22 @@ def section_run(d):
     if not runs:
         return _missing("The run")
     m = s.get("machine", {})
-    body = table(["part", "seconds", "load average (1 min), before → after", "started"],
+    # A part rerun alone (`--only`) records its own commit; the others keep the first run's.
+    commits = [r.get("commit") or m.get("commit", "–") for r in runs.values()]
+    header = ["part", "seconds", "load average (1 min), before → after", "started"]
+    if len(set(commits)) > 1:
+        header.append("commit")
+    body = table(header,
                  [[p, f"{r['seconds']:.0f}", generated.load_note(
                      r.get("load_average_at_start"), r.get("load_average_at_end"))
-                   .replace("load average ", ""), r.get("started", "–")]
-                  for p, r in runs.items()], right_from=1, left=(2, 3))
+                   .replace("load average ", ""), r.get("started", "–"), c][:len(header)]
+                  for (p, r), c in zip(runs.items(), commits)], right_from=1, left=(2, 3, 4))
+    at = (f"at commit {commits[0]}" if len(set(commits)) == 1 else
+          "at the commits below")
     return (f"*Measured by `make accuracy` on {m.get('cpu_model', '–')} ({m.get('cpus', '–')} "
             f"cores; Python {m.get('python', '–')}, NumPy {m.get('numpy', '–')}, Numba "
-            f"{m.get('numba', '–')}), shadeline {m.get('shadeline', '–')} at commit "
-            f"{m.get('commit', '–')}: {sum(r['seconds'] for r in runs.values()) / 60:.0f} "
-            f"minutes in all.*\n\n" + body)
+            f"{m.get('numba', '–')}), shadeline {m.get('shadeline', '–')} {at}: "
+            f"{sum(r['seconds'] for r in runs.values()) / 60:.0f} minutes in all.*\n\n" + body)
 
 
 # -------------------------------------------------------------------------------------------
