@@ -273,3 +273,34 @@ def test_selftest_json_to_a_missing_folder_is_refused_before_running(tmp_path, m
     lines = r.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith("error: ") and str(target) in lines[0]
     assert list(tmp_path.iterdir()) == []
+
+
+def test_the_motion_sections_follow_their_figures():
+    data = report_accuracy.load()
+    if data["motion"]["analysis"] is None:
+        pytest.skip("no motion study committed")
+    a = data["motion"]["analysis"]
+    crossing = a["below_limit"]["gouraud"]["triangles"]
+    assert f"below 1/255 at {crossing:,} triangles" in report_accuracy.section_motion_flicker(data)
+    never = copy.deepcopy(data)
+    never["motion"]["analysis"]["below_limit"]["gouraud"] = None
+    assert "stays above 1/255 over the whole sweep" in \
+        report_accuracy.section_motion_flicker(never)
+    strip = report_accuracy._motion_at(a, "gouraud", 16)
+    assert f"| Gouraud | {sections.sig(strip['peak_min'], 3)} – " in \
+        report_accuracy.section_motion(data)
+
+
+def test_a_part_rerun_alone_keeps_the_other_parts_commit_on_the_page():
+    data = report_accuracy.load()
+    if not data["summary"].get("runs"):
+        pytest.skip("no docs/accuracy/summary.json committed")
+    same = copy.deepcopy(data)
+    for run in same["summary"]["runs"].values():
+        run["commit"] = "aaaaaaaaaaaa"
+    assert "at commit aaaaaaaaaaaa" in report_accuracy.section_run(same)
+    mixed = copy.deepcopy(same)
+    next(iter(mixed["summary"]["runs"].values()))["commit"] = "bbbbbbbbbbbb"
+    text = report_accuracy.section_run(mixed)
+    assert "at the commits below" in text and "| bbbbbbbbbbbb |" in text and \
+        "| aaaaaaaaaaaa |" in text
