@@ -1,5 +1,5 @@
-"""The end of `make bench`: issues 8's and 9's targets printed as one summary, and every table and
-figure of docs/BENCHMARKS.md rendered from the bench JSON.
+"""The end of `make bench`: issue 8's and issue 9's targets printed as one summary, and every
+table and figure of docs/BENCHMARKS.md rendered from the bench JSON.
 
     python bench/report.py            # print the summary; rewrite docs/BENCHMARKS.md's sections
     python bench/report.py --check    # exit 1 where docs/BENCHMARKS.md is not what the JSON gives
@@ -131,7 +131,7 @@ def section_summary(srcs):
 
 def print_summary(srcs):
     rows = target_rows(srcs)
-    print("\nissues 8's and 9's targets (bench/report.py):")
+    print("\nissue 8's and issue 9's targets (bench/report.py):")
     width = max((len(r["target"]) for r in rows), default=10)
     for r in rows:
         print(f"  {r['target']:<{width}}  {limit_text(r):>8}  {value_text(r):>8}  "
@@ -510,9 +510,13 @@ def section_batch(srcs):
     body = table(["what", "measured", "against", "ratio"], rows, right_from=1,
                  left=(1, 2))
     t = w["threads"]
+    speedup = t["1"]["median_s"] / t["2"]["median_s"]
+    bound = ("so a second thread does not speed it up: single-threaded-bound" if speedup < 1.2
+             else f"so a second thread speeds it up {speedup:.2f}×: not single-threaded-bound, "
+                  "and --jobs 2 has less to gain")
     notes = [f"- The worker rows' scene: {w['scene']}; its frame takes "
              f"{ms(t['1']['median_s'])} ms at 1 thread and {ms(t['2']['median_s'])} ms at 2 "
-             "(medians), so a second thread does not speed it up: single-threaded-bound.",
+             f"(medians), {bound}.",
              f"- Frames per second as the images come out of a {w['frames']}-frame run, "
              "from the image a quarter of the way in to the last (the workers' start left "
              f"out), median [min–max] of {d['rounds']} rounds; whole commands: --jobs 1 "

@@ -249,3 +249,17 @@ def test_the_batch_section_shows_the_run_and_unmeasured_rows_say_so():
     assert rows[3]["passed"] is None and rows[3]["measured"] == "--no-dask"
     assert "The Dask row: --no-dask" in report.section_batch(
         {"batch": dict(path="bench/batch.json", quick=False, data=data)})
+
+
+def test_the_batch_section_says_single_threaded_bound_only_when_its_times_show_it():
+    def section(data):
+        return report.section_batch({"batch": dict(path="bench/batch.json", quick=False,
+                                                   data=data)})
+    same = batch_run()
+    assert "does not speed it up: single-threaded-bound" in section(same)
+    faster = batch_run()
+    faster["workers"]["threads"]["2"] = dict(median_s=0.011, min_s=0.011, max_s=0.011,
+                                             runs=[0.011])
+    text = section(faster)
+    assert "speeds it up 1.82×: not single-threaded-bound" in text
+    assert "does not speed it up" not in text
