@@ -42,7 +42,7 @@ def load(folder=FOLDER):
     """{"summary": summary.json, NAME: {"study", "analysis", "command"}} (None where a file
     is missing)."""
     data = {"summary": _read(os.path.join(folder, "summary.json")) or {}}
-    for name in (*STUDIES, "blinn"):
+    for name in (*STUDIES, "blinn", "motion"):
         data[name] = {key: _read(os.path.join(folder, name, file)) for key, file in
                       (("study", "study.json"), ("analysis", "analysis.json"),
                        ("command", "command.txt"))}
@@ -139,16 +139,22 @@ def section_run(d):
     if not runs:
         return _missing("The run")
     m = s.get("machine", {})
-    body = table(["part", "seconds", "load average (1 min), before → after", "started"],
+    # A part rerun alone (`--only`) records its own commit; the others keep the first run's.
+    commits = [r.get("commit") or m.get("commit", "–") for r in runs.values()]
+    header = ["part", "seconds", "load average (1 min), before → after", "started"]
+    if len(set(commits)) > 1:
+        header.append("commit")
+    body = table(header,
                  [[p, f"{r['seconds']:.0f}", generated.load_note(
                      r.get("load_average_at_start"), r.get("load_average_at_end"))
-                   .replace("load average ", ""), r.get("started", "–")]
-                  for p, r in runs.items()], right_from=1, left=(2, 3))
+                   .replace("load average ", ""), r.get("started", "–"), c][:len(header)]
+                  for (p, r), c in zip(runs.items(), commits)], right_from=1, left=(2, 3, 4))
+    at = (f"at commit {commits[0]}" if len(set(commits)) == 1 else
+          "at the commits below")
     return (f"*Measured by `make accuracy` on {m.get('cpu_model', '–')} ({m.get('cpus', '–')} "
             f"cores; Python {m.get('python', '–')}, NumPy {m.get('numpy', '–')}, Numba "
-            f"{m.get('numba', '–')}), shadeline {m.get('shadeline', '–')} at commit "
-            f"{m.get('commit', '–')}: {sum(r['seconds'] for r in runs.values()) / 60:.0f} "
-            f"minutes in all.*\n\n" + body)
+            f"{m.get('numba', '–')}), shadeline {m.get('shadeline', '–')} {at}: "
+            f"{sum(r['seconds'] for r in runs.values()) / 60:.0f} minutes in all.*\n\n" + body)
 
 
 # -------------------------------------------------------------------------------------------
@@ -559,12 +565,104 @@ def section_shadows(d):
               f"of the unfiltered map.")
 
 
+# -------------------------------------------------------------------------------------------
+# In motion: the highlight of a turning sphere, frame by frame
+
+def _motion_at(a, mode, segments):
+    return next(x for x in a["sweep"][mode] if x["segments"] == segments)
+
+
+def _strip_segments(a):
+    """The sweep point the strip and the table show: the scene file's own tessellation."""
+    return 16 if any(x["segments"] == 16 for x in a["sweep"]["gouraud"]) else \
+        a["sweep"]["gouraud"][0]["segments"]
+
+
+def section_motion(d):
+    a = d["motion"]["analysis"]
+    if a is None:
+        return _missing("the motion study")
+    n = _strip_segments(a)
+    exact = a["exact"]["peak"]
+    frames = len(_motion_at(a, "gouraud", n)["peak"])
+
+    def pct(v):
+        return f"{100 * v / exact:+.2g} %".replace("+-", "−").replace("-", "−")
+    body = table([f"{n} segments, {count(_motion_at(a, 'gouraud', n)['triangles'])} triangles",
+                  f"peak over the {frames} frames", f"against the exact {sig(exact, 4)}",
+                  "flicker", "in 8-bit levels", "largest jump of the peak"],
+                 [[NAMES[m], f"{sig(x['peak_min'], 3)} – {sig(x['peak_max'], 3)}",
+                   f"{pct(x['peak_error_min'])} to {pct(x['peak_error_max'])}",
+                   sig(x["flicker"], 2), sig(x["flicker_levels"], 2),
+                   f"{sig(x['position_jump_max_px'], 2)} px"]
+                  for m in MODES for x in [_motion_at(a, m, n)]], right_from=99)
+    g, p = _motion_at(a, "gouraud", n), _motion_at(a, "phong", n)
+    fine = [x["flicker"] for x in a["sweep"]["phong"] if x["triangles"] >= 9000]
+    first_fine = next(x["triangles"] for x in a["sweep"]["phong"] if x["triangles"] >= 9000)
+    step = 360.0 / n / (frames - 1)
+    return (f"The sweep: {a['sweep']['gouraud'][0]['segments']} to "
+            f"{a['sweep']['gouraud'][-1]['segments']} segments, {frames} frames each, "
+            f"{sig(step, 4)}° a frame at {n} segments; the exact sphere's frames 1 and 7 differ "
+            f"by {sig(a['exact']['frames_1_and_7_differ_by'])} (`motion/analysis.json`).\n\n"
+            + body + "\n\n"
+            f"Gouraud's peak swells by {sig(100 * (g['peak_max'] / g['peak_min'] - 1), 2)} % "
+            f"as a vertex turns through the highlight and wanders "
+            f"{sig(g['position_jump_max_px'], 2)} px; Phong's flicker is "
+            f"{sig(p['flicker'], 2)} at {count(p['triangles'])} triangles and "
+            f"{spread(fine, sci)} from {count(first_fine)} triangles on.")
+
+
+def section_motion_flicker(d):
+    a = d["motion"]["analysis"]
+    if a is None:
+        return _missing("the motion study")
+    sweep = a["sweep"]["gouraud"]
+    top = max(range(len(sweep)), key=lambda i: sweep[i]["flicker"])
+    coarse = sweep[:top]
+    falling = sweep[top:]
+    slope = fit_slope([x["triangles"] for x in falling], [x["flicker"] for x in falling])
+    below = a["below_limit"]
+    gb = below["gouraud"]
+    levels = next((x for i, x in enumerate(sweep)
+                   if all(y["flicker_levels"] < 1 for y in sweep[i:])), None)
+    at = next(x for x in sweep if x["triangles"] == gb["triangles"]) if gb else None
+    text = (f"Gouraud's flicker is largest, {sig(sweep[top]['flicker'], 2)}, at "
+            f"{count(sweep[top]['triangles'])} triangles; below that ("
+            + ", ".join(f"{count(x['triangles'])}: flicker {sig(x['flicker'], 2)}, peak at "
+                        f"most {sig(x['peak_max'], 2)}" for x in coarse)
+            + f") the highlight is missing or partial, and from "
+              f"{count(sweep[top]['triangles'])} on the flicker falls with a log-log slope of "
+              f"{minus(f'{slope:.2f}')} (" + ", ".join(
+                  f"{sig(x['flicker'], 2)} at {count(x['triangles'])}" for x in falling) + "). ")
+    if gb is None:
+        return text + "**Gouraud's flicker stays above 1/255 over the whole sweep.**"
+    text += (f"**Gouraud's flicker falls below 1/255 at {count(gb['triangles'])} triangles "
+             f"({gb['segments']} segments, {sig(at['flicker'], 2)})**")
+    if gb.get("crossing_triangles"):
+        text += (f"; between {count(gb['previous_triangles'])} and {count(gb['triangles'])} "
+                 f"triangles the log-log line crosses 1/255 near "
+                 f"{count(round(gb['crossing_triangles'], -3))} triangles")
+    if levels is not None:
+        text += (f". In an 8-bit image it is below one level from {count(levels['triangles'])} "
+                 f"triangles on ({sig(levels['flicker_levels'], 2)} levels)")
+    exact = a["exact"]["peak"]
+    text += (f". There Gouraud's peak is {sig(-100 * at['peak_error_max'] / exact, 2)}–"
+             f"{sig(-100 * at['peak_error_min'] / exact, 2)} % low; flat shading's flicker "
+             + (f"falls below 1/255 at {count(below['flat']['triangles'])} triangles"
+                if below["flat"] else "stays above 1/255")
+             + " and Phong's " + (f"is below it from {count(below['phong']['triangles'])} "
+                                  f"triangles on" if below["phong"] else "stays above it")
+             + ".")
+    return text
+
+
 SECTIONS = {"run": section_run, "shading": section_shading, "slopes": section_slopes,
             "phong": section_phong, "pareto": section_pareto, "highlight": section_highlight,
             "mach-bands": section_mach_bands, "supersampling": section_supersampling,
             "perspective": section_perspective, "blinn": section_blinn,
             "float32": section_float32, "fresnel": section_fresnel, "area": section_area,
-            "shadows": section_shadows}
+            "shadows": section_shadows, "motion": section_motion,
+            "motion-flicker": section_motion_flicker}
 
 #: the page, for bench/docs.py (`make docs`)
 PAGE = generated.Page("docs/ACCURACY.md", PREFIX, SECTIONS, load)
