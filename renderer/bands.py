@@ -10,8 +10,9 @@ maps, kernels, working memory — is built once, in `pipeline.REUSE`); `cluster_
 renders them on a Dask cluster, a bounded number ahead of the one being written; `stream`
 writes bands, as an iterator hands them over, to an `output.ImageStream` in order, so the
 image exists only as a band or two at a time and appears under its name complete or not at
-all. `render_to_file` is the whole of it for one image, banded or not. Every band is the
-same rows of the whole image, byte for byte (tests/test_rows.py, tests/test_bands.py).
+all. `render_file.render_to_file` is the whole of it for one image, banded or not (and
+renderer/batch.py for many). Every band is the same rows of the whole image, byte for byte
+(tests/test_rows.py, tests/test_bands.py).
 """
 from collections import deque
 from dataclasses import dataclass
@@ -195,62 +196,35 @@ def local_bands(scene, band_plan, aovs=(), progress=None, reuse=None):
                               progress=progress, reuse=reuse)
 
 
-class _Portable:
-    """A scene as a Dask task argument: pickled with its read-only mappings as dicts, made
-    read-only again when unpickled (scene records hold MappingProxyType, which pickle
-    refuses)."""
-
-    def __init__(self, scene):
-        self.scene = scene
-
-    def __reduce__(self):
-        import copyreg
-        import io
-        import pickle
-        from types import MappingProxyType
-        buffer = io.BytesIO()
-        pickler = pickle.Pickler(buffer, protocol=pickle.HIGHEST_PROTOCOL)
-        pickler.dispatch_table = dict(copyreg.dispatch_table)
-        pickler.dispatch_table[MappingProxyType] = lambda m: (_read_only, (dict(m),))
-        pickler.dump(self.scene)
-        return _unpickle_portable, (buffer.getvalue(),)
-
-
-def _read_only(mapping):
-    from types import MappingProxyType
-    return MappingProxyType(mapping)
-
-
-def _unpickle_portable(data):
-    import pickle
-    return _Portable(pickle.loads(data))
-
-
-def _band_task(portable, meshes, meshes_key, rows, columns, aovs):
-    """One band on a worker: the scene's meshes come with the task (the worker needs none of
-    its files); the geometry, shadow maps and kernels made for the first band a worker
-    renders serve its next ones (its own pipeline.REUSE, keyed by `meshes_key`)."""
-    from .cache import choose_numba_cache
-    choose_numba_cache()
+def _band_task(scene, meshes, meshes_key, rows, columns, aovs, hosts=None):
+    """One band on a Dask worker: the scene's meshes come with the task (the worker needs
+    none of its files); its Numba threads are its share of the machine, and the geometry,
+    shadow maps and kernels made for the first band a worker thread renders serve its next
+    ones (that thread's pipeline.Reuse, the one batch.render_remote uses, keyed by
+    `meshes_key`)."""
+    from .batch import task_setup
+    reuse = task_setup(hosts)
     from . import pipeline
-    return pipeline.render(portable.scene, aovs=aovs, rows=rows, columns=columns,
-                           meshes=meshes, meshes_key=meshes_key)
+    return pipeline.render(scene, aovs=aovs, rows=rows, columns=columns, meshes=meshes,
+                           meshes_key=meshes_key, reuse=reuse)
 
 
 def cluster_bands(client, scene, band_plan, aovs=(), lookahead=None, retries=2):
     """Each band's pipeline.RenderResult, rendered on the Dask cluster of `client` (a
-    distributed.Client) and handed over in plan order: at most `lookahead` bands (default
-    the cluster's worker threads, at least 2) are submitted past the one handed over, so
-    this process holds a band or two while the cluster works ahead; a task that fails is
-    tried `retries` more times. The scene and its meshes are sent to every worker once."""
+    distributed.Client, batch.connect's) and handed over in plan order: at most `lookahead`
+    bands (default the cluster's worker threads, at least 2) are submitted past the one
+    handed over, so this process holds a band or two while the cluster works ahead; a task
+    that fails is tried `retries` more times. The scene and its meshes are sent to every
+    worker once."""
     import uuid
     from . import pipeline
+    from .batch import hosts_threads
+    hosts = hosts_threads(client)
     if lookahead is None:
-        threads = sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
-        lookahead = max(2, threads)
+        lookahead = max(2, sum(hosts.values()))
     meshes = pipeline.load_meshes(scene, pipeline.REUSE)
     token = uuid.uuid4().hex
-    scene_future = client.scatter(_Portable(scene), broadcast=True, hash=False)
+    scene_future = client.scatter(scene, broadcast=True, hash=False)
     meshes_future = client.scatter(meshes, broadcast=True, hash=False)
     pending = deque()
     bands = iter(band_plan.bands)
@@ -263,7 +237,7 @@ def cluster_bands(client, scene, band_plan, aovs=(), lookahead=None, retries=2):
                     break
                 pending.append(client.submit(
                     _band_task, scene_future, meshes_future, token, rows, band_plan.columns,
-                    tuple(aovs), key=f"shadeline-band-{token}-{rows[0]}-{rows[1]}",
+                    tuple(aovs), hosts, key=f"shadeline-band-{token}-{rows[0]}-{rows[1]}",
                     retries=retries, pure=False))
             if not pending:
                 return
@@ -384,45 +358,6 @@ def merge_stats(parts):
     first["transparent_fragments"] = sum(p["transparent_fragments"] for p in parts)
     first["rows"] = [parts[0]["rows"][0], parts[-1]["rows"][1]]
     return first
-
-
-def render_to_file(scene, path, band_plan, *, aovs=(), bits=8, half=False, metadata=None,
-                   progress=None, on_band=None, client=None, started=None, reuse=None):
-    """Render `scene` as `band_plan` says and write it to `path` (with its AOVs): in one
-    piece, then written (the header's `shadeline:render_seconds` counted from `started`, a
-    time.perf_counter()); or in bands streamed to the file as they are made, here or on the
-    Dask cluster of `client` (a streamed header is written before the render, so it carries
-    `shadeline:bands` instead of the render time). Returns (the render's stats with
-    `bands`, `region` and seconds["write"], the files written)."""
-    from . import pipeline
-    from .output import write_image
-    metadata = dict(metadata or {})
-    started = time.perf_counter() if started is None else started
-    if not band_plan.banded and client is None:
-        result = pipeline.render(scene, aovs=aovs, rows=band_plan.rows,
-                                 columns=band_plan.columns, progress=progress,
-                                 reuse=pipeline.REUSE if reuse is None else reuse)
-        if progress is not None:
-            progress("write")
-        t = time.perf_counter()
-        metadata["shadeline:render_seconds"] = round(t - started, 6)
-        files = write_image(path, result.rgba, bits=bits, half=half, aovs=result.aovs,
-                            metadata=metadata, window=band_plan.window)
-        stats = dict(result.stats)
-        stats["seconds"] = dict(stats["seconds"], write=time.perf_counter() - t)
-        parts = 1
-    else:
-        metadata["shadeline:bands"] = len(band_plan.bands)
-        source = (local_bands(scene, band_plan, aovs, progress, reuse) if client is None
-                  else cluster_bands(client, scene, band_plan, aovs))
-        files, parts_stats, writing = stream(path, band_plan, source, aovs=aovs, bits=bits,
-                                             half=half, metadata=metadata, on_band=on_band)
-        stats = merge_stats(parts_stats)
-        stats["seconds"]["write"] = writing     # while the next bands render
-        parts = len(parts_stats)
-    stats["bands"] = parts
-    stats["region"] = list(band_plan.region)
-    return stats, files
 
 
 def peak_resident_bytes():

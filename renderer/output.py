@@ -4,7 +4,9 @@
 file to a hidden temporary beside its final name and renames them all only once all are written.
 OpenImageIO is imported inside the functions to keep start-up fast.
 """
+import functools
 import os
+import re
 import secrets
 
 import numpy as np
@@ -48,17 +50,27 @@ def _writable_extensions():
 
 def _format_name(path):
     """The OpenImageIO writer name for path's extension, or OutputError when there is none."""
-    import OpenImageIO as oiio
-
     ext = os.path.splitext(path)[1]
     if not ext or ext == ".":
         raise OutputError(path, "no file extension to choose the format from "
                                 f"(OpenImageIO writes: {', '.join(_writable_extensions())})")
-    out = oiio.ImageOutput.create(path)
-    oiio.geterror()  # clear the "could not find a format writer" message
-    if out is None or out.format_name() in NOT_FILES:
+    name = _writer_of_extension(ext)
+    if name is None:
         raise OutputError(path, f"unknown output format '{ext}' "
                                 f"(OpenImageIO writes: {', '.join(_writable_extensions())})")
+    return name
+
+
+@functools.lru_cache(maxsize=64)
+def _writer_of_extension(ext):
+    """OpenImageIO's writer for files ending in `ext` (None when none writes files): asked
+    once per extension, not once per image of a sequence."""
+    import OpenImageIO as oiio
+
+    out = oiio.ImageOutput.create("image" + ext)
+    oiio.geterror()  # clear the "could not find a format writer" message
+    if out is None or out.format_name() in NOT_FILES:
+        return None
     return out.format_name()
 
 
@@ -87,9 +99,6 @@ def check_output_path(path, bits=8, half=False):
         raise OutputError(path, f"folder is not writable: {folder}")
 
 
-#: the hidden temporaries beside a target: `.NAME.tmp-HEX.EXT` (`_temp_name`)
-TEMP_PATTERN = r"\.{name}\.tmp-[0-9a-f]+{ext}"
-
 #: OpenImageIO writers that take an image in parts, rows in order, without holding it:
 #: writing an 8192 x 8192 image in parts of 256 rows grew each of these writers' memory by
 #: at most ~80 MB (a 256-1024 MB image). dpx and gif allocate the whole image when opened,
@@ -105,18 +114,27 @@ def _temp_name(path):
     return os.path.join(folder, f".{name}.tmp-{secrets.token_hex(6)}{ext}")
 
 
-def temp_files(path):
-    """The temporaries an interrupted write of `path` left beside it (`_temp_name`'s
-    scheme): what `--resume` or a user may remove."""
-    import re
+def temporaries_of(path):
+    """The temporary files a write of `path` left beside it (`_temp_name`'s names), when a
+    process was killed between writing them and renaming them into place."""
     folder, name = os.path.split(os.fspath(path))
-    pattern = re.compile(TEMP_PATTERN.format(name=re.escape(name),
-                                             ext=re.escape(os.path.splitext(name)[1])))
+    ext = os.path.splitext(name)[1]
+    pattern = re.compile(rf"\.{re.escape(name)}\.tmp-[0-9a-f]{{12}}{re.escape(ext)}")
     try:
         entries = os.listdir(folder or ".")
     except OSError:
         return []
     return sorted(os.path.join(folder, e) for e in entries if pattern.fullmatch(e))
+
+
+def files_for(path, aovs=()):
+    """Every file `write_image(path, ..., aovs=...)` writes: the image, and beside any format
+    but EXR one EXR per AOV (out.png -> out.depth.exr), in AOV_CHANNELS' order."""
+    path = os.fspath(path)
+    if not aovs or _format_name(path) == "openexr":
+        return [path]
+    stem = os.path.splitext(path)[0]
+    return [path] + [f"{stem}.{name}.exr" for name in AOV_CHANNELS if name in aovs]
 
 
 def check_streamable(path, why=""):
@@ -127,17 +145,10 @@ def check_streamable(path, why=""):
     if fmt not in STREAMING_FORMATS:
         ext = os.path.splitext(path)[1]
         names = ", ".join("." + e for e in _writable_extensions()
-                          if _format_of_extension(e) in STREAMING_FORMATS)
+                          if _writer_of_extension("." + e) in STREAMING_FORMATS)
         raise OutputError(path, f"format '{ext}' cannot be written in parts, as this image "
                                 f"must be{' (' + why + ')' if why else ''}; formats that can: "
                                 f"{names}")
-
-
-def _format_of_extension(ext):
-    import OpenImageIO as oiio
-    out = oiio.ImageOutput.create("x." + ext)
-    oiio.geterror()
-    return None if out is None else out.format_name()
 
 
 def _spec(pixels_shape, channels, formats, metadata, attributes, exr, window):

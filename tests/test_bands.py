@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from renderer import bands, output, pipeline, raster
+from renderer import bands, output, pipeline, raster, render_file
 from renderer.errors import OutputError, ResourceError
 from renderer.scene_file import parse_scene
 
@@ -226,7 +226,7 @@ def test_a_stream_left_by_an_exception_leaves_the_old_file_and_no_temporaries(tm
     with pytest.raises(KeyError):
         with output.ImageStream(target, (5, 8), aovs=("depth",)) as out:
             out.write(rgba[:4], {"depth": aovs["depth"][:4]})
-            assert len(output.temp_files(target)) == 1
+            assert len(output.temporaries_of(target)) == 1
             raise KeyError("interrupted")
     assert target.read_bytes() == b"precious" and os.listdir(tmp_path) == ["keep.exr"]
 
@@ -248,7 +248,7 @@ def test_a_stream_refuses_rows_past_the_end_and_an_unfinished_image(tmp_path):
     assert os.listdir(tmp_path) == []
 
 
-def test_temp_files_are_the_temporaries_of_that_target_only(tmp_path):
+def test_temporaries_of_a_target_are_its_own_only(tmp_path):
     target = tmp_path / "out.exr"
     mine = [output._temp_name(str(target)) for _ in range(2)]
     others = [output._temp_name(str(tmp_path / "out.ex")), str(tmp_path / ".out.exr.tmp-zz.exr"),
@@ -256,8 +256,8 @@ def test_temp_files_are_the_temporaries_of_that_target_only(tmp_path):
               output._temp_name(str(tmp_path / "xout.exr"))]
     for name in mine + others:
         open(name, "w").close()
-    assert output.temp_files(target) == sorted(mine)
-    assert output.temp_files(tmp_path / "missing" / "out.exr") == []
+    assert output.temporaries_of(target) == sorted(mine)
+    assert output.temporaries_of(tmp_path / "missing" / "out.exr") == []
 
 
 @pytest.mark.parametrize("ext, streams", [("exr", True), ("png", True), ("tif", True),
@@ -301,7 +301,10 @@ def test_streamed_bands_are_the_image_in_one_piece(tmp_path, memory, samples):
                                                          (48, 83))})
     whole = pipeline.render(s, aovs=AOVS, reuse=None)
     before = dict(pipeline.REUSE.builds)
-    stats, files = bands.render_to_file(s, tmp_path / "b.exr", plan, aovs=AOVS)
+    stats = render_file.render_to_file(s, tmp_path / "b.exr",
+                                       render_file.ImageOptions(aovs=AOVS, region=region),
+                                       band_plan=plan)
+    files = [stats["output"]]
     assert stats["bands"] == 4 and stats["region"] == list(region)
     assert {"shadows", "transparency"} <= set(stats["effects"])
     assert stats["transparent_fragments"] > 0 and stats["samples"] == samples
@@ -322,6 +325,19 @@ def test_streamed_bands_are_the_image_in_one_piece(tmp_path, memory, samples):
     assert os.listdir(tmp_path) == ["b.exr"]
 
 
+class Counting:
+    """A progress display that keeps the band counts it is given."""
+
+    def __init__(self, counts):
+        self.counts = counts
+
+    def __call__(self, stage):
+        pass
+
+    def bands(self, done, total):
+        self.counts.append((done, total))
+
+
 def test_a_band_that_fails_leaves_no_file(tmp_path, memory, monkeypatch):
     s = scene()
     plan = bands.BandPlan(**{**bands.plan(s).__dict__, "bands": ((0, 32), (32, 64), (64, 90))})
@@ -336,8 +352,8 @@ def test_a_band_that_fails_leaves_no_file(tmp_path, memory, monkeypatch):
     monkeypatch.setattr(pipeline, "render", failing)
     written = []
     with pytest.raises(MemoryError, match="third band"):
-        bands.render_to_file(s, target, plan, aovs=("depth",),
-                             on_band=lambda done, total: written.append((done, total)))
+        render_file.render_to_file(s, target, render_file.ImageOptions(aovs=("depth",)),
+                                   band_plan=plan, progress=Counting(written))
     assert written == [(1, 3), (2, 3)]
     assert target.read_bytes() == b"precious" and os.listdir(tmp_path) == ["keep.png"]
 
@@ -369,8 +385,10 @@ def test_bands_rendered_on_a_dask_cluster_are_the_bands_rendered_here(tmp_path, 
                                   silence_logs=40) as cluster, \
             distributed.Client(cluster) as client:
         there = list(bands.cluster_bands(client, s, plan, AOVS, lookahead=2))
-        stats, files = bands.render_to_file(s, tmp_path / "c.exr", plan, aovs=AOVS,
-                                            client=client)
+        stats = render_file.render_to_file(s, tmp_path / "c.exr",
+                                           render_file.ImageOptions(aovs=AOVS),
+                                           band_plan=plan, client=client)
+        files = [stats["output"]]
     os.environ.clear()
     os.environ.update(environ)
     assert len(there) == len(here) == 5

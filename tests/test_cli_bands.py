@@ -220,6 +220,43 @@ def test_a_banded_region_is_the_region_of_the_render_in_one_piece(scene, tmp_pat
         assert part[name].tobytes() == full[name][3:88, 5:77].tobytes(), name
 
 
+# The sphere moves between the two frames: each frame's bands are that frame's.
+ANIMATED = SCENE + """
+[animation]
+end = 2
+[[animation.tracks]]
+path = "objects[0].translate"
+frames = [1, 2]
+values = [[0.0, 0.0, 0.0], [0.4, 0.2, 0.0]]
+"""
+
+
+@pytest.mark.parametrize("extra", [[], ["--jobs", "2"]])
+def test_every_frame_of_an_animation_is_banded_and_cropped_as_one_image(scene, tmp_path,
+                                                                        extra):
+    s = scene(4, ANIMATED)
+    budget, n = forcing_bands(s, ("depth",), region=(5, 3, 77, 88))
+    assert invoke("render", s, "-o", tmp_path / "full_#.exr", "-q", "--aov",
+                  "depth").exit_code == 0
+    r = invoke("render", s, "-o", tmp_path / "part_#.exr", "-q", "--aov", "depth", "--stats",
+               "--region", "5,3,77,88", "--max-memory", budget, *extra)
+    assert r.exit_code == 0, r.output
+    stats = sorted((json.loads(line) for line in r.stdout.splitlines()),
+                   key=lambda s: s["frame"])
+    assert [(s["frame"], s["bands"], s["region"]) for s in stats] == \
+        [(1, n, [5, 3, 77, 88]), (2, n, [5, 3, 77, 88])]
+    fulls = [read(tmp_path / f"full_{f}.exr")[0] for f in (1, 2)]
+    assert fulls[0]["R"].tobytes() != fulls[1]["R"].tobytes()
+    for f, full in zip((1, 2), fulls):
+        part, spec = read(tmp_path / f"part_{f}.exr")
+        assert (spec.x, spec.y, spec.width, spec.height) == (5, 3, 72, 85)
+        assert spec.get_int_attribute("shadeline:bands") == n
+        assert spec.get_int_attribute("shadeline:frame") == f
+        for name in full:
+            assert part[name].tobytes() == full[name][3:88, 5:77].tobytes(), (f, name)
+    assert not any(".tmp-" in name for name in os.listdir(tmp_path))
+
+
 def test_an_image_that_must_be_banded_into_a_format_that_cannot_take_it_is_refused(
         scene, tmp_path, monkeypatch):
     if oiio.ImageOutput.create(str(tmp_path / "x.webp")) is None:
@@ -268,6 +305,13 @@ def test_progress_counts_bands_with_the_time_left():
     clock.now += 32.0
     progress.bands(10, 10)
     assert progress.line(40.0) == "shadeline: band 10/10, 0 s left   40.0 s"
+    # Among many images: the images' count, and the band of the one being made.
+    many = render_module.Progress(enabled=False, clock=clock, images=3)
+    many.image_done()
+    many.bands(1, 4)
+    assert many.line(50.0).startswith("shadeline: 1/3 images, band 1/4 ")
+    many.image_done()                       # the next image starts without a band count
+    assert many.line(60.0).startswith("shadeline: 2/3 images, 30 s left ")
 
 
 # ---- memory, measured in a process of its own ----
@@ -337,7 +381,7 @@ def start_banded_render(tmp_path):
                           "--max-memory", "32M"], cwd=ROOT, stdout=subprocess.PIPE,
                          stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 300
-    while not output.temp_files(target):
+    while not output.temporaries_of(target):
         assert p.poll() is None, p.communicate()
         assert time.monotonic() < deadline
         time.sleep(0.01)
@@ -350,7 +394,7 @@ def test_a_banded_render_killed_mid_render_leaves_no_image_and_only_its_temporar
     p.send_signal(signal.SIGKILL)
     p.communicate(timeout=60)
     assert p.returncode == -signal.SIGKILL
-    left = output.temp_files(target)
+    left = output.temporaries_of(target)
     assert not target.exists() and len(left) == 1
     # What is left is the hidden temporary of that target, which the scheme names (and
     # --resume, or anyone, removes); nothing else was written.
