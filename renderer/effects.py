@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 EFFECT_NAMES = ("ambient", "diffuse", "specular", "fresnel", "attenuation", "spot", "area",
-                "shadows", "transparency", "emission", "fog")
+                "shadows", "transparency", "emission", "fog", "spectral")
 
 
 @dataclass(frozen=True)
@@ -126,7 +126,34 @@ def analyse(scene, meshes=None, reach=None):
         found["fog"] = Finding(False, why="its factor is 1 at every visible distance")
     else:
         found["fog"] = Finding(True, ("fog",))
+    found["spectral"] = _spectral(scene, mats, lights)
     return found
+
+
+def _grey(colour):
+    return colour[0] == colour[1] == colour[2]
+
+
+def _spectral(scene, mats, lights):
+    """Spectral rendering is on with wavelengths > 3, unless nothing in the scene depends on
+    the wavelength: every colour grey (their spectra flat, so every product of them too) and
+    no tabulated ior weighting a highlight."""
+    if scene.render.wavelengths <= 3:
+        return Finding(False, why="render.wavelengths is 3 (RGB)")
+    coloured = [f"materials.{name}" for name, m in mats
+                if not (_grey(m.color) and _grey(m.specular_color) and _grey(m.emission))
+                or (m.tabulated and m.fresnel != "none" and m.specular > 0)]
+    coloured += [light.key_path for light in lights
+                 if light.temperature is not None or not _grey(light.color)]
+    coloured += [key for key, colour in (("ambient", scene.ambient.color),
+                                          ("render.background", scene.render.background),
+                                          ("fog", scene.fog.color if scene.fog else (0, 0, 0)))
+                 if not _grey(colour)]
+    if not coloured:
+        return Finding(False, why=f"render.wavelengths is {scene.render.wavelengths}, but every "
+                                  "colour is grey and no ior is tabulated: the bands give the "
+                                  "RGB image")
+    return Finding(True, ("render.wavelengths",) + tuple(coloured))
 
 
 def scene_effects(scene, meshes=None, reach=None):
@@ -186,6 +213,8 @@ def without(scene, effect):
         return replace(scene, lights=lights(lambda light: replace(light, shadows=False)))
     if effect == "fog":
         return replace(scene, fog=None)
+    if effect == "spectral":
+        return replace(scene, render=replace(scene.render, wavelengths=3))
     raise ValueError(f"unknown effect {effect!r}")
 
 

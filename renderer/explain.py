@@ -47,7 +47,21 @@ def equation(found, scene):
     if "transparency" in on:
         lines.append("then transparency: C ← α · I + (1 − α) · C, far to near over the "
                      "opaque surface (α = opacity)")
+    if "spectral" in on:
+        n = scene.render.wavelengths
+        lines.append(f"per band: c runs over {n} bands of 380–730 nm, each at its centre λ "
+                     "(every colour's spectrum there; lights relative to D65), then "
+                     "RGB = to_rgb · I (CIE 1931 2° → XYZ → linear sRGB)")
     return lines
+
+
+def _ior_text(m):
+    """A material's ior as explain shows it: the number, the table's name, or its rows."""
+    if isinstance(m.ior, str):
+        return f"ior {m.ior} (tabulated n, k)"
+    if m.tabulated:
+        return f"ior tabulated, {len(m.ior)} rows {m.ior[0][0]:g}–{m.ior[-1][0]:g} nm"
+    return f"ior {m.ior:g}" + (f" k {m.k:g}" if m.fresnel == "conductor" else "")
 
 
 def _material_line(name, m):
@@ -57,7 +71,7 @@ def _material_line(name, m):
         parts += [f"specular_color {_vec(m.specular_color)}", f"n {m.shininess:g}",
                   f"highlight {m.highlight}", f"fresnel {m.fresnel}"]
         if m.fresnel != "none":
-            parts.append(f"ior {m.ior:g}" + (f" k {m.k:g}" if m.fresnel == "conductor" else ""))
+            parts.append(_ior_text(m))
     if max(m.emission) > 0:
         parts.append(f"emission {_vec(m.emission)}")
     if m.opacity < 1:
@@ -66,7 +80,9 @@ def _material_line(name, m):
 
 
 def _light_line(light, reach=None):
-    parts = [light.type, f"Il = {light.intensity:g} × {_vec(light.color)}"]
+    colour = (f"blackbody {light.temperature:g} K (luminance 1)" if light.temperature is not None
+              else _vec(light.color))
+    parts = [light.type, f"Il = {light.intensity:g} × {colour}"]
     if light.position is not None:
         parts.append(f"at {_vec(light.position)}")
     if light.direction is not None:

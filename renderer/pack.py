@@ -30,7 +30,11 @@ M_OPACITY = 14
 M_IOR = 15
 M_K = 16
 M_FRESNEL = 17         # 0 none, 1 schlick, 2 dielectric, 3 conductor
-M_COLUMNS = 18
+M_SPECTRUM = 18        # offset in the spectra table of its colour's and specular colour's
+#                        band values (B each), -1 with RGB
+M_BAND_IOR = 19        # offset in the spectra table of its n and k per band (B each), -1 when
+#                        ior is a number (F is then the same in every band)
+M_COLUMNS = 20
 FRESNEL_CODE = {"none": 0, "schlick": 1, "dielectric": 2, "conductor": 3}
 
 # Light table columns.
@@ -44,7 +48,8 @@ L_EXPONENT = 14
 L_SHADOW_FIRST = 15    # first row of this light's shadow maps in the map table
 L_SHADOW_COUNT = 16    # how many (0: no shadows; 6 for a cube map)
 L_SOURCE = 17          # index of the scene light this row comes from
-L_COLUMNS = 18
+L_SPECTRUM = 18        # offset in the spectra table of its radiance's band values, -1 with RGB
+L_COLUMNS = 19
 # Area lights are packed as one row per sample: a point with the emitter's normal in
 # L_DIRECTION, carrying Il / samples, times max(cos theta_e, 0).
 LIGHT_DIRECTIONAL, LIGHT_POINT, LIGHT_SPOT, LIGHT_AREA_SAMPLE = 0, 1, 2, 3
@@ -72,6 +77,20 @@ FRAGMENT_BYTES = 16
 #: rows of pixels per band of the raster pass (times sqrt(samples) rows of samples)
 BAND_PIXEL_ROWS = 16
 
+# The spectra table (float32, one array): the band count B (3 with RGB), the 3 x B matrix
+# from band values to linear sRGB (its red row, then green, then blue: the identity with
+# RGB), the ambient light's band values (B), then the blocks the material and light rows
+# point to (M_SPECTRUM, M_BAND_IOR, L_SPECTRUM). With RGB and no tabulated ior, the header
+# alone.
+SP_BANDS = 0
+SP_TO_RGB = 1
+
+
+def sp_ambient(bands):
+    """Offset of the ambient light's band values in a spectra table of `bands` bands."""
+    return SP_TO_RGB + 3 * bands
+
+
 # Fog parameters (float32).
 FOG_MODE, FOG_START, FOG_END, FOG_DENSITY, FOG_COLOR = 0, 1, 2, 3, 4
 FOG_CODE = {"linear": 0, "exp": 1, "exp2": 2}
@@ -86,8 +105,10 @@ FOG_COLUMNS = 7
 Surfaces = namedtuple("Surfaces", "positions positions32 normals faces face_material face_mode "
                                   "vertex_colors face_colors")
 #: what the illumination formula reads: the material and light tables, Ia (3,), the eye (3,)
-#: float64, the shadow maps (texels,) float32 with their table (n, S_COLUMNS) float64, fog
-Lighting = namedtuple("Lighting", "materials lights ambient eye shadow_maps shadow_info fog")
+#: float64, the shadow maps (texels,) float32 with their table (n, S_COLUMNS) float64, fog,
+#: the spectra table (float32)
+Lighting = namedtuple("Lighting", "materials lights ambient eye shadow_maps shadow_info fog "
+                                  "spectra")
 #: the image being made, rows first_row.. of the whole (all of it, or a part): rgba (h, W, 4),
 #: depth (h, W), normal (h, W, 3) float32 (1x1 without AOVs), fragments (H W,) int32 of the
 #: whole (counted during the raster pass when samples = 1, else 1 element), per band of rows
@@ -118,13 +139,15 @@ POINT_COLUMNS = 21
 #: function over a chunk of points, called through a pointer by the image's kernels
 #: (resolve.py), which are compiled once for every variant. Arguments: the chunk's float
 #: columns and material rows, how many points, then the tables (pointer, rows): materials,
-#: lights, ambient (3), eye (3, float64), shadow maps, shadow-map table, fog; and `finish`:
-#: 1 to also keep the colours finite and fog them (samples), 0 not (vertices and faces).
+#: lights, ambient (3), eye (3, float64), shadow maps, shadow-map table, fog, the spectra
+#: table; and `finish`: 1 to also keep the colours finite and fog them (samples), 0 not
+#: (vertices and faces).
 SHADE_ARGUMENTS = (("f", "pointer"), ("material", "pointer"), ("n", "count"),
                    ("materials", "pointer"), ("n_materials", "count"), ("lights", "pointer"),
                    ("n_lights", "count"), ("ambient", "pointer"), ("eye", "pointer"),
                    ("shadow_maps", "pointer"), ("n_texels", "count"), ("shadow_info", "pointer"),
-                   ("n_maps", "count"), ("fog", "pointer"), ("finish", "count"))
+                   ("n_maps", "count"), ("fog", "pointer"), ("spectra", "pointer"),
+                   ("n_spectra", "count"), ("finish", "count"))
 
 
 @dataclass
@@ -156,6 +179,7 @@ class PackedScene:
     ambient: np.ndarray              # (3,) float32: Ia = intensity x color
     eye: np.ndarray                  # (3,) float64
     clip_from_world: np.ndarray      # (4, 4) float64
+    spectra: np.ndarray = None       # the spectra table (float32)
 
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -179,8 +203,10 @@ def pack_materials(materials):
         table[row, M_BLINN] = 1.0 if m.highlight == "blinn" else 0.0
         table[row, M_EMISSION:M_EMISSION + 3] = m.emission
         table[row, M_OPACITY] = m.opacity
-        table[row, M_IOR], table[row, M_K] = m.ior, m.k
+        # A tabulated ior: n and k per band, in the spectra table (pack_spectra).
+        table[row, M_IOR], table[row, M_K] = (1.0, 0.0) if m.tabulated else (m.ior, m.k)
         table[row, M_FRESNEL] = FRESNEL_CODE[m.fresnel]
+        table[row, M_SPECTRUM] = table[row, M_BAND_IOR] = -1.0
     return to_float32(table), names
 
 
@@ -193,6 +219,14 @@ def area_samples(light):
     return (corner + u[:, None, None] * e1 + u[None, :, None] * e2).reshape(-1, 3)
 
 
+def radiance(light):
+    """Il = intensity x color in linear sRGB (a temperature: its blackbody's colour)."""
+    if light.temperature is None:
+        return light.radiance
+    from .spectral import blackbody_rgb
+    return tuple(light.intensity * c for c in blackbody_rgb(light.temperature))
+
+
 def pack_lights(lights):
     """One row per light that shines (intensity and colour not 0: a dark light costs nothing),
     and per sample of an area light."""
@@ -202,7 +236,8 @@ def pack_lights(lights):
             continue
         row = np.zeros(L_COLUMNS, dtype=np.float64)
         row[L_TYPE] = LIGHT_CODE[light.type]
-        row[L_RADIANCE:L_RADIANCE + 3] = light.radiance
+        row[L_RADIANCE:L_RADIANCE + 3] = radiance(light)
+        row[L_SPECTRUM] = -1.0
         if light.position is not None:
             row[L_POSITION:L_POSITION + 3] = light.position
         if light.direction is not None:
@@ -217,12 +252,76 @@ def pack_lights(lights):
         normal = np.cross(light.edge1, light.edge2)
         row[L_DIRECTION:L_DIRECTION + 3] = normal / np.linalg.norm(normal)
         points = area_samples(light)
-        row[L_RADIANCE:L_RADIANCE + 3] = np.asarray(light.radiance) / len(points)
+        row[L_RADIANCE:L_RADIANCE + 3] = np.asarray(radiance(light)) / len(points)
         for p in points:
             sample = row.copy()
             sample[L_POSITION:L_POSITION + 3] = p
             rows.append(sample)
     return to_float32(np.array(rows, dtype=np.float64).reshape(-1, L_COLUMNS))
+
+
+def needs_spectra(scene):
+    """Whether an RGB render of `scene` needs a spectra table: a tabulated ior weighting a
+    highlight (read per channel at the primaries' dominant wavelengths)."""
+    return any(m.tabulated and m.fresnel != "none" for m in scene.materials.values())
+
+
+def pack_spectra(scene, bands, materials, names, lights, full=None):
+    """The spectra table of `scene` rendered in `bands` bands (3: RGB), filling the
+    M_SPECTRUM, M_BAND_IOR and L_SPECTRUM columns of the packed `materials` (rows in the order
+    of `names`) and `lights` (pack_lights' rows) in place. Tabulated iors go in the table
+    (with RGB, read at the dominant wavelengths of the primaries); when `full` (default:
+    bands > 3, the `spectral` variant's tables) also every material's colour and specular
+    colour, every light's radiance and the ambient light, per band (with 3 bands, as RGB:
+    the spectral variant then computes what the RGB one does)."""
+    full = bands > 3 if full is None else full
+    header = sp_ambient(bands) + bands
+    wavelengths = None
+    if needs_spectra(scene) or full:
+        from . import spectral
+        wavelengths = spectral.band_wavelengths(bands) if needs_spectra(scene) else None
+    if bands == 3:
+        ambient = [scene.ambient.intensity * c for c in scene.ambient.color]
+        parts = [np.array([3.0]), np.eye(3).ravel(), np.asarray(ambient, dtype=np.float64)]
+        spectrum = np.asarray
+    else:
+        ambient = scene.ambient.intensity * spectral.spectrum(scene.ambient.color, bands)
+        parts = [np.array([float(bands)]), spectral.colorimetry(bands)["to_rgb"].ravel(),
+                 ambient]
+
+        def spectrum(rgb):
+            return spectral.spectrum(rgb, bands)
+    offset = header
+
+    def put(values):
+        nonlocal offset
+        parts.append(np.asarray(values, dtype=np.float64).ravel())
+        start, offset = offset, offset + parts[-1].size
+        return float(start)
+    for row, name in enumerate(names):
+        m = scene.materials[name]
+        if full:
+            materials[row, M_SPECTRUM] = put([spectrum(m.color), spectrum(m.specular_color)])
+        if m.tabulated and m.fresnel != "none":
+            materials[row, M_BAND_IOR] = put(spectral.ior_at(m.ior, wavelengths))
+    if full:
+        per_source = {}
+        for row in range(lights.shape[0]):
+            source = int(lights[row, L_SOURCE])
+            light = scene.lights[source]
+            if source not in per_source:
+                if bands == 3:
+                    per_source[source] = np.asarray(radiance(light), dtype=np.float64)
+                elif light.temperature is not None:
+                    per_source[source] = light.intensity * spectral.blackbody_bands(
+                        light.temperature, bands)
+                else:
+                    per_source[source] = light.intensity * spectrum(light.color)
+            share = 1.0 / light.samples if light.type == "area" else 1.0
+            lights[row, L_SPECTRUM] = put(per_source[source] * share)
+    if offset >= 2 ** 24:
+        raise ValueError(f"a spectra table of {offset} values: offsets past float32's integers")
+    return to_float32(np.concatenate(parts))
 
 
 def pack_fog(fog):
@@ -282,13 +381,16 @@ def clip_from_world(scene):
             @ camera_from_world)
 
 
-def pack_scene(scene, meshes, geometry=None):
+def pack_scene(scene, meshes, geometry=None, bands=3, full=None):
     """Every table the kernels read; `geometry` may pass the scene's PackedGeometry, already
-    packed."""
+    packed; `bands`: 3 for RGB, else the scene's wavelengths; `full`: whether the spectra
+    table is the `spectral` variant's (pack_spectra)."""
     if geometry is None:
         geometry = pack_geometry(scene, meshes)
     materials, names = pack_materials(scene.materials)
     assert names == geometry.material_names
+    lights = pack_lights(scene.lights)
+    spectra = pack_spectra(scene, bands, materials, names, lights, full)
     return PackedScene(
         positions_world=geometry.positions_world,
         positions32=geometry.positions32,
@@ -298,9 +400,10 @@ def pack_scene(scene, meshes, geometry=None):
         face_mode=geometry.face_mode,
         materials=materials,
         material_names=names,
-        lights=pack_lights(scene.lights),
+        lights=lights,
         fog=pack_fog(scene.fog),
         ambient=to_float32([scene.ambient.intensity * c for c in scene.ambient.color]),
         eye=np.array(scene.camera.position, dtype=np.float64),
         clip_from_world=clip_from_world(scene),
+        spectra=spectra,
     )

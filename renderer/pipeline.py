@@ -309,7 +309,10 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
     effects = scene_effects(scene, reach=reach) if effects is None else sorted(effects)
     scene = as_rendered(scene, reach)
     shade = variants.load(effects)
-    packed = pack_scene(scene, None, geometry.packed)
+    # Bands: the scene's wavelengths when the spectral variant renders it, else RGB.
+    spectral = "spectral" in effects
+    packed = pack_scene(scene, None, geometry.packed,
+                        bands=scene.render.wavelengths if spectral else 3, full=spectral)
     seconds["load"] = time.perf_counter() - t
 
     # Geometry: every vertex to the raster grid once; faces set up, clipped where they
@@ -352,7 +355,7 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
             reuse.builds["shadow map"] += len(geometry.shadow_maps) - before
             _trim_maps(geometry.shadow_maps)
     lighting = Lighting(packed.materials, packed.lights, packed.ambient, packed.eye,
-                        shadow_maps, shadow_info, packed.fog)
+                        shadow_maps, shadow_info, packed.fog, packed.spectra)
     two_sided = not r.cull_backfaces
     want_aovs = "depth" in aovs or "normal" in aovs
     threads = get_threads()
@@ -422,6 +425,7 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
         "pixels_shaded": int(covered.sum()),
         "effects": list(effects),
         "variant": shade.VARIANT,
+        "wavelengths": r.wavelengths if spectral else 3,
         "shadow_maps": int(len(shadow_info)) if "shadows" in effects else 0,
         "transparent_fragments": int(band_status.sum()),
         "seconds": seconds,

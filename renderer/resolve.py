@@ -81,10 +81,11 @@ def _clamp_barycentrics(b1, b2):
 def _shade(shade_fn, f, material_of, n, lighting, finish):
     """The variant's formula (shade.shade_points, through its pointer) over points 0..n-1 of
     the chunk columns `f` with materials `material_of`."""
-    materials, lights, ambient, eye, shadow_maps, shadow_info, fog = lighting
+    materials, lights, ambient, eye, shadow_maps, shadow_info, fog, spectra = lighting
     shade_fn(f.ctypes, material_of.ctypes, n, materials.ctypes, materials.shape[0],
              lights.ctypes, lights.shape[0], ambient.ctypes, eye.ctypes, shadow_maps.ctypes,
-             shadow_maps.shape[0], shadow_info.ctypes, shadow_info.shape[0], fog.ctypes, finish)
+             shadow_maps.shape[0], shadow_info.ctypes, shadow_info.shape[0], fog.ctypes,
+             spectra.ctypes, spectra.shape[0], finish)
 
 
 # --------------------------------------------------------------------------------------------

@@ -18,6 +18,8 @@ LIGHT_TYPES = ("directional", "point", "spot", "area")
 PRIMITIVES = ("sphere", "icosphere", "cube", "plane", "cylinder", "torus")
 NORMAL_MODES = ("smooth", "faceted", "file")
 FOG_MODES = ("linear", "exp", "exp2")
+#: the tabulated materials a material's `ior` may name (renderer/data/ior/NAME.csv)
+IOR_TABLES = ("gold", "silver", "copper", "aluminium", "chromium", "glass-bk7")
 
 # Parameters of each primitive and their defaults (SCENE_FORMAT.md, "Primitive parameters").
 PRIMITIVE_PARAMS = {
@@ -40,6 +42,7 @@ class RenderSettings:
     background: Vec3 = (0.0, 0.0, 0.0)
     cull_backfaces: bool = True
     exposure: float = 0.0
+    wavelengths: int = 3                # 3: RGB; N > 3: N bands of 380-730 nm
 
 
 @dataclass(frozen=True)
@@ -69,10 +72,17 @@ class Material:
     shininess: float = 32.0             # n
     highlight: str = "phong"            # "phong": (R.V)^n, "blinn": (N.H)^n
     fresnel: str = "none"
-    ior: float = 1.5
+    #: a float (n), a name of IOR_TABLES, or a tuple of (wavelength_nm, n, k) rows (then the
+    #: table gives k as well)
+    ior: object = 1.5
     k: float = 0.0
     emission: Vec3 = (0.0, 0.0, 0.0)
     opacity: float = 1.0
+
+    @property
+    def tabulated(self) -> bool:
+        """Whether `ior` is a table (a name or rows) giving n and k per wavelength."""
+        return not isinstance(self.ior, (int, float))
 
 
 # Texels per side of a shadow map when a light gives no shadow_map_size.
@@ -87,6 +97,7 @@ class Light:
     color: Vec3 = (1.0, 1.0, 1.0)
     intensity: float = 1.0
     shadows: bool = False
+    temperature: Optional[float] = None  # kelvin: a blackbody of luminance 1, not `color`
     position: Optional[Vec3] = None     # point, spot, area (a corner)
     direction: Optional[Vec3] = None    # directional, spot; unit length
     attenuation: Vec3 = (1.0, 0.0, 0.0)  # (c, l, q): A = 1 / (c + l d + q d^2)
@@ -101,7 +112,8 @@ class Light:
 
     @property
     def radiance(self) -> Vec3:
-        """Il = intensity x color."""
+        """Il = intensity x color (a light with a temperature: x its blackbody's linear sRGB,
+        spectral.blackbody_rgb, packed by pack.py)."""
         return tuple(self.intensity * c for c in self.color)
 
     @property

@@ -21,9 +21,9 @@ from pathlib import Path
 from types import MappingProxyType
 
 from .errors import SceneError
-from .scene import (FOG_MODES, FRESNEL_MODELS, HIGHLIGHTS, LIGHT_TYPES, NORMAL_MODES,
-                    PRIMITIVE_PARAMS, PRIMITIVES, SHADING_MODES, Ambient, Camera, Fog, Light,
-                    Material, RenderSettings, Scene, SceneObject)
+from .scene import (FOG_MODES, FRESNEL_MODELS, HIGHLIGHTS, IOR_TABLES, LIGHT_TYPES,
+                    NORMAL_MODES, PRIMITIVE_PARAMS, PRIMITIVES, SHADING_MODES, Ambient, Camera,
+                    Fog, Light, Material, RenderSettings, Scene, SceneObject)
 
 # Below this sine of the angle between two vectors they count as parallel.
 PARALLEL_SINE = 1e-6
@@ -310,6 +310,39 @@ def _attenuation(value):
     return v
 
 
+def _ior(value):
+    """A refractive index: a number > 0, the name of a tabulated material, or rows
+    [wavelength_nm, n, k] in increasing wavelength (a tuple of float triples)."""
+    expected = (f"expected a number > 0, one of {_choices(IOR_TABLES)}, or an array of "
+                "[wavelength_nm, n, k] rows")
+    if isinstance(value, str):
+        if value not in IOR_TABLES:
+            hint = _did_you_mean(value, IOR_TABLES)
+            raise _Invalid(f"{expected}, got {_show(value)}" + (f" ({hint})" if hint else ""))
+        return value
+    if isinstance(value, list):
+        if not value:
+            raise _Invalid(f"{expected}, got an empty array")
+        rows = []
+        for i, row in enumerate(value):
+            if not isinstance(row, list) or len(row) != 3:
+                raise _Invalid(f"expected a row [wavelength_nm, n, k], got {_show(row)}", f"[{i}]")
+            checked = []
+            for j, check in enumerate((_POSITIVE, _POSITIVE, _NONNEG)):
+                try:
+                    checked.append(check(row[j]))
+                except _Invalid as e:
+                    raise _Invalid(e.message, f"[{i}][{j}]") from None
+            if rows and checked[0] <= rows[-1][0]:
+                raise _Invalid(f"expected wavelengths in increasing order, got {checked[0]!r} "
+                               f"after {rows[-1][0]!r}", f"[{i}][0]")
+            rows.append(tuple(checked))
+        return tuple(rows)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise _Invalid(f"{expected}, got {_show(value)}")
+    return _POSITIVE(value)
+
+
 def _is_square(n):
     return n >= 1 and math.isqrt(n) ** 2 == n
 
@@ -335,6 +368,7 @@ RENDER_KEYS = {
     "background": _COLOUR,
     "cull_backfaces": _boolean,
     "exposure": _finite,
+    "wavelengths": _integer(">= 3", lambda n: n >= 3),
 }
 
 CAMERA_KEYS = {
@@ -357,7 +391,7 @@ MATERIAL_KEYS = {
     "shininess": _NONNEG,
     "highlight": _choice(HIGHLIGHTS),
     "fresnel": _choice(FRESNEL_MODELS),
-    "ior": _POSITIVE,
+    "ior": _ior,
     "k": _NONNEG,
     "emission": _COLOUR,
     "opacity": _COEFFICIENT,
@@ -368,6 +402,7 @@ LIGHT_COMMON_KEYS = {
     "color": _COLOUR,
     "intensity": _NONNEG,
     "shadows": _boolean,
+    "temperature": _real("in [1000, 40000] (kelvin)", lambda x: 1000 <= x <= 40000),
     # Extensions of the contract: shadow-map settings, for the accuracy study to vary.
     "shadow_map_size": _integer("in [16, 8192]", lambda n: 16 <= n <= 8192),
     "shadow_filter": _integer("in [0, 8]", lambda n: 0 <= n <= 8),
@@ -591,6 +626,9 @@ def _materials(tables, problems):
             problems.add(where, f"expected a table ([{where}]), got {_show(table)}")
             table = {}
         materials[name] = Material(name=name, **_read_table(table, MATERIAL_KEYS, where, problems))
+        if materials[name].tabulated and "k" in table:
+            problems.add(f"{where}.k", "a tabulated ior gives k too: remove k, or give ior as a "
+                                       "number")
     return materials
 
 
@@ -613,6 +651,9 @@ def _light(i, table, problems):
     for key in LIGHT_REQUIRED[kind]:
         if key not in table:
             problems.add(f"{where}.{key}", f"missing required key for a {kind} light")
+    if "temperature" in table and "color" in table:
+        problems.add(f"{where}.temperature", "give color or temperature, not both (a "
+                                             "temperature is the light's colour)")
     light = Light(key_path=where, **_fields(values))
     if kind == "area" and len(problems) == before and _parallel_or_zero(light.edge1, light.edge2):
         problems.add(f"{where}.edge2", "expected edge1 x edge2 nonzero (edges neither zero "

@@ -8,6 +8,16 @@ with R = 2 (N.L) N - L, (N.H) for Blinn's variant, W = k_s F(theta) (theta betwe
 A = 1 / (c + l d + q d^2), S the spot factor and V the shadow-map visibility; then fog. All
 float32; powers and exponentials come from vmath.py, so the loops vectorize.
 
+Spectral rendering (the SPECTRAL flag, `[render] wavelengths` > 3: spectral.py): the formula
+per band is linear in each band's colours, and the image is linear in the band values (to
+linear sRGB by the spectra table's 3 x B matrix), so the per-light and per-material
+products are integrated once per light and material run — D = to_rgb (Il(l) color(l)),
+S = to_rgb (Il(l) specular_color(l)) — and the point loop is the RGB one with D and S in
+place of Il_c color_c and Il_c specular_color_c. Emission, fog and background need no bands:
+a colour's spectrum integrates back to exactly that colour. A tabulated ior makes F differ
+per band: the highlight is then added band by band (with RGB, per channel at the primaries'
+dominant wavelengths), k_s F(l) times the band's coefficients.
+
 The formula runs over a *chunk* of shading points held as columns (position, normal, vector
 to the eye, ...: pack.Points), the lights in the outer loop and the points in the inner one,
 so each inner loop is the same arithmetic on many points and the vector units do several at
@@ -29,11 +39,12 @@ from renderer.jit import carray, inline_kernel, kernel, shading_entry
 from renderer.pack import (
     ATT, CB, CG, CHUNK, COS, CR, FOG_COLOR, FOG_COLUMNS, FOG_DENSITY, FOG_END, FOG_MODE,
     FOG_START, L_ATTENUATION, L_COLUMNS, L_COS_CUTOFF, L_DIRECTION, L_EXPONENT, L_POSITION,
-    L_RADIANCE, L_SHADOW_COUNT, L_SHADOW_FIRST, L_TYPE, LIGHT_AREA_SAMPLE, LIGHT_DIRECTIONAL,
-    LIGHT_SPOT, LX, LY, LZ, M_BLINN, M_COLOR, M_COLUMNS, M_EMISSION, M_FRESNEL, M_IOR, M_K,
-    M_KA, M_KD, M_KS, M_SHININESS, M_SPEC_COLOR, NDL, NX, NY, NZ, POINT_COLUMNS, PX, PY, PZ,
-    S_BIAS, S_CLIP_FROM_WORLD, S_COLUMNS, S_FAR, S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC,
-    S_RESOLUTION, S_SCALE, VX, VY, VZ, WEIGHT)
+    L_RADIANCE, L_SHADOW_COUNT, L_SHADOW_FIRST, L_SPECTRUM, L_TYPE, LIGHT_AREA_SAMPLE,
+    LIGHT_DIRECTIONAL, LIGHT_SPOT, LX, LY, LZ, M_BAND_IOR, M_BLINN, M_COLOR, M_COLUMNS,
+    M_EMISSION, M_FRESNEL, M_IOR, M_K, M_KA, M_KD, M_KS, M_SHININESS, M_SPEC_COLOR,
+    M_SPECTRUM, NDL, NX, NY, NZ, POINT_COLUMNS, PX, PY, PZ, S_BIAS, S_CLIP_FROM_WORLD,
+    S_COLUMNS, S_FAR, S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC, S_RESOLUTION, S_SCALE,
+    SP_BANDS, SP_TO_RGB, VX, VY, VZ, WEIGHT)
 from renderer.vmath import exp_neg, normalize, power
 
 # --- effect flags (variants.py replaces this block) ---
@@ -47,6 +58,7 @@ AREA = True
 SHADOWS = True
 EMISSION = True
 FOG = True
+SPECTRAL = True
 # --- end of effect flags ---
 
 _ZERO = np.float32(0.0)
@@ -179,6 +191,55 @@ def shadow_visibility(light, px, py, pz, n_dot_l, shadow_maps, shadow_info):
 
 
 # --------------------------------------------------------------------------------------------
+# Bands
+
+@inline_kernel
+def _band_product(spectra, a, b, scale):
+    """to_rgb (x_a x_b) scale: the linear sRGB of the product of the band values at offsets
+    a and b of the spectra table (float64 sums), as three float32."""
+    bands = np.int64(spectra[SP_BANDS])
+    r = 0.0
+    g = 0.0
+    bl = 0.0
+    for i in range(bands):
+        p = np.float64(spectra[a + i]) * np.float64(spectra[b + i])
+        r += np.float64(spectra[SP_TO_RGB + i]) * p
+        g += np.float64(spectra[SP_TO_RGB + bands + i]) * p
+        bl += np.float64(spectra[SP_TO_RGB + 2 * bands + i]) * p
+    return np.float32(r * scale), np.float32(g * scale), np.float32(bl * scale)
+
+
+@kernel
+def _band_highlights(f, n, material, light, spectra, model, spectral):
+    """The highlight of one light, band by band, for a material whose ior is tabulated:
+    f[WEIGHT] holds A S V k_s max(cos, 0)^n where the light adds to the point (0 elsewhere);
+    each band adds it times F(theta) at that band's n and k times the band's coefficients
+    (to_rgb's column times Il(l) specular_color(l); with RGB, the channel's Il_c
+    specular_color_c)."""
+    bands = np.int64(spectra[SP_BANDS])
+    ior_at = np.int64(material[M_BAND_IOR])
+    for band in range(bands):
+        ior = spectra[ior_at + band]
+        k_ext = spectra[ior_at + bands + band]
+        if spectral:
+            c = spectra[np.int64(light[L_SPECTRUM]) + band] \
+                * spectra[np.int64(material[M_SPECTRUM]) + bands + band]
+            qr = spectra[SP_TO_RGB + band] * c
+            qg = spectra[SP_TO_RGB + bands + band] * c
+            qb = spectra[SP_TO_RGB + 2 * bands + band] * c
+        else:
+            c = light[L_RADIANCE + band] * material[M_SPEC_COLOR + band]
+            qr = c if band == 0 else _ZERO
+            qg = c if band == 1 else _ZERO
+            qb = c if band == 2 else _ZERO
+        for i in range(n):
+            w = f[WEIGHT + i] * fresnel(model, f[NDL + i], ior, k_ext)
+            f[CR + i] += w * qr
+            f[CG + i] += w * qg
+            f[CB + i] += w * qb
+
+
+# --------------------------------------------------------------------------------------------
 # The formula over a chunk of points
 
 @kernel
@@ -227,11 +288,13 @@ def _light_directions(f, n, light):
 
 
 @kernel
-def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info):
+def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info, spectra):
     """The illumination formula at points 0..n-1 of the columns `f` (position, unit normal,
     unit vector to the eye; pack.Points.f or a view of it from a later point: loops from 0
     are loops the compiler can vectorize), all of one material row; the colour goes to the
-    CR, CG, CB columns."""
+    CR, CG, CB columns (linear sRGB: with bands, integrated)."""
+    # Bands when the tables have them (the template, with every flag on, takes RGB rows too).
+    spectral = SPECTRAL and material[M_SPECTRUM] >= _ZERO
     # Emission and ambient: the same at every point of the material.
     r0 = _ZERO
     g0 = _ZERO
@@ -241,9 +304,18 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
         g0 += material[M_EMISSION + 1]
         b0 += material[M_EMISSION + 2]
     if AMBIENT:
-        r0 += material[M_KA] * ambient[0] * material[M_COLOR]
-        g0 += material[M_KA] * ambient[1] * material[M_COLOR + 1]
-        b0 += material[M_KA] * ambient[2] * material[M_COLOR + 2]
+        if spectral:
+            # pack.sp_ambient: the ambient light's band values follow to_rgb.
+            ar, ag, ab = _band_product(spectra, SP_TO_RGB + 3 * np.int64(spectra[SP_BANDS]),
+                                       np.int64(material[M_SPECTRUM]),
+                                       np.float64(material[M_KA]))
+            r0 += ar
+            g0 += ag
+            b0 += ab
+        else:
+            r0 += material[M_KA] * ambient[0] * material[M_COLOR]
+            g0 += material[M_KA] * ambient[1] * material[M_COLOR + 1]
+            b0 += material[M_KA] * ambient[2] * material[M_COLOR + 2]
     for i in range(n):
         f[CR + i] = r0
         f[CG + i] = g0
@@ -258,8 +330,13 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
     ior = material[M_IOR]
     k_ext = material[M_K]
     specular = SPECULAR and ks > _ZERO
+    # A tabulated ior: F per band, the highlight added band by band after the point loop.
+    by_band = FRESNEL and specular and model > _ZERO and material[M_BAND_IOR] >= _ZERO
+    joint = specular and not by_band
     cr, cg, cb = material[M_COLOR], material[M_COLOR + 1], material[M_COLOR + 2]
     sr, sg, sb = material[M_SPEC_COLOR], material[M_SPEC_COLOR + 1], material[M_SPEC_COLOR + 2]
+    spectrum_at = np.int64(material[M_SPECTRUM])
+    bands = np.int64(spectra[SP_BANDS])
     for li in range(lights.shape[0]):
         light = lights[li]
         _light_directions(f, n, light)
@@ -287,33 +364,61 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
                     ry = _TWO * ndl * f[NY + i] - f[LY + i]
                     rz = _TWO * ndl * f[NZ + i] - f[LZ + i]
                     f[COS + i] = rx * f[VX + i] + ry * f[VY + i] + rz * f[VZ + i]
-            if FRESNEL and model > _ZERO:
+            if FRESNEL and model > _ZERO and not by_band:
                 for i in range(n):
                     f[WEIGHT + i] = ks * fresnel(model, f[NDL + i], ior, k_ext)
             else:
                 for i in range(n):
                     f[WEIGHT + i] = ks
-        lr, lg, lb = light[L_RADIANCE], light[L_RADIANCE + 1], light[L_RADIANCE + 2]
-        for i in range(n):
-            ndl = f[NDL + i]
-            a_s = f[ATT + i]
-            diffuse = kd * ndl if DIFFUSE else _ZERO
-            highlight = _ZERO
-            if specular:
-                highlight = f[WEIGHT + i] * power(max(f[COS + i], _ZERO), shininess)
-            # No light from behind the surface: [N.L > 0] gates the highlight too.
-            lit = a_s != _ZERO and ndl > _ZERO
-            dr = a_s * lr * (diffuse * cr + highlight * sr)
-            dg = a_s * lg * (diffuse * cg + highlight * sg)
-            db = a_s * lb * (diffuse * cb + highlight * sb)
-            f[CR + i] += dr if lit else _ZERO
-            f[CG + i] += dg if lit else _ZERO
-            f[CB + i] += db if lit else _ZERO
+        if spectral:
+            # The products of the light's and the material's spectra, integrated.
+            light_at = np.int64(light[L_SPECTRUM])
+            lr, lg, lb = _band_product(spectra, light_at, spectrum_at, 1.0)
+            qr, qg, qb = _band_product(spectra, light_at, spectrum_at + bands, 1.0)
+            for i in range(n):
+                ndl = f[NDL + i]
+                a_s = f[ATT + i]
+                diffuse = kd * ndl if DIFFUSE else _ZERO
+                highlight = _ZERO
+                if joint:
+                    highlight = f[WEIGHT + i] * power(max(f[COS + i], _ZERO), shininess)
+                lit = a_s != _ZERO and ndl > _ZERO
+                dr = a_s * (diffuse * lr + highlight * qr)
+                dg = a_s * (diffuse * lg + highlight * qg)
+                db = a_s * (diffuse * lb + highlight * qb)
+                f[CR + i] += dr if lit else _ZERO
+                f[CG + i] += dg if lit else _ZERO
+                f[CB + i] += db if lit else _ZERO
+        else:
+            lr, lg, lb = light[L_RADIANCE], light[L_RADIANCE + 1], light[L_RADIANCE + 2]
+            for i in range(n):
+                ndl = f[NDL + i]
+                a_s = f[ATT + i]
+                diffuse = kd * ndl if DIFFUSE else _ZERO
+                highlight = _ZERO
+                if joint:
+                    highlight = f[WEIGHT + i] * power(max(f[COS + i], _ZERO), shininess)
+                # No light from behind the surface: [N.L > 0] gates the highlight too.
+                lit = a_s != _ZERO and ndl > _ZERO
+                dr = a_s * lr * (diffuse * cr + highlight * sr)
+                dg = a_s * lg * (diffuse * cg + highlight * sg)
+                db = a_s * lb * (diffuse * cb + highlight * sb)
+                f[CR + i] += dr if lit else _ZERO
+                f[CG + i] += dg if lit else _ZERO
+                f[CB + i] += db if lit else _ZERO
+        if by_band:
+            # A S V k_s max(cos, 0)^n where the light adds to the point, then F band by band.
+            for i in range(n):
+                a_s = f[ATT + i]
+                lit = a_s != _ZERO and f[NDL + i] > _ZERO
+                h = a_s * ks * power(max(f[COS + i], _ZERO), shininess)
+                f[WEIGHT + i] = h if lit else _ZERO
+            _band_highlights(f, n, material, light, spectra, model, spectral)
 
 
 @kernel
 def _shade_points(f, material_of, n, materials, lights, ambient, eye, shadow_maps, shadow_info,
-                  fog, finish):
+                  fog, spectra, finish):
     """The formula at points 0..n-1 of a chunk, each run of points that share a material at
     once (material -1: not lit, their colour is already there); with `finish`, every colour
     kept finite and fogged."""
@@ -325,7 +430,7 @@ def _shade_points(f, material_of, n, materials, lights, ambient, eye, shadow_map
             i1 += 1
         if m >= 0:
             _illuminate_points(f[i0:], i1 - i0, materials[m], lights, ambient, shadow_maps,
-                               shadow_info)
+                               shadow_info, spectra)
         i0 = i1
     if not finish:
         return
@@ -348,7 +453,7 @@ def _shade_points(f, material_of, n, materials, lights, ambient, eye, shadow_map
 
 @shading_entry
 def shade_points(f, material, n, materials, n_materials, lights, n_lights, ambient, eye,
-                 shadow_maps, n_texels, shadow_info, n_maps, fog, finish):
+                 shadow_maps, n_texels, shadow_info, n_maps, fog, spectra, n_spectra, finish):
     """pack.SHADE_ARGUMENTS: the tables as arrays again, then `_shade_points`."""
     _shade_points(carray(f, (POINT_COLUMNS * CHUNK,), np.float32),
                   carray(material, (CHUNK,), np.int32), n,
@@ -357,17 +462,30 @@ def shade_points(f, material, n, materials, n_materials, lights, n_lights, ambie
                   carray(ambient, (3,), np.float32), carray(eye, (3,), np.float64),
                   carray(shadow_maps, (n_texels,), np.float32),
                   carray(shadow_info, (n_maps, S_COLUMNS), np.float64),
-                  carray(fog, (FOG_COLUMNS,), np.float32), finish != 0)
+                  carray(fog, (FOG_COLUMNS,), np.float32),
+                  carray(spectra, (n_spectra,), np.float32), finish != 0)
 
 
 @kernel
-def illuminate(n, p, v, material, lights, ambient, shadow_maps, shadow_info):
+def illuminate_with(n, p, v, material, lights, ambient, shadow_maps, shadow_info, spectra):
     """The illumination formula at one point: unit normal n, position p, unit vector v to the
-    eye (tuples of float32); material is a row of the material table. Returns (r, g, b).
-    (The same chunk kernel as the image's, on a chunk of one point.)"""
+    eye (tuples of float32); material is a row of the material table, `spectra` the spectra
+    table its offsets point into. Returns (r, g, b). (The same chunk kernel as the image's,
+    on a chunk of one point.)"""
     f = np.zeros(POINT_COLUMNS * CHUNK, dtype=np.float32)
     f[PX], f[PY], f[PZ] = p[0], p[1], p[2]
     f[NX], f[NY], f[NZ] = n[0], n[1], n[2]
     f[VX], f[VY], f[VZ] = v[0], v[1], v[2]
-    _illuminate_points(f, 1, material, lights, ambient, shadow_maps, shadow_info)
+    _illuminate_points(f, 1, material, lights, ambient, shadow_maps, shadow_info, spectra)
     return f[CR], f[CG], f[CB]
+
+
+@kernel
+def illuminate(n, p, v, material, lights, ambient, shadow_maps, shadow_info):
+    """`illuminate_with` for RGB rows without a spectra table (no tabulated ior)."""
+    spectra = np.zeros(SP_TO_RGB + 12, dtype=np.float32)
+    spectra[SP_BANDS] = 3.0
+    for c in range(3):
+        spectra[SP_TO_RGB + 4 * c] = _ONE
+    return illuminate_with(n, p, v, material, lights, ambient, shadow_maps, shadow_info,
+                           spectra)

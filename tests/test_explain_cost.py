@@ -12,6 +12,7 @@ SCENE = """
 [render]
 width = 32
 height = 24
+wavelengths = 8
 [camera]
 position = [0.0, 0.0, 4.0]
 [ambient]
