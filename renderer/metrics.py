@@ -9,6 +9,12 @@ exposure applied), in linear units where 1.0 is white:
 - `max_abs`: the largest absolute difference of any channel of any pixel;
 - `psnr`: 10 log10(peak^2 / MSE) in dB with peak 1.0 (infinite for identical images).
 
+Colour difference (spectral studies; colour-science, imported only here):
+
+- `delta_e2000`: CIEDE2000 between the two images' colours (linear sRGB -> XYZ -> CIELAB,
+  D65 white of Y = 1) over the pixels either image covers: its mean, 95th percentile and
+  largest value. 1 is about the smallest difference a viewer sees side by side.
+
 Silhouette metrics come from alpha (the covered share of each pixel's samples):
 
 - `silhouette_pixels`: pixels covered (alpha > 0) in one image and not in the other;
@@ -74,6 +80,24 @@ def coverage_error(a, b):
     a, b = _check(a, b)
     return float(np.sum(np.abs(np.asarray(a, dtype=np.float64)[..., 3]
                                - np.asarray(b, dtype=np.float64)[..., 3])))
+
+
+def delta_e2000(a, b):
+    """CIEDE2000 of image a against image b: dict(mean, p95, max) over the pixels either
+    covers (alpha > 0), all pixels when neither covers any."""
+    from .spectral import _colour
+    a, b = _check(a, b)
+    colour = _colour()
+    covered = (np.asarray(a)[..., 3] > 0) | (np.asarray(b)[..., 3] > 0)
+    if not covered.any():
+        covered = np.ones(covered.shape, dtype=bool)
+    white = colour.CCS_ILLUMINANTS["CIE 1931 2 Degree Standard Observer"]["D65"]
+
+    def lab(image):
+        xyz = colour.RGB_to_XYZ(_rgb(image)[covered], "sRGB", apply_cctf_decoding=False)
+        return colour.XYZ_to_Lab(xyz, white)
+    d = np.asarray(colour.delta_E(lab(a), lab(b), method="CIE 2000"), dtype=np.float64)
+    return {"mean": float(d.mean()), "p95": float(np.percentile(d, 95)), "max": float(d.max())}
 
 
 def error_map(a, b):

@@ -150,3 +150,61 @@ def illuminate(n, p, v, material, lights, ambient):
             out[ch] += a_s * light.radiance[ch] * (m.diffuse * m.color[ch] * ndotl
                                                    + spec * m.specular_color[ch])
     return tuple(out)
+
+
+def fresnel(model, cos_i, n, k):
+    """F(theta) from complex arithmetic: none 1; schlick from n; dielectric and conductor the
+    unpolarized Fresnel equations for light from air onto index n + ik (k = 0: dielectric)."""
+    import cmath
+    c = min(max(cos_i, 0.0), 1.0)
+    if model == "none":
+        return 1.0
+    if model == "schlick":
+        f0 = ((n - 1) / (n + 1)) ** 2
+        return f0 + (1 - f0) * (1 - c) ** 5
+    index = complex(n, k if model == "conductor" else 0.0)
+    sin2 = 1.0 - c * c
+    cos_t = cmath.sqrt(1.0 - sin2 / (index * index))
+    if model == "dielectric" and sin2 / (n * n) >= 1.0:
+        return 1.0
+    rs = (c - index * cos_t) / (c + index * cos_t)
+    rp = (index * c - cos_t) / (index * c + cos_t)
+    return 0.5 * (abs(rs) ** 2 + abs(rp) ** 2)
+
+
+def illuminate_bands(n, p, v, material, lights, bands):
+    """The contract's spectral formula: `illuminate` evaluated once per band with every
+    colour's band value (and, for a tabulated ior, F at the band's n and k), then integrated
+    to linear sRGB. `bands` is a dict: to_rgb (3, B), color, specular_color, emission,
+    ambient (B,), radiance (a (B,) per light), n, k (B,) or None (ior a number: material.ior,
+    material.k)."""
+    import dataclasses
+    from renderer.scene import Light, Material
+    count = len(bands["color"])
+    out = []
+    for b in range(count):
+        m = Material(color=(bands["color"][b],) * 3, ambient=material.ambient,
+                     diffuse=material.diffuse, specular=material.specular,
+                     specular_color=(bands["specular_color"][b],) * 3,
+                     shininess=material.shininess, highlight=material.highlight,
+                     emission=(bands["emission"][b],) * 3)
+        grey = [dataclasses.replace(light, color=(bands["radiance"][i][b],) * 3, intensity=1.0,
+                                    temperature=None)
+                for i, light in enumerate(lights)]
+        value = illuminate(n, p, v, m, [], (bands["ambient"][b],) * 3)[0]
+        m = dataclasses.replace(m, emission=(0.0, 0.0, 0.0), ambient=0.0)
+        for light in grey:
+            # The highlight weighted by F at this band (naive.illuminate has k_s only).
+            ior = material.ior if bands["n"] is None else bands["n"][b]
+            k = material.k if bands["k"] is None else bands["k"][b]
+            lit = illuminate(n, p, v, dataclasses.replace(m, specular=0.0), [light],
+                             (0.0,) * 3)[0]
+            highlight = illuminate(n, p, v, dataclasses.replace(m, diffuse=0.0), [light],
+                                   (0.0,) * 3)[0]
+            if light.type == "directional":
+                L = tuple(-d for d in light.direction)
+            else:
+                L = _unit(tuple(lp - pp for lp, pp in zip(light.position, p)))
+            value += lit + highlight * fresnel(material.fresnel, _dot(n, L), ior, k)
+        out.append(value)
+    return tuple(sum(bands["to_rgb"][c][b] * out[b] for b in range(count)) for c in range(3))
