@@ -22,6 +22,7 @@ import time
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, ROOT)
+sys.path.insert(1, HERE)
 os.chdir(ROOT)
 
 import numpy as np  # noqa: E402
@@ -51,6 +52,8 @@ STUDIES = {
         "materials.metal.fresnel=none,schlick,dielectric,conductor"]),
     "area": dict(scene="effects.toml", vary=["lights[0].samples=1,4,16,64,256"],
                  reference="FILE"),
+    "spectral": dict(scene="spectral.toml", vary=["render.wavelengths=3,4,8,16,32,64"],
+                     reference="spectral", metric="delta_e2000", time="frame"),
 }
 
 
@@ -468,6 +471,80 @@ def analyse_perspective(study):
     return save("perspective", {"lines": out})
 
 
+def below_one(rows, column):
+    """The smallest band count from which `column` stays below 1 in every larger row (None
+    when the last row is not below 1)."""
+    found = None
+    for r in reversed(rows):
+        if r[column] is None or r[column] >= 1.0:
+            break
+        found = r["wavelengths"]
+    return found
+
+
+def analyse_spectral(study):
+    """ΔE2000 and frame time per band count; where ΔE2000 falls below 1; the upsampling's
+    round trip; the convergence plot."""
+    from renderer import spectral
+    from renderer import study as study_lib
+    rows = []
+    rgb = rows_where(study, **{"render.wavelengths": 3})[0][0]
+    for r in study.rows:
+        rows.append({"wavelengths": r["settings"]["render.wavelengths"],
+                     **{m: r[m] for m in ("delta_e2000", "delta_e2000_p95", "delta_e2000_max",
+                                          "rmse", "max_abs")},
+                     "ms": r["seconds"] * 1e3, "frame_ms": r["frame_seconds"] * 1e3,
+                     "frame_ratio_to_rgb": r["frame_seconds"] / rgb["frame_seconds"]})
+    data = {
+        "command": command_line("spectral", STUDIES["spectral"]),
+        "scene": os.path.join(SCENES, STUDIES["spectral"]["scene"]),
+        "reference_bands": study_lib.SPECTRAL_REFERENCE_BANDS,
+        "reference_seconds": study.references[0]["seconds"],
+        "rows": rows,
+        "below_one": {k: below_one(rows, c) for k, c in (("mean", "delta_e2000"),
+                                                         ("p95", "delta_e2000_p95"),
+                                                         ("max", "delta_e2000_max"))},
+        "upsampling": {
+            "method": "Mallett and Yuksel 2019 (spectral primary decomposition, colour-science's "
+                      "MSDS_BASIS_FUNCTIONS_sRGB_MALLETT2019), sampled at the band centres and "
+                      "corrected by a 3 × 3 matrix so that every colour integrates back to itself",
+            "round_trip_error_1nm": spectral.round_trip_error(),
+            "correction": {str(r["wavelengths"]): spectral.correction_size(r["wavelengths"])
+                           for r in rows if r["wavelengths"] > 3}},
+        "dominant_wavelengths_nm": list(spectral.dominant_wavelengths()),
+    }
+    plot_spectral(rows, os.path.join(OUT, "spectral", "convergence.png"))
+    return save("spectral", data)
+
+
+def plot_spectral(rows, path):
+    """ΔE2000 (mean, 95th percentile, largest) and frame time against the band count."""
+    from renderer.study_report import _pyplot
+    plt = _pyplot()
+    n = [r["wavelengths"] for r in rows]
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=110)
+    for column, label in (("delta_e2000", "mean"), ("delta_e2000_p95", "95th percentile"),
+                          ("delta_e2000_max", "largest")):
+        ax.plot(n, [r[column] for r in rows], "o-", label=f"ΔE00 {label}")
+    ax.axhline(1.0, color="grey", lw=0.8, ls="--")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xticks(n, [str(x) for x in n])
+    ax.set_xlabel("render.wavelengths (3 = RGB)")
+    ax.set_ylabel("CIEDE2000 against 256 bands")
+    time_axis = ax.twinx()
+    time_axis.plot(n, [r["frame_ms"] for r in rows], "s:", color="black", label="frame ms")
+    time_axis.set_ylabel("frame ms")
+    time_axis.set_ylim(0, None)
+    lines = ax.get_legend_handles_labels()
+    more = time_axis.get_legend_handles_labels()
+    ax.legend(lines[0] + more[0], lines[1] + more[1], fontsize=8, loc="upper right")
+    ax.set_title("spectral.toml: colour error and time against the band count", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
 def area_reference(folder):
     """The effects scene with its area light sampled 32 x 32: the file reference of 'area'."""
     from renderer.output import write_image
@@ -481,7 +558,7 @@ def area_reference(folder):
 
 
 PARTS = ("shading", "highlight", "supersampling", "perspective", "blinn", "shadows", "effects",
-         "area")
+         "area", "spectral")
 
 
 def main():
@@ -517,6 +594,10 @@ def main():
             summary["highlight"] = analyse_highlight(study)
         elif part == "perspective":
             summary["perspective"] = analyse_perspective(study)
+        elif part == "spectral":
+            summary["spectral"] = analyse_spectral(study)
+            import report_spectral
+            report_spectral.main([])
         elif part == "effects":
             summary["effects"] = save("effects", {
                 "rows": [{**r["settings"], "ms": r["seconds"] * 1e3,

@@ -11,7 +11,8 @@ import time
 
 import click
 
-METRIC_CHOICES = ["rmse", "rmse_interior", "max_abs", "silhouette_pixels", "coverage_error"]
+METRIC_CHOICES = ["rmse", "rmse_interior", "max_abs", "silhouette_pixels", "coverage_error",
+                  "delta_e2000", "delta_e2000_p95", "delta_e2000_max"]
 
 
 @click.command()
@@ -19,10 +20,12 @@ METRIC_CHOICES = ["rmse", "rmse_interior", "max_abs", "silhouette_pixels", "cove
 @click.option("--vary", "varies", multiple=True, required=True, metavar="KEY=V1,V2,...",
               help="A scene key (the dotted path --set takes) and the values to try, comma "
                    "separated (repeatable; every combination is rendered).")
-@click.option("--reference", default="auto", show_default=True, metavar="analytic|converged|PATH",
+@click.option("--reference", default="auto", show_default=True,
+              metavar="analytic|converged|spectral|PATH",
               help="The exact image to measure against: the analytic ray cast (spheres and "
-                   "planes), the converged render, or an EXR/PNG file. auto = analytic when "
-                   "the scene allows it, else converged.")
+                   "planes), the converged render, the same scene in 256 wavelengths, or an "
+                   "EXR/PNG file. auto = spectral when the study varies render.wavelengths, "
+                   "else analytic when the scene allows it, else converged.")
 @click.option("--repeat", type=click.IntRange(min=1), default=3, show_default=True,
               help="Timed warm runs per combination (after one warm-up run).")
 @click.option("--reference-samples", type=click.IntRange(min=1),

@@ -24,7 +24,8 @@ import math
 
 import numpy as np
 
-METRICS = ("rmse", "rmse_interior", "max_abs", "psnr", "silhouette_pixels", "coverage_error")
+METRICS = ("rmse", "rmse_interior", "max_abs", "psnr", "silhouette_pixels", "coverage_error",
+           "delta_e2000", "delta_e2000_p95", "delta_e2000_max")
 
 
 def _rgb(a):
@@ -106,9 +107,10 @@ def error_map(a, b):
     return np.max(np.abs(_rgb(a) - _rgb(b)), axis=2)
 
 
-def compare(image, reference, has_alpha=True):
+def compare(image, reference, has_alpha=True, colour_difference=False):
     """Every metric of `image` against `reference`, as a dict keyed by METRICS. Without
-    alpha in the reference (an image file without it) the silhouette metrics are None."""
+    alpha in the reference (an image file without it) the silhouette metrics are None; the
+    CIEDE2000 ones are None unless `colour_difference` (they import colour-science)."""
     out = {
         "rmse": rmse(image, reference),
         "rmse_interior": rmse_interior(image, reference) if has_alpha else None,
@@ -116,7 +118,11 @@ def compare(image, reference, has_alpha=True):
         "psnr": psnr(image, reference),
         "silhouette_pixels": silhouette_pixels(image, reference) if has_alpha else None,
         "coverage_error": coverage_error(image, reference) if has_alpha else None,
+        "delta_e2000": None, "delta_e2000_p95": None, "delta_e2000_max": None,
     }
+    if colour_difference:
+        d = delta_e2000(image, reference)
+        out.update(delta_e2000=d["mean"], delta_e2000_p95=d["p95"], delta_e2000_max=d["max"])
     return out
 
 

@@ -8,7 +8,13 @@ takes), times each render, and measures it against a reference image:
 - reference "converged": the same scene rendered with the most accurate settings this
   renderer has: Phong shading on every object, perspective-correct interpolation, finer
   tessellation of every primitive (`converged_params`), and supersampling;
+- reference "spectral": the same scene, everything as rendered but `render.wavelengths` =
+  SPECTRAL_REFERENCE_BANDS (256: converged, docs/ACCURACY.md), the reference of a study
+  that varies the band count (auto picks it then);
 - a file: an EXR or PNG the user supplies (PNG decoded from sRGB to linear).
+
+A study with spectral renders (wavelengths > 3, in a combination or the reference) also
+measures CIEDE2000 (metrics.delta_e2000: mean, 95th percentile, largest).
 
 Samples of the reference: when the study varies `render.samples`, the reference takes many
 more than the highest varied count (analytic: max(256, 4 x highest), at most 1024;
@@ -55,7 +61,9 @@ from . import metrics
 from .errors import ShadelineError
 from .scene_file import parse_value
 
-REFERENCE_KINDS = ("analytic", "converged")
+REFERENCE_KINDS = ("analytic", "converged", "spectral")
+#: the band count of the spectral reference
+SPECTRAL_REFERENCE_BANDS = 256
 #: the analytic reference's samples when the study varies render.samples
 ANALYTIC_MIN_SAMPLES, ANALYTIC_MAX_SAMPLES = 256, 1024
 CONVERGED_MIN_SAMPLES = 64
@@ -287,7 +295,11 @@ class Reference:
                                  f"{scene.render.height}")
             return image, has_alpha, info
         samples = self.samples if self.samples is not None else scene.render.samples
-        ref_scene = normalized_scene(scene, self.kind, samples, self.largest)
+        if self.kind == "spectral":
+            ref_scene = replace(scene, render=replace(
+                scene.render, samples=samples, wavelengths=SPECTRAL_REFERENCE_BANDS))
+        else:
+            ref_scene = normalized_scene(scene, self.kind, samples, self.largest)
         if self.kind == "converged":
             ref_scene = _fit_memory(ref_scene)
         key = _scene_key(ref_scene)
@@ -312,11 +324,17 @@ class Reference:
         return self.cache[key]
 
 
-def choose_reference(spec, scenes):
-    """The reference kind for `spec` ("auto", "analytic", "converged" or a file path)."""
+def choose_reference(spec, scenes, varied_keys=()):
+    """The reference kind for `spec` ("auto", "analytic", "converged", "spectral" or a file
+    path); auto: spectral for a study of render.wavelengths, else analytic where it can
+    draw every scene, else converged."""
     from .reference import analytic_problem
     if spec in (None, "", "auto"):
+        if "render.wavelengths" in varied_keys:
+            return "spectral"
         return "analytic" if all(analytic_problem(s) is None for s in scenes) else "converged"
+    if spec == "spectral":
+        return "spectral"
     if spec == "analytic":
         for s in scenes:
             problem = analytic_problem(s)
@@ -326,8 +344,8 @@ def choose_reference(spec, scenes):
     if spec == "converged":
         return "converged"
     if not os.path.isfile(spec):
-        raise StudyError(f"--reference {spec}: expected analytic, converged or an image file "
-                         "(no such file)")
+        raise StudyError(f"--reference {spec}: expected analytic, converged, spectral or an "
+                         "image file (no such file)")
     return "file"
 
 
@@ -453,7 +471,8 @@ def run_study(scene_path, varies, reference="auto", repeat=3, overrides=(),
     started = time.perf_counter()
     scenes = load_combinations(scene_path, varies, overrides)
     only = [s for _, s in scenes]
-    kind = choose_reference(reference, only)
+    kind = choose_reference(reference, only, [k for k, _ in varies])
+    colour_difference = kind == "spectral" or any(s.render.wavelengths > 3 for s in only)
     ref = Reference(kind=kind, path=reference if kind == "file" else None,
                     samples=reference_samples_rule(kind, only, [k for k, _ in varies],
                                                    reference_samples),
@@ -470,7 +489,7 @@ def run_study(scene_path, varies, reference="auto", repeat=3, overrides=(),
             study.references.append(info)
         say(f"[{i + 1}/{len(scenes)}] {' '.join(f'{k}={v}' for k, v in combo)}")
         timing, result = time_render(scene, repeat)
-        errors = metrics.compare(result.rgba, ref_image, has_alpha)
+        errors = metrics.compare(result.rgba, ref_image, has_alpha, colour_difference)
         row = {"settings": {k: parse_value(v) for k, v in combo},
                "settings_text": {k: v for k, v in combo},
                "label": label(combo),

@@ -52,7 +52,11 @@ def to_json(study):
                     "rmse": "linear RGB", "max_abs": "linear RGB",
                     "rmse_interior": "linear RGB over pixels both images cover fully",
                     "silhouette_pixels": "pixels with alpha > 0 in exactly one image",
-                    "coverage_error": "sum of |alpha - alpha_ref| (pixels)"},
+                    "coverage_error": "sum of |alpha - alpha_ref| (pixels)",
+                    "delta_e2000": "CIEDE2000 over the covered pixels, mean (spectral "
+                                   "studies; null otherwise)",
+                    "delta_e2000_p95": "CIEDE2000, 95th percentile",
+                    "delta_e2000_max": "CIEDE2000, largest"},
         "seconds": "median of repeat warm runs of pipeline.render; warmup_seconds = first "
                    "run - fastest warm run, at least 0; frame_seconds = the median without "
                    "building the meshes",
@@ -132,6 +136,8 @@ def _fmt(x, kind):
         return "inf" if not math.isfinite(x) else f"{x:.2f}"
     if kind == "f":
         return f"{x:.1f}"
+    if kind == "d":
+        return f"{x:.3f}"
     return str(x)
 
 
@@ -146,7 +152,11 @@ def format_table(study):
     names = {"ms": "seconds", "frame ms": "frame_seconds", "warm-up ms": "warmup_seconds",
              "triangles": "triangles",
              "rmse": "rmse", "rmse inside": "rmse_interior", "max": "max_abs",
-             "psnr dB": "psnr", "silh. px": "silhouette_pixels", "coverage px": "coverage_error"}
+             "psnr dB": "psnr", "silh. px": "silhouette_pixels", "coverage px": "coverage_error",
+             "ΔE00": "delta_e2000", "ΔE00 p95": "delta_e2000_p95",
+             "ΔE00 max": "delta_e2000_max"}
+    if any(row.get("delta_e2000") is not None for row in study.rows):
+        columns += [("ΔE00", "d"), ("ΔE00 p95", "d"), ("ΔE00 max", "d")]
     cells = []
     for row in study.rows:
         line = [row["settings_text"][k] for k in keys]
