@@ -46,6 +46,7 @@ bench: $(BENCH_STAMP)
 	$(PY) bench/bench_effects.py
 	$(PY) bench/bench_mesh.py
 	$(PY) bench/bench_write.py
+	$(PY) bench/bench_spectral.py
 	$(PY) bench/report.py
 
 bench-quick: $(BENCH_STAMP)
@@ -53,6 +54,7 @@ bench-quick: $(BENCH_STAMP)
 	$(PY) bench/bench_compile.py --quick
 	$(PY) bench/bench_effects.py --quick
 	$(PY) bench/bench_write.py --quick
+	$(PY) bench/bench_spectral.py --quick
 	$(PY) bench/report.py --quick
 
 # The studies of docs/ACCURACY.md (docs/accuracy/), then the page rendered from them.

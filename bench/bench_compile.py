@@ -5,7 +5,7 @@ bench/compile.json (--quick: bench/compile-quick.json).
    and XDG_CACHE_HOME pointed at empty folders (a new machine: every kernel, variant and
    mesh cache empty), then the same command warm, --warm times (the median).
 2. Each further effect set: with the caches warm from that run, default.toml with one effect
-   added (fog, shadows, spot, area, fresnel, transparency, emission, attenuation) and with
+   added (fog, shadows, spot, area, fresnel, transparency, emission, attenuation, spectral: 16 wavelengths) and with
    the other shading modes: the first run of each (its variant compiles) and --warm runs
    after it; compile = first - median warm. Each variant's `--stats` effects are checked:
    it must turn on exactly the effect it is named for, on top of the default scene's.
@@ -50,6 +50,7 @@ VARIANTS = (
     ("transparency", "effect", "", ("materials.plastic.opacity=0.6",)),
     ("emission", "effect", "", ("materials.plastic.emission=[0.05, 0.0, 0.0]",)),
     ("attenuation", "effect", "", ("lights[0].attenuation=[1.0, 0.05, 0.01]",)),
+    ("spectral", "effect", "", ("render.wavelengths=16",)),
     ("gouraud", "shading", "", ('render.shading="gouraud"',)),
     ("flat", "shading", "", ('render.shading="flat"',)),
 )

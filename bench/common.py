@@ -16,7 +16,7 @@ ROOT = os.path.dirname(HERE)
 
 #: the bench scripts and the JSON file each writes (bench/NAME.json, or with --quick
 #: bench/NAME-quick.json); bench/report.py reads them in this order
-BENCHES = ("results", "compile", "effects", "mesh", "write")
+BENCHES = ("results", "compile", "effects", "mesh", "write", "spectral")
 
 
 def json_path(name, quick):

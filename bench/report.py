@@ -476,10 +476,57 @@ def section_write(srcs):
             + "\n".join(notes[1:]))
 
 
+# -------------------------------------------------------------------------------------------
+# Spectral rendering
+
+def section_spectral(srcs):
+    src = srcs.get("spectral")
+    missing = not_measured(src, "Spectral rendering", "bands")
+    if missing:
+        return missing
+    d = src["data"]
+    w, h = d["resolution"]
+    rows = []
+    for s in d["bands"]:
+        med, frames = s["medians"], s["frames"]
+        rows.append([f"`{s['scene']}`", f"{s['triangles']:,}" if s.get("triangles") else "–",
+                     *[ms_spread(med[n], min(frames[n]), max(frames[n])) for n in ("3", "16")],
+                     f"**{med['16'] / med['3']:.2f}**",
+                     ", ".join(e for e in s["effects"]["16"] if e not in s["effects"]["3"])
+                     or "none"])
+    bands = table(["scene", "triangles", "RGB (wavelengths = 3), ms", "16 bands, ms",
+                   "16 bands ÷ RGB", "effects 16 bands add"], rows, left=(5,))
+    note = (f"{w} × {h}, {d['threads']} threads; ms, median [min–max] of {d['repeat']} frames "
+            "of each, interleaved.")
+    base = d.get("baseline") or {}
+    if not d.get("rgb"):
+        return (source_line(src, "Spectral rendering") + "\n\n" + bands + "\n\n" + note
+                + "\n\nRGB before and now: " + (base.get("skipped") or "not measured") + ".")
+    rows = []
+    for s in d["rgb"]:
+        med, frames = s["medians"], s["frames"]
+        rows.append([f"`{s['scene']}`",
+                     *[ms_spread(med[k], min(frames[k]), max(frames[k])) for k in ("before",
+                                                                                   "now")],
+                     f"**{med['now'] / med['before']:.3f}**",
+                     "yes" if s["identical"] else "**no**",
+                     ", ".join(s["effects"]["now"]) if s["effects"]["now"] ==
+                     s["effects"]["before"] else
+                     f"before: {', '.join(s['effects']['before'])}; now: "
+                     f"{', '.join(s['effects']['now'])}"])
+    rgb = table(["scene", f"before ({base['commit'][:12]}), ms", "now, ms", "now ÷ before",
+                 "the same image bytes", "effects"], rows, left=(4, 5))
+    return (source_line(src, "Spectral rendering") + "\n\n" + bands + "\n\n" + note + "\n\n"
+            + rgb + "\n\n"
+            f"Before: `{base['commit'][:12]}`, "
+            f"{base.get('chosen', 'the commit before spectral rendering')}; ms, median "
+            f"[min–max] of {d['repeat']} frames rendered by each worker in turn.")
+
+
 SECTIONS = {"summary": section_summary, "machine": section_machine, "frames": section_frames,
             "stages": section_stages, "threads": section_threads, "process": section_process,
             "normals": section_normals, "compile": section_compile, "effects": section_effects,
-            "write": section_write}
+            "write": section_write, "spectral": section_spectral}
 
 
 # -------------------------------------------------------------------------------------------

@@ -1,4 +1,5 @@
-"""Issue 8's targets, each computed from the JSON of the bench that measures it.
+"""Issue 8's targets (and issue 12's, spectral rendering), each computed from the JSON of the
+bench that measures it.
 
 `evaluate(name, data)` gives the target rows of one bench file (bench/NAME.json): each a dict
 of target (what is compared), limit (the largest value that passes), value (the measured
@@ -19,6 +20,9 @@ EFFECT_COMPILE = (3.0, "item 4: each further effect set <= 3 s to compile")
 COST_COLD = (20.0, "item 4: `cost` on scenes/effects.toml from empty caches <= 20 s")
 NORMALS = (0.5, "item 1: smooth normals of 1.3 million triangles <= 0.5 s")
 NORMALS_TRIANGLES = 1_310_720
+#: issue 12's (spectral rendering)
+SPECTRAL_BANDS = (3.0, "issue 12, Targets: 16 bands cost <= 3x the RGB frame (same run)")
+RGB_UNCHANGED = (1.02, "issue 12, Targets: RGB frames unchanged in time (<= 1.02x)")
 TARGET_THREADS = 2
 
 
@@ -118,9 +122,35 @@ def _write_rows(data):
     return out
 
 
+def _spectral_rows(data):
+    size = "x".join(str(x) for x in data.get("resolution", ())) or "?"
+    out = []
+    limit, issue = SPECTRAL_BANDS
+    for s in data.get("bands", []):
+        rgb, bands = s["medians"].get("3"), s["medians"].get("16")
+        what = f"frame, {s['scene']} at {size}: 16 bands / RGB (wavelengths = 3)"
+        out.append(_row(what, limit, bands / rgb if rgb and bands else None, "x",
+                        f"{_ms(bands)} / {_ms(rgb)}" if rgb and bands else "not measured",
+                        issue))
+    limit, issue = RGB_UNCHANGED
+    baseline = data.get("baseline") or {}
+    for s in data.get("rgb", []):
+        before, now = s["medians"]["before"], s["medians"]["now"]
+        what = (f"RGB frame, {s['scene']} at {size}: now / before spectral rendering"
+                + ("" if s.get("identical") else " (the images differ)"))
+        out.append(_row(what, limit, now / before, "x",
+                        f"{_ms(now)} / {_ms(before)} ({baseline.get('commit', '?')[:12]})",
+                        issue))
+    if not data.get("rgb"):
+        out.append(_row("RGB frame: now / before spectral rendering", limit, None, "x",
+                        baseline.get("skipped") or "not measured", issue))
+    return out
+
+
 EVALUATORS = {"results": (_frame_rows, _process_rows, _normals_rows),
               "compile": (_compile_rows,),
-              "write": (_write_rows,)}
+              "write": (_write_rows,),
+              "spectral": (_spectral_rows,)}
 
 
 def evaluate(name, data):
@@ -134,11 +164,19 @@ def verdict(row):
     return "pass" if row["passed"] else "FAIL"
 
 
+def _places(limit):
+    """Decimals a limit needs: one (3.0, 1.2), two where it has them (1.02)."""
+    return 1 if round(limit, 1) == limit else 2
+
+
 def value_text(row, times="x"):
     if row["value"] is None:
         return "-"
-    return f"{row['value']:.2f}" + (times if row["unit"] == "x" else " s")
+    # One place more than the limit shows, at least two: 1.01 against 1.0, 1.019 against 1.02.
+    places = max(2, _places(row["limit"]) + 1)
+    return f"{row['value']:.{places}f}" + (times if row["unit"] == "x" else " s")
 
 
 def limit_text(row, at_most="<=", times="x"):
-    return f"{at_most} {row['limit']:.1f}" + (times if row["unit"] == "x" else " s")
+    return f"{at_most} {row['limit']:.{_places(row['limit'])}f}" + (times if row["unit"] == "x"
+                                                                   else " s")

@@ -199,3 +199,46 @@ def test_a_changed_frame_changes_the_page_where_it_is_shown():
     summary = report.section_summary(changed)
     assert "12.3 ms / 24.7 ms | 0.50× | **pass**" in summary
     assert report.section_frames(srcs) != frames
+
+
+# --- issue 12's targets (bench/bench_spectral.py) ---------------------------------------------
+
+def spectral_run(bands=((0.1, 0.3),), rgb=((0.1, 0.1019, True),)):
+    return dict(resolution=[960, 540], repeat=3, threads=2,
+                bands=[dict(scene=f"s{i}.toml", triangles=20, medians={"3": a, "16": b},
+                            frames={"3": [a], "16": [b]}, effects={"3": ["diffuse"],
+                                                                    "16": ["diffuse", "spectral"]})
+                       for i, (a, b) in enumerate(bands)],
+                baseline=dict(commit="0123456789abcdef", chosen="the parent"),
+                rgb=[dict(scene=f"r{i}.toml", medians=dict(before=a, now=b),
+                          frames=dict(before=[a], now=[b]), identical=same,
+                          effects=dict(before=["diffuse"], now=["diffuse"]))
+                     for i, (a, b, same) in enumerate(rgb)])
+
+
+def test_sixteen_bands_pass_at_most_three_times_the_rgb_frame():
+    got = targets.evaluate("spectral", spectral_run(bands=((0.1, 0.3), (0.1, 0.31)), rgb=()))
+    assert [(r["value"], r["passed"]) for r in got[:2]] == [
+        (pytest.approx(3.0), True), (pytest.approx(3.1), False)]
+    assert "16 bands / RGB" in got[0]["target"] and got[0]["limit"] == 3.0
+    # Without the baseline the RGB target is there, not measured.
+    assert got[2]["passed"] is None and got[2]["limit"] == 1.02
+
+
+def test_rgb_frames_pass_at_most_two_percent_slower_than_before():
+    got = targets.evaluate("spectral", spectral_run(
+        bands=(), rgb=((0.1, 0.1019, True), (0.1, 0.1021, False))))
+    assert [r["passed"] for r in got] == [True, False]
+    assert targets.limit_text(got[0]) == "<= 1.02x" and targets.value_text(got[0]) == "1.019x"
+    assert "(the images differ)" in got[1]["target"] and "differ" not in got[0]["target"]
+    # The other targets keep their one place.
+    assert targets.limit_text(dict(limit=1.2, unit="x")) == "<= 1.2x"
+
+
+def test_the_spectral_section_shows_the_run():
+    section = report.section_spectral({"spectral": dict(path="bench/spectral-quick.json",
+                                                        quick=True, data=spectral_run(
+                                                            rgb=((0.1, 0.1019, False),)))})
+    assert "| **3.00** | spectral |" in section
+    assert "| **1.019** | **no** |" in section and "`0123456789ab`, the parent" in section
+    assert "not measured yet" in report.section_spectral({})

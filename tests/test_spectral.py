@@ -2,6 +2,7 @@
 equivalences of spectral.py's colorimetry, the spectral kernel against its twin
 (naive.illuminate_bands: the formula once per band, then integrated), and renders."""
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -373,6 +374,47 @@ def test_the_spectral_variant_with_three_bands_is_the_rgb_one():
     plain = pipeline.render(scene, effects=RGB, reuse=None)
     assert forced.stats["wavelengths"] == 3
     assert np.allclose(forced.rgba, plain.rgba, rtol=2e-6, atol=2e-7)
+
+
+SCENES = sorted((Path(__file__).resolve().parents[1] / "scenes").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", SCENES, ids=lambda p: p.name)
+def test_an_rgb_scene_keeps_the_rgb_variant_and_tables(path):
+    # With 3 wavelengths the feature adds nothing to what an RGB scene is rendered with: no
+    # spectral effect (its variant is compiled with SPECTRAL = False and otherwise the same
+    # flags), no band offsets in its material and light rows, and a spectra table of the
+    # header alone (3 bands, the identity, the ambient light). (That such a render never
+    # imports colour-science is test_startup's.)
+    from renderer import variants
+    from renderer.effects import scene_effects
+    from renderer.pack import L_SPECTRUM, M_BAND_IOR, M_IOR, M_K, M_SPECTRUM, sp_ambient
+    from renderer.scene_file import load_scene
+    scene = load_scene(path)
+    if scene.render.wavelengths > 3:
+        assert "spectral" in scene_effects(scene)
+        return
+    effects = scene_effects(scene)
+    assert "spectral" not in effects
+    flags = variants.variant_source(effects)
+    assert "SPECTRAL = False\n" in flags
+    for name in variants.template_flags():
+        assert f"{name.upper()} = {name in effects}\n" in flags
+    materials, names = pack_materials(scene.materials)
+    lights = pack_lights(scene.lights)
+    before = materials.copy(), lights.copy()
+    spectra = pack_spectra(scene, 3, materials, names, lights)
+    assert np.array_equal(materials, before[0]) and np.array_equal(lights, before[1])
+    assert (materials[:, M_SPECTRUM] == -1).all() and (materials[:, M_BAND_IOR] == -1).all()
+    assert (lights[:, L_SPECTRUM] == -1).all()
+    for row, name in enumerate(names):
+        m = scene.materials[name]
+        assert not m.tabulated
+        assert (materials[row, M_IOR], materials[row, M_K]) == (F32(m.ior), F32(m.k))
+    ambient = [scene.ambient.intensity * c for c in scene.ambient.color]
+    assert spectra.size == sp_ambient(3) + 3
+    assert np.array_equal(spectra, np.concatenate([[3.0], np.eye(3).ravel(), ambient])
+                          .astype(F32))
 
 
 def test_emission_and_background_keep_their_colour_at_any_band_count():

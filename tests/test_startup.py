@@ -10,7 +10,7 @@ import pytest
 
 REPO = Path(__file__).resolve().parents[1]
 #: the packages that cost a noticeable share of a second to import
-HEAVY = {"numba", "llvmlite", "numpy", "OpenImageIO", "trimesh", "matplotlib"}
+HEAVY = {"numba", "llvmlite", "numpy", "OpenImageIO", "trimesh", "matplotlib", "colour"}
 
 # Run the CLI in this process, then write the heavy top-level packages it imported (and, with
 # --count-compiles, how many functions Numba compiled rather than loaded from its cache).
@@ -99,6 +99,7 @@ def test_a_second_render_process_compiles_nothing_and_never_imports_trimesh(tmp_
     assert second["compiled"] == []
     for r in (first, second):
         assert "trimesh" not in r["heavy"] and "matplotlib" not in r["heavy"]
+        assert "colour" not in r["heavy"]          # an RGB scene needs no colorimetry
         assert "numba" in r["heavy"]             # the kernels did run
 
 

@@ -1,0 +1,258 @@
+"""Spectral bench (part of `make bench`): what 16 bands cost against the RGB frame, and that
+the RGB frame is what it was before spectral rendering landed (issue 12's targets). Writes
+bench/spectral.json (--quick: bench/spectral-quick.json, 960x540, fewer rounds).
+
+1. Bands: scenes/gold.toml (three metals of tabulated n, k: Fresnel per band at every
+   point, the dearest case) and docs/accuracy/scenes/spectral.toml (saturated diffuse
+   colours, gold, a blackbody lamp: the accuracy study's scene), each with
+   `render.wavelengths` = 3 and = 16, timed as `renderer.render(scene)` again on its loaded
+   scene in this process, interleaved 3 16 3 16 ... so the machine's drift hits both alike.
+2. RGB before and now: scenes/default.toml and scenes/effects.toml (every RGB effect) in two
+   worker processes, one importing this tree's renderer and one the tree of BASELINE (the
+   commit before renderer/spectral.py was added, `git archive`d into the cache folder once),
+   each told in turn to render one frame, before now before now ...; the same scene, the
+   same settings, the same interpreter and libraries. Each worker also hashes the rgba of
+   its warm-up render: the two images must be the same bytes.
+
+    python bench/bench_spectral.py                 # 1920x1080, 15 rounds
+    python bench/bench_spectral.py --quick         # 960x540, 5 rounds
+    python bench/bench_spectral.py --baseline REF  # another commit to compare RGB against
+"""
+import argparse
+import json
+import os
+import shutil
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+sys.path.insert(1, ROOT)
+
+from common import json_path, load_average, machine_facts, write_json  # noqa: E402
+
+#: (scene file relative to the repo) for the band count's cost
+BAND_SCENES = ("scenes/gold.toml", "docs/accuracy/scenes/spectral.toml")
+BANDS = (3, 16)
+#: RGB scenes for before against now (files the baseline reads too)
+RGB_SCENES = ("scenes/default.toml", "scenes/effects.toml")
+#: the file whose first commit is the spectral feature's
+FEATURE_FILE = "renderer/spectral.py"
+
+# A worker: imports the renderer of the tree given as its argument, then answers one JSON
+# line per command line (load: render once, report effects, variant and the image's digest;
+# frame: render once, report the seconds). Replies go to the real stdout, anything the
+# renderer prints to stderr.
+WORKER = r"""
+import hashlib, json, sys, time
+tree = sys.argv[1]
+sys.path.insert(0, tree)
+reply_to, sys.stdout = sys.stdout, sys.stderr
+import numpy as np
+import renderer
+scenes = {}
+for line in sys.stdin:
+    command = json.loads(line)
+    if command["op"] == "load":
+        scene = renderer.load_scene(command["path"], command["overrides"])
+        result = renderer.render(scene)
+        scenes[command["path"]] = scene
+        rgba = np.ascontiguousarray(result.rgba)
+        reply = dict(effects=list(result.stats["effects"]),
+                     variant=result.stats.get("variant"),
+                     wavelengths=result.stats.get("wavelengths", 3),
+                     digest=hashlib.sha256(rgba.tobytes()).hexdigest(),
+                     shape=list(rgba.shape), dtype=str(rgba.dtype),
+                     renderer=renderer.__file__)
+    else:
+        scene = scenes[command["path"]]
+        started = time.perf_counter()
+        renderer.render(scene)
+        reply = dict(seconds=time.perf_counter() - started)
+    reply_to.write(json.dumps(reply) + "\n")
+    reply_to.flush()
+"""
+
+
+def git(*args):
+    return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
+                          timeout=60, check=True).stdout.strip()
+
+
+def baseline_commit(ref=None):
+    """The commit to compare RGB frames against: `ref`, else the parent of the commit that
+    added FEATURE_FILE."""
+    if ref:
+        return git("rev-parse", "--verify", f"{ref}^{{commit}}")
+    added = git("log", "--diff-filter=A", "--format=%H", "--", FEATURE_FILE).splitlines()
+    if not added:
+        raise RuntimeError(f"no commit adds {FEATURE_FILE}")
+    return git("rev-parse", f"{added[-1]}^")
+
+
+def baseline_tree(commit):
+    """The baseline's renderer/, cli/ and scenes/, extracted once into the cache folder
+    (Numba's caches of its kernels then persist between runs)."""
+    from renderer.cache import cache_dir
+    folder = cache_dir() / "bench-baseline" / commit[:12]
+    if (folder / "renderer" / "__init__.py").is_file():
+        return str(folder)
+    folder.parent.mkdir(parents=True, exist_ok=True)
+    temp = tempfile.mkdtemp(dir=folder.parent, prefix=f".{commit[:12]}-")
+    try:
+        archive = subprocess.run(["git", "archive", "--format=tar", commit, "renderer", "cli",
+                                  "scenes"], cwd=ROOT, capture_output=True, timeout=120,
+                                 check=True).stdout
+        with tarfile.open(fileobj=__import__("io").BytesIO(archive)) as tar:
+            tar.extractall(temp, filter="data")
+        os.replace(temp, folder)
+    finally:
+        if os.path.exists(temp):
+            shutil.rmtree(temp)
+    return str(folder)
+
+
+class Worker:
+    """A process rendering with the renderer of `tree`."""
+
+    def __init__(self, tree):
+        self.tree = tree
+        self.process = subprocess.Popen([sys.executable, "-c", WORKER, tree],
+                                        stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                                        text=True, cwd=tree)
+
+    def ask(self, **command):
+        self.process.stdin.write(json.dumps(command) + "\n")
+        self.process.stdin.flush()
+        line = self.process.stdout.readline()
+        if not line:
+            raise RuntimeError(f"the worker of {self.tree} stopped (exit "
+                               f"{self.process.wait()})")
+        return json.loads(line)
+
+    def close(self):
+        self.process.stdin.close()
+        self.process.wait(timeout=60)
+
+
+def bench_bands(args):
+    """Part 1: per scene, the frames at each band count, interleaved."""
+    import renderer
+    out = []
+    for path in BAND_SCENES:
+        scenes = {n: renderer.load_scene(os.path.join(ROOT, path), args.size + [
+            f"render.wavelengths={n}"]) for n in BANDS}
+        stats = {n: renderer.render(scene).stats for n, scene in scenes.items()}   # warm-up
+        frames = {n: [] for n in BANDS}
+        for _ in range(args.repeat):
+            for n, scene in scenes.items():
+                started = time.perf_counter()
+                renderer.render(scene)
+                frames[n].append(time.perf_counter() - started)
+        medians = {n: statistics.median(ts) for n, ts in frames.items()}
+        print(f"  {path}: " + ", ".join(
+            f"{n} bands {medians[n] * 1e3:.1f} ms [{min(frames[n]) * 1e3:.1f}–"
+            f"{max(frames[n]) * 1e3:.1f}] ({', '.join(stats[n]['effects'])})" for n in BANDS)
+            + f"; 16 / 3 = {medians[16] / medians[3]:.2f}", flush=True)
+        out.append(dict(scene=path, frames={str(n): frames[n] for n in BANDS},
+                        medians={str(n): medians[n] for n in BANDS},
+                        effects={str(n): stats[n]["effects"] for n in BANDS},
+                        variants={str(n): stats[n].get("variant") for n in BANDS},
+                        wavelengths={str(n): stats[n].get("wavelengths") for n in BANDS},
+                        triangles=stats[3].get("triangles")))
+    return out
+
+
+def bench_rgb(args, tree):
+    """Part 2: per RGB scene, frames rendered by the baseline's renderer and by this tree's,
+    interleaved, and their warm-up images' digests."""
+    workers = {"before": Worker(tree), "now": Worker(ROOT)}
+    out = []
+    try:
+        for path in RGB_SCENES:
+            loaded = {k: w.ask(op="load", path=os.path.join(ROOT, path), overrides=args.size)
+                      for k, w in workers.items()}
+            for k, w in workers.items():
+                if not os.path.realpath(loaded[k]["renderer"]).startswith(
+                        os.path.realpath(w.tree)):
+                    raise RuntimeError(f"the {k} worker imported {loaded[k]['renderer']}, "
+                                       f"not the renderer of {w.tree}")
+            frames = {k: [] for k in workers}
+            for _ in range(args.repeat):
+                for k, w in workers.items():
+                    frames[k].append(w.ask(op="frame", path=os.path.join(ROOT, path))["seconds"])
+            medians = {k: statistics.median(ts) for k, ts in frames.items()}
+            same = loaded["before"]["digest"] == loaded["now"]["digest"]
+            print(f"  {path}: before {medians['before'] * 1e3:.1f} ms, now "
+                  f"{medians['now'] * 1e3:.1f} ms; now / before = "
+                  f"{medians['now'] / medians['before']:.3f}; images "
+                  f"{'the same bytes' if same else 'DIFFER'}", flush=True)
+            out.append(dict(scene=path, frames=frames, medians=medians,
+                            effects={k: v["effects"] for k, v in loaded.items()},
+                            variants={k: v["variant"] for k, v in loaded.items()},
+                            digests={k: v["digest"] for k, v in loaded.items()},
+                            identical=same))
+    finally:
+        for w in workers.values():
+            w.close()
+    return out
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--quick", action="store_true", help="960x540, 5 rounds")
+    ap.add_argument("--repeat", type=int, default=None, help="rounds (default 15, quick 5)")
+    ap.add_argument("--width", type=int, default=None)
+    ap.add_argument("--height", type=int, default=None)
+    ap.add_argument("--baseline", default=None, metavar="REF",
+                    help=f"the commit to compare RGB frames against (default: the parent of "
+                         f"the commit that added {FEATURE_FILE})")
+    ap.add_argument("--no-baseline", action="store_true", help="skip part 2")
+    ap.add_argument("--json", help="default bench/spectral.json (--quick: spectral-quick.json)")
+    args = ap.parse_args()
+    args.repeat = args.repeat or (5 if args.quick else 15)
+    args.width = args.width or (960 if args.quick else 1920)
+    args.height = args.height or (540 if args.quick else 1080)
+    args.size = [f"render.width={args.width}", f"render.height={args.height}"]
+    args.json = args.json or json_path("spectral", args.quick)
+    started, load_before = time.perf_counter(), load_average()
+    machine = machine_facts()
+    from renderer import jit
+
+    print(f"spectral at {args.width}x{args.height}, median of {args.repeat} interleaved frames")
+    bands = bench_bands(args)
+    baseline, rgb = {}, []
+    if args.no_baseline:
+        baseline["skipped"] = "--no-baseline"
+    else:
+        try:
+            baseline["commit"] = baseline_commit(args.baseline)
+            baseline["chosen"] = (f"`--baseline {args.baseline}`" if args.baseline else
+                                  f"the parent of the commit that added `{FEATURE_FILE}`")
+            baseline["subject"] = git("log", "-1", "--format=%s", baseline["commit"])
+            tree = baseline_tree(baseline["commit"])
+        except (RuntimeError, OSError, subprocess.SubprocessError) as e:
+            baseline["skipped"] = f"no baseline tree: {e}"
+        else:
+            print(f"RGB before ({baseline['commit'][:12]}) and now")
+            rgb = bench_rgb(args, tree)
+    load_after = load_average()
+    print(f"load average {load_before[0]:.2f} before, {load_after[0]:.2f} after "
+          f"({time.perf_counter() - started:.0f} s)")
+    result = dict(bench="spectral", quick=args.quick, machine=machine, threads=jit.get_threads(),
+                  load_average_at_start=load_before, load_average_at_end=load_after,
+                  resolution=[args.width, args.height], repeat=args.repeat, bands=bands,
+                  baseline=baseline, rgb=rgb, seconds=time.perf_counter() - started)
+    from targets import evaluate
+    result["targets"] = evaluate("spectral", result)
+    write_json(args.json, result)
+
+
+if __name__ == "__main__":
+    main()
