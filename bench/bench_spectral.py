@@ -6,16 +6,17 @@ bench/spectral.json (--quick: bench/spectral-quick.json, 960x540, fewer rounds).
    point, the dearest case) and docs/accuracy/scenes/spectral.toml (saturated diffuse
    colours, gold, a blackbody lamp: the accuracy study's scene), each with
    `render.wavelengths` = 3 and = 16, timed as `renderer.render(scene)` again on its loaded
-   scene in this process, interleaved 3 16 3 16 ... so the machine's drift hits both alike.
+   scene in this process, interleaved 3 16 16 3 3 16 ... (each order as often: the
+   machine's drift and whatever the first of a pair leaves behind hit both alike).
 2. RGB before and now: scenes/default.toml and scenes/effects.toml (every RGB effect) in two
    worker processes, one importing this tree's renderer and one the tree of BASELINE (the
    commit before renderer/spectral.py was added, `git archive`d into the cache folder once),
-   each told in turn to render one frame, before now before now ...; the same scene, the
-   same settings, the same interpreter and libraries. Each worker also hashes the rgba of
-   its warm-up render: the two images must be the same bytes.
+   each told in turn to render one frame, before now now before before now ...; the same
+   scene, the same settings, the same interpreter and libraries. Each worker also hashes
+   the rgba of its warm-up render: the two images must be the same bytes.
 
-    python bench/bench_spectral.py                 # 1920x1080, 15 rounds
-    python bench/bench_spectral.py --quick         # 960x540, 5 rounds
+    python bench/bench_spectral.py                 # 1920x1080, 16 rounds
+    python bench/bench_spectral.py --quick         # 960x540, 6 rounds
     python bench/bench_spectral.py --baseline REF  # another commit to compare RGB against
 """
 import argparse
@@ -41,6 +42,8 @@ BAND_SCENES = ("scenes/gold.toml", "docs/accuracy/scenes/spectral.toml")
 BANDS = (3, 16)
 #: RGB scenes for before against now (files the baseline reads too)
 RGB_SCENES = ("scenes/default.toml", "scenes/effects.toml")
+#: the workers of part 2, in the order of the even rounds (odd rounds: reversed)
+ORDER = ("before", "now")
 #: the file whose first commit is the spectral feature's
 FEATURE_FILE = "renderer/spectral.py"
 
@@ -149,8 +152,9 @@ def bench_bands(args):
             f"render.wavelengths={n}"]) for n in BANDS}
         stats = {n: renderer.render(scene).stats for n, scene in scenes.items()}   # warm-up
         frames = {n: [] for n in BANDS}
-        for _ in range(args.repeat):
-            for n, scene in scenes.items():
+        for i in range(args.repeat):
+            for n in (BANDS if i % 2 == 0 else BANDS[::-1]):
+                scene = scenes[n]
                 started = time.perf_counter()
                 renderer.render(scene)
                 frames[n].append(time.perf_counter() - started)
@@ -172,6 +176,7 @@ def bench_rgb(args, tree):
     """Part 2: per RGB scene, frames rendered by the baseline's renderer and by this tree's,
     interleaved, and their warm-up images' digests."""
     workers = {"before": Worker(tree), "now": Worker(ROOT)}
+    assert tuple(workers) == ORDER
     out = []
     try:
         for path in RGB_SCENES:
@@ -183,9 +188,10 @@ def bench_rgb(args, tree):
                     raise RuntimeError(f"the {k} worker imported {loaded[k]['renderer']}, "
                                        f"not the renderer of {w.tree}")
             frames = {k: [] for k in workers}
-            for _ in range(args.repeat):
-                for k, w in workers.items():
-                    frames[k].append(w.ask(op="frame", path=os.path.join(ROOT, path))["seconds"])
+            for i in range(args.repeat):
+                for k in (ORDER if i % 2 == 0 else ORDER[::-1]):
+                    frames[k].append(workers[k].ask(op="frame",
+                                                    path=os.path.join(ROOT, path))["seconds"])
             medians = {k: statistics.median(ts) for k, ts in frames.items()}
             same = loaded["before"]["digest"] == loaded["now"]["digest"]
             print(f"  {path}: before {medians['before'] * 1e3:.1f} ms, now "
@@ -206,8 +212,8 @@ def bench_rgb(args, tree):
 def main():
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--quick", action="store_true", help="960x540, 5 rounds")
-    ap.add_argument("--repeat", type=int, default=None, help="rounds (default 15, quick 5)")
+    ap.add_argument("--quick", action="store_true", help="960x540, 6 rounds")
+    ap.add_argument("--repeat", type=int, default=None, help="rounds (default 16, quick 6; even: both orders as often)")
     ap.add_argument("--width", type=int, default=None)
     ap.add_argument("--height", type=int, default=None)
     ap.add_argument("--baseline", default=None, metavar="REF",
@@ -216,7 +222,7 @@ def main():
     ap.add_argument("--no-baseline", action="store_true", help="skip part 2")
     ap.add_argument("--json", help="default bench/spectral.json (--quick: spectral-quick.json)")
     args = ap.parse_args()
-    args.repeat = args.repeat or (5 if args.quick else 15)
+    args.repeat = args.repeat or (6 if args.quick else 16)
     args.width = args.width or (960 if args.quick else 1920)
     args.height = args.height or (540 if args.quick else 1080)
     args.size = [f"render.width={args.width}", f"render.height={args.height}"]
