@@ -516,11 +516,23 @@ def section_spectral(srcs):
                      f"{', '.join(s['effects']['now'])}"])
     rgb = table(["scene", f"before ({base['commit'][:12]}), ms", "now, ms", "now ÷ before",
                  "the same image bytes", "effects"], rows, left=(4, 5))
+    # How far the frames of one side spread (max - min over the median), against the
+    # target's margin: whether a ratio this near 1 can be told from the noise at all.
+    from targets import RGB_UNCHANGED
+    spreads = [(max(ts) - min(ts)) / s["medians"][k] for s in d["rgb"]
+               for k, ts in s["frames"].items()]
+    margin = RGB_UNCHANGED[0] - 1
+    noise = (f"The frames of one side spread over {min(spreads) * 100:.0f}–"
+             f"{max(spreads) * 100:.0f} % of their median (max − min), "
+             + ("wider than the target's margin: in this run a ratio that near 1 is not told "
+                "from the noise, and the same image bytes and the RGB variant's flags "
+                "(tests/test_spectral.py) are the sharper check."
+                if min(spreads) > margin else "within the target's margin."))
     return (source_line(src, "Spectral rendering") + "\n\n" + bands + "\n\n" + note + "\n\n"
             + rgb + "\n\n"
             f"Before: `{base['commit'][:12]}`, "
             f"{base.get('chosen', 'the commit before spectral rendering')}; ms, median "
-            f"[min–max] of {d['repeat']} frames rendered by each worker in turn.")
+            f"[min–max] of {d['repeat']} frames rendered by each worker in turn. " + noise)
 
 
 SECTIONS = {"summary": section_summary, "machine": section_machine, "frames": section_frames,

@@ -241,4 +241,10 @@ def test_the_spectral_section_shows_the_run():
                                                             rgb=((0.1, 0.1019, False),)))})
     assert "| **3.00** | spectral |" in section
     assert "| **1.019** | **no** |" in section and "`0123456789ab`, the parent" in section
+    # One frame a side: no spread, so the ratio is within the target's margin.
+    assert "spread over 0–0 % of their median" in section and "within the target's" in section
+    noisy = spectral_run()
+    noisy["rgb"][0]["frames"] = dict(before=[0.09, 0.1, 0.11], now=[0.1, 0.1019, 0.104])
+    assert "not told from the noise" in report.section_spectral(
+        {"spectral": dict(path="bench/spectral.json", quick=False, data=noisy)})
     assert "not measured yet" in report.section_spectral({})
