@@ -136,23 +136,23 @@ def _grey(colour):
 
 def _spectral(scene, mats, lights):
     """Spectral rendering is on with wavelengths > 3, unless nothing in the scene depends on
-    the wavelength: every colour grey (their spectra flat, so every product of them too) and
-    no tabulated ior weighting a highlight."""
+    the wavelength: every colour that multiplies another grey (material color and
+    specular_color, lights, the ambient light: their spectra flat, so every product of them
+    too) and no tabulated ior weighting a highlight. Emission, fog and the background are
+    added or blended, never multiplied: a spectrum integrates back to exactly its colour, so
+    they are the same in any band count and turn nothing on."""
     if scene.render.wavelengths <= 3:
         return Finding(False, why="render.wavelengths is 3 (RGB)")
     coloured = [f"materials.{name}" for name, m in mats
-                if not (_grey(m.color) and _grey(m.specular_color) and _grey(m.emission))
+                if not (_grey(m.color) and _grey(m.specular_color))
                 or (m.tabulated and m.fresnel != "none" and m.specular > 0)]
     coloured += [light.key_path for light in lights
                  if light.temperature is not None or not _grey(light.color)]
-    coloured += [key for key, colour in (("ambient", scene.ambient.color),
-                                          ("render.background", scene.render.background),
-                                          ("fog", scene.fog.color if scene.fog else (0, 0, 0)))
-                 if not _grey(colour)]
+    coloured += ["ambient"] if not _grey(scene.ambient.color) else []
     if not coloured:
         return Finding(False, why=f"render.wavelengths is {scene.render.wavelengths}, but every "
-                                  "colour is grey and no ior is tabulated: the bands give the "
-                                  "RGB image")
+                                  "colour that multiplies another is grey and no ior is "
+                                  "tabulated: the bands give the RGB image")
     return Finding(True, ("render.wavelengths",) + tuple(coloured))
 
 

@@ -75,7 +75,8 @@ def test_explain_shows_only_the_terms_that_are_on(scene_file, tmp_path):
     assert r.exit_code == 0, r.output
     out = r.stdout
     for text in ("emission_c", "k_a · Ia_c · color_c", "A · S · V · Il_c", "F(θ)",
-                 "then fog", "then transparency", "area lights"):
+                 "then fog", "then transparency", "area lights",
+                 "per band: c runs over 8 bands of 380–730 nm"):
         assert text in out, text
     assert "lights[0]: spot" in out and "materials.m:" in out
     plain = tmp_path / "plain.toml"

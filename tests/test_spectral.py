@@ -365,6 +365,24 @@ def test_a_grey_scene_renders_as_with_rgb():
     assert np.allclose(forced.rgba, plain.rgba, rtol=2e-6, atol=2e-7)
 
 
+def test_emission_fog_and_background_alone_are_not_spectral():
+    # Added or blended, never multiplied: coloured, they leave the bands nothing to change.
+    scene = parse_scene(GREY.replace("background = [0.2, 0.2, 0.2]",
+                                     "background = [0.1, 0.3, 0.8]")
+                        .replace("emission = [0.05, 0.05, 0.05]", "emission = [0.2, 0.05, 0.0]")
+                        + '[fog]\nmode = "exp"\ndensity = 0.2\ncolor = [0.9, 0.6, 0.1]\n')
+    rgb = pipeline.render(scene, reuse=None)
+    assert "spectral" not in rgb.stats["effects"] and "fog" in rgb.stats["effects"]
+    forced = pipeline.render(scene, effects=rgb.stats["effects"] + ["spectral"], reuse=None)
+    assert forced.stats["wavelengths"] == 16
+    assert np.allclose(forced.rgba, rgb.rgba, rtol=2e-6, atol=2e-7)
+    # A coloured ambient light is counted: it multiplies every material's colour.
+    ambient = parse_scene(GREY.replace("[ambient]\nintensity = 0.2",
+                                       "[ambient]\nintensity = 0.2\ncolor = [1.0, 0.5, 0.2]"))
+    from renderer.effects import analyse
+    assert analyse(ambient)["spectral"].sources == ("render.wavelengths", "ambient")
+
+
 def test_the_spectral_variant_with_three_bands_is_the_rgb_one():
     # With 3 "bands" that are the RGB channels (to_rgb the identity), the spectral code
     # computes what the RGB code does: one more check of its bookkeeping.
