@@ -53,6 +53,7 @@ bench: $(BENCH_STAMP)
 	$(PY) bench/bench_mesh.py
 	$(PY) bench/bench_write.py
 	$(PY) bench/bench_batch.py
+	$(PY) bench/bench_spectral.py
 	$(PY) bench/report.py
 
 bench-quick: $(BENCH_STAMP)
@@ -61,6 +62,7 @@ bench-quick: $(BENCH_STAMP)
 	$(PY) bench/bench_effects.py --quick
 	$(PY) bench/bench_write.py --quick
 	$(PY) bench/bench_batch.py --quick
+	$(PY) bench/bench_spectral.py --quick
 	$(PY) bench/report.py --quick
 
 # The studies of docs/ACCURACY.md (docs/accuracy/), then the page rendered from them.
@@ -85,6 +87,7 @@ docs: $(STAMP)
 docs-images: $(STAMP)
 	$(VENV)/bin/shadeline render scenes/shading_modes.toml -o docs/images/shading_modes.jpg -q
 	$(VENV)/bin/shadeline render scenes/effects.toml -o docs/images/effects.jpg -q
+	$(VENV)/bin/shadeline render scenes/gold.toml -o docs/images/gold.jpg -q
 
 clean:
 	rm -rf out demo.png .pytest_cache .hypothesis

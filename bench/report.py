@@ -529,12 +529,69 @@ def section_batch(srcs):
     else:
         notes.append(f"- The Dask row: {w.get('dask_skipped') or 'not measured'}.")
     return (source_line(src, "Many images") + "\n\n" + body + "\n\n" + "\n".join(notes))
+# Spectral rendering
+
+def section_spectral(srcs):
+    src = srcs.get("spectral")
+    missing = not_measured(src, "Spectral rendering", "bands")
+    if missing:
+        return missing
+    d = src["data"]
+    w, h = d["resolution"]
+    rows = []
+    for s in d["bands"]:
+        med, frames = s["medians"], s["frames"]
+        rows.append([f"`{s['scene']}`", f"{s['triangles']:,}" if s.get("triangles") else "–",
+                     *[ms_spread(med[n], min(frames[n]), max(frames[n])) for n in ("3", "16")],
+                     f"**{med['16'] / med['3']:.2f}**",
+                     ", ".join(e for e in s["effects"]["16"] if e not in s["effects"]["3"])
+                     or "none"])
+    bands = table(["scene", "triangles", "RGB (wavelengths = 3), ms", "16 bands, ms",
+                   "16 bands ÷ RGB", "effects 16 bands add"], rows, left=(5,))
+    note = (f"{w} × {h}, {d['threads']} threads; ms, median [min–max] of {d['repeat']} frames "
+            "of each, interleaved.")
+    base = d.get("baseline") or {}
+    if not d.get("rgb"):
+        return (source_line(src, "Spectral rendering") + "\n\n" + bands + "\n\n" + note
+                + "\n\nRGB before and now: " + (base.get("skipped") or "not measured") + ".")
+    rows = []
+    for s in d["rgb"]:
+        med, frames = s["medians"], s["frames"]
+        rows.append([f"`{s['scene']}`",
+                     *[ms_spread(med[k], min(frames[k]), max(frames[k])) for k in ("before",
+                                                                                   "now")],
+                     f"**{med['now'] / med['before']:.3f}**",
+                     "yes" if s["identical"] else "**no**",
+                     ", ".join(s["effects"]["now"]) if s["effects"]["now"] ==
+                     s["effects"]["before"] else
+                     f"before: {', '.join(s['effects']['before'])}; now: "
+                     f"{', '.join(s['effects']['now'])}"])
+    rgb = table(["scene", f"before ({base['commit'][:12]}), ms", "now, ms", "now ÷ before",
+                 "the same image bytes", "effects"], rows, left=(4, 5))
+    # How far the frames of one side spread (max - min over the median), against the
+    # target's margin: whether a ratio this near 1 can be told from the noise at all.
+    from targets import RGB_UNCHANGED
+    spreads = [(max(ts) - min(ts)) / s["medians"][k] for s in d["rgb"]
+               for k, ts in s["frames"].items()]
+    margin = RGB_UNCHANGED[0] - 1
+    noise = (f"The frames of one side spread over {min(spreads) * 100:.0f}–"
+             f"{max(spreads) * 100:.0f} % of their median (max − min), "
+             + ("wider than the target's margin: in this run a ratio that near 1 is not told "
+                "from the noise, and the same image bytes and the RGB variant's flags "
+                "(tests/test_spectral.py) are the sharper check."
+                if min(spreads) > margin else "within the target's margin."))
+    return (source_line(src, "Spectral rendering") + "\n\n" + bands + "\n\n" + note + "\n\n"
+            + rgb + "\n\n"
+            f"Before: `{base['commit'][:12]}`, "
+            f"{base.get('chosen', 'the commit before spectral rendering')}; ms, median "
+            f"[min–max] of {d['repeat']} frames rendered by each worker in turn. " + noise)
 
 
 SECTIONS = {"summary": section_summary, "machine": section_machine, "frames": section_frames,
             "stages": section_stages, "threads": section_threads, "process": section_process,
             "normals": section_normals, "compile": section_compile, "effects": section_effects,
-            "write": section_write, "batch": section_batch}
+            "write": section_write, "batch": section_batch,
+            "spectral": section_spectral}
 
 
 # -------------------------------------------------------------------------------------------

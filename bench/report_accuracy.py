@@ -28,7 +28,8 @@ from sections import count, sci, sig, spread, table  # noqa: E402
 FOLDER = os.path.join(ROOT, "docs", "accuracy")
 PREFIX = "accuracy"
 #: the studies bench/accuracy.py runs through `shadeline study` (folders with a study.json)
-STUDIES = ("shading", "highlight", "supersampling", "perspective", "shadows", "effects", "area")
+STUDIES = ("shading", "highlight", "supersampling", "perspective", "shadows", "effects", "area",
+           "spectral")
 
 
 def _read(path):
@@ -654,6 +655,49 @@ def section_motion_flicker(d):
                                   f"triangles on" if below["phong"] else "stays above it")
              + ".")
     return text
+# The band count
+
+def section_spectral(d):
+    a = d["spectral"]["analysis"]
+    if a is None:
+        return _missing("the spectral study")
+    rs = a["rows"]
+    body = table(["wavelengths", "ΔE00 mean", "ΔE00 p95", "ΔE00 max", "RMSE", "frame ms",
+                  "frame / RGB"],
+                 [[f"{r['wavelengths']}{' (RGB)' if r['wavelengths'] == 3 else ''}",
+                   sig(r["delta_e2000"]), sig(r["delta_e2000_p95"]), sig(r["delta_e2000_max"]),
+                   sig(r["rmse"]), ms(r["frame_ms"] / 1e3), f"{r['frame_ratio_to_rgb']:.2f}×"]
+                  for r in rs])
+    below = a["below_one"]
+
+    def bands(n):
+        return "none of these" if n is None else f"{n} bands"
+    rgb = next(r for r in rs if r["wavelengths"] == 3)
+    worse = [r["wavelengths"] for r in rs if r["wavelengths"] > 3
+             and r["delta_e2000"] > rgb["delta_e2000"]]
+    against_rgb = (f"{', '.join(str(n) for n in worse)} bands do worse than RGB in the mean "
+                   f"({sig(rgb['delta_e2000'])}): RGB is a different approximation from a few bands, not the limit of one"
+                   if worse else "every band count does better than RGB in the mean "
+                                 f"({sig(rgb['delta_e2000'])})")
+    last, before = rs[-1], rs[-2]
+    up = a["upsampling"]
+    sizes = ", ".join(f"{sig(v)} at {k}" for k, v in up["correction"].items())
+    return (command(d, "spectral") + "\n\n"
+            f"Reference: the same scene in {a['reference_bands']} bands "
+            f"(`spectral/analysis.json`).\n\n" + body + "\n\n"
+            f"ΔE00 stays below 1 from {bands(below['mean'])} on in the mean over the covered "
+            f"pixels, from {bands(below['p95'])} in the 95th percentile and from "
+            f"{bands(below['max'])} in the largest pixel; {against_rgb}. From "
+            f"{before['wavelengths']} to {last['wavelengths']} bands the largest pixel's "
+            f"ΔE00 goes from {sig(before['delta_e2000_max'])} to "
+            f"{sig(last['delta_e2000_max'])}.\n\n"
+            f"Upsampling: {up['method']}; its round trip through the 1 nm integration is within "
+            f"{sig(up['round_trip_error_1nm'])} of the primaries. The 3 × 3 correction that "
+            f"makes it exact at N bands changes the sampled basis by {sizes} bands. With 3 "
+            "wavelengths a tabulated ior is read at "
+            + ", ".join(f"{w:.0f}" for w in a["dominant_wavelengths_nm"])
+            + " nm (the dominant wavelengths of sRGB's red, green and blue against D65).\n\n"
+            + timing_note(d, "spectral", "frame ms"))
 
 
 SECTIONS = {"run": section_run, "shading": section_shading, "slopes": section_slopes,
@@ -662,7 +706,7 @@ SECTIONS = {"run": section_run, "shading": section_shading, "slopes": section_sl
             "perspective": section_perspective, "blinn": section_blinn,
             "float32": section_float32, "fresnel": section_fresnel, "area": section_area,
             "shadows": section_shadows, "motion": section_motion,
-            "motion-flicker": section_motion_flicker}
+            "motion-flicker": section_motion_flicker, "spectral": section_spectral}
 
 #: the page, for bench/docs.py (`make docs`)
 PAGE = generated.Page("docs/ACCURACY.md", PREFIX, SECTIONS, load)

@@ -11,7 +11,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 #: the packages that cost a noticeable share of a second to import
 HEAVY = {"numba", "llvmlite", "numpy", "OpenImageIO", "trimesh", "matplotlib", "dask",
-         "distributed"}
+         "distributed", "colour"}
 
 # Run the CLI in this process, then write the heavy top-level packages it imported (and, with
 # --count-compiles, how many functions Numba compiled rather than loaded from its cache).
@@ -101,6 +101,7 @@ def test_a_second_render_process_compiles_nothing_and_never_imports_trimesh(tmp_
     for r in (first, second):
         assert "trimesh" not in r["heavy"] and "matplotlib" not in r["heavy"]
         assert "dask" not in r["heavy"] and "distributed" not in r["heavy"]
+        assert "colour" not in r["heavy"]          # an RGB scene needs no colorimetry
         assert "numba" in r["heavy"]             # the kernels did run
 
 
