@@ -54,6 +54,7 @@ bench: $(BENCH_STAMP)
 	$(PY) bench/bench_write.py
 	$(PY) bench/bench_bands.py
 	$(PY) bench/bench_batch.py
+	$(PY) bench/bench_spectral.py
 	$(PY) bench/report.py
 
 bench-quick: $(BENCH_STAMP)
@@ -63,6 +64,7 @@ bench-quick: $(BENCH_STAMP)
 	$(PY) bench/bench_write.py --quick
 	$(PY) bench/bench_bands.py --quick
 	$(PY) bench/bench_batch.py --quick
+	$(PY) bench/bench_spectral.py --quick
 	$(PY) bench/report.py --quick
 
 # The studies of docs/ACCURACY.md (docs/accuracy/), then the page rendered from them.
@@ -87,6 +89,7 @@ docs: $(STAMP)
 docs-images: $(STAMP)
 	$(VENV)/bin/shadeline render scenes/shading_modes.toml -o docs/images/shading_modes.jpg -q
 	$(VENV)/bin/shadeline render scenes/effects.toml -o docs/images/effects.jpg -q
+	$(VENV)/bin/shadeline render scenes/gold.toml -o docs/images/gold.jpg -q
 
 clean:
 	rm -rf out demo.png .pytest_cache .hypothesis

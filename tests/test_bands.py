@@ -325,6 +325,27 @@ def test_streamed_bands_are_the_image_in_one_piece(tmp_path, memory, samples):
     assert os.listdir(tmp_path) == ["b.exr"]
 
 
+def test_a_spectral_image_in_bands_is_the_image_in_one_piece(tmp_path, memory):
+    # 8 wavelengths and a gold conductor: the spectral variant, band by band.
+    text = SCENE.format(width=40, height=70, samples=4).replace(
+        "samples = 4", "samples = 4\nwavelengths = 8").replace(
+        "[[objects]]\nprimitive = \"icosphere\"",
+        "[materials.gold]\ncolor = [0.0, 0.0, 0.0]\ndiffuse = 0.2\nspecular = 1.0\n"
+        "fresnel = \"conductor\"\nior = \"gold\"\n[[objects]]\nmaterial = \"gold\"\n"
+        "primitive = \"icosphere\"")
+    s = parse_scene(text)
+    plan = bands.BandPlan(**{**bands.plan(s, ("depth",)).__dict__,
+                             "bands": ((0, 16), (16, 48), (48, 70))})
+    whole = pipeline.render(s, aovs=("depth",), reuse=None)
+    stats = render_file.render_to_file(s, tmp_path / "s.exr",
+                                       render_file.ImageOptions(aovs=("depth",)),
+                                       band_plan=plan)
+    assert "spectral" in stats["effects"] and stats["bands"] == 3
+    pixels, spec = read(tmp_path / "s.exr")
+    assert pixels[..., :4].tobytes() == whole.rgba.tobytes()
+    assert pixels[..., 4].tobytes() == whole.aovs["depth"][..., 0].tobytes()
+
+
 class Counting:
     """A progress display that keeps the band counts it is given."""
 

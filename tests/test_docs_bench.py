@@ -284,3 +284,50 @@ def test_the_batch_section_says_single_threaded_bound_only_when_its_times_show_i
     text = section(faster)
     assert "speeds it up 1.82×: not single-threaded-bound" in text
     assert "does not speed it up" not in text
+# --- issue 12's targets (bench/bench_spectral.py) ---------------------------------------------
+
+def spectral_run(bands=((0.1, 0.3),), rgb=((0.1, 0.1019, True),)):
+    return dict(resolution=[960, 540], repeat=3, threads=2,
+                bands=[dict(scene=f"s{i}.toml", triangles=20, medians={"3": a, "16": b},
+                            frames={"3": [a], "16": [b]}, effects={"3": ["diffuse"],
+                                                                    "16": ["diffuse", "spectral"]})
+                       for i, (a, b) in enumerate(bands)],
+                baseline=dict(commit="0123456789abcdef", chosen="the parent"),
+                rgb=[dict(scene=f"r{i}.toml", medians=dict(before=a, now=b),
+                          frames=dict(before=[a], now=[b]), identical=same,
+                          effects=dict(before=["diffuse"], now=["diffuse"]))
+                     for i, (a, b, same) in enumerate(rgb)])
+
+
+def test_sixteen_bands_pass_at_most_three_times_the_rgb_frame():
+    got = targets.evaluate("spectral", spectral_run(bands=((0.1, 0.3), (0.1, 0.31)), rgb=()))
+    assert [(r["value"], r["passed"]) for r in got[:2]] == [
+        (pytest.approx(3.0), True), (pytest.approx(3.1), False)]
+    assert "16 bands / RGB" in got[0]["target"] and got[0]["limit"] == 3.0
+    # Without the baseline the RGB target is there, not measured.
+    assert got[2]["passed"] is None and got[2]["limit"] == 1.02
+
+
+def test_rgb_frames_pass_at_most_two_percent_slower_than_before():
+    got = targets.evaluate("spectral", spectral_run(
+        bands=(), rgb=((0.1, 0.1019, True), (0.1, 0.1021, False))))
+    assert [r["passed"] for r in got] == [True, False]
+    assert targets.limit_text(got[0]) == "<= 1.02x" and targets.value_text(got[0]) == "1.019x"
+    assert "(the images differ)" in got[1]["target"] and "differ" not in got[0]["target"]
+    # The other targets keep their one place.
+    assert targets.limit_text(dict(limit=1.2, unit="x")) == "<= 1.2x"
+
+
+def test_the_spectral_section_shows_the_run():
+    section = report.section_spectral({"spectral": dict(path="bench/spectral-quick.json",
+                                                        quick=True, data=spectral_run(
+                                                            rgb=((0.1, 0.1019, False),)))})
+    assert "| **3.00** | spectral |" in section
+    assert "| **1.019** | **no** |" in section and "`0123456789ab`, the parent" in section
+    # One frame a side: no spread, so the ratio is within the target's margin.
+    assert "spread over 0–0 % of their median" in section and "within the target's" in section
+    noisy = spectral_run()
+    noisy["rgb"][0]["frames"] = dict(before=[0.09, 0.1, 0.11], now=[0.1, 0.1019, 0.104])
+    assert "not told from the noise" in report.section_spectral(
+        {"spectral": dict(path="bench/spectral.json", quick=False, data=noisy)})
+    assert "not measured yet" in report.section_spectral({})
