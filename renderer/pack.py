@@ -183,6 +183,14 @@ class PackedScene:
 
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
+#: the smallest positive float32: a positive exponent below it would round to 0, and 0^0 = 1
+FLOAT32_SMALLEST = float(np.finfo(np.float32).smallest_subnormal)
+
+
+def positive_exponent(n):
+    """An exponent n >= 0 for float32: 0 stays 0 (0^0 = 1), a positive one stays positive
+    (0^n = 0) however small."""
+    return max(n, FLOAT32_SMALLEST) if n > 0 else 0.0
 
 
 def to_float32(values):
@@ -199,7 +207,7 @@ def pack_materials(materials):
         table[row, M_COLOR:M_COLOR + 3] = m.color
         table[row, M_KA], table[row, M_KD], table[row, M_KS] = m.ambient, m.diffuse, m.specular
         table[row, M_SPEC_COLOR:M_SPEC_COLOR + 3] = m.specular_color
-        table[row, M_SHININESS] = m.shininess
+        table[row, M_SHININESS] = positive_exponent(m.shininess)
         table[row, M_BLINN] = 1.0 if m.highlight == "blinn" else 0.0
         table[row, M_EMISSION:M_EMISSION + 3] = m.emission
         table[row, M_OPACITY] = m.opacity
@@ -244,7 +252,7 @@ def pack_lights(lights):
             row[L_DIRECTION:L_DIRECTION + 3] = light.direction
         row[L_ATTENUATION:L_ATTENUATION + 3] = light.attenuation
         row[L_COS_CUTOFF] = math.cos(math.radians(light.cutoff_degrees))
-        row[L_EXPONENT] = light.exponent
+        row[L_EXPONENT] = positive_exponent(light.exponent)
         row[L_SOURCE] = index
         if light.type != "area":
             rows.append(row)

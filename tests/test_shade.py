@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import Phase, assume, given, settings, strategies as st
 
-from renderer.pack import pack_lights, pack_materials
+from renderer.pack import pack_lights, pack_materials, positive_exponent
 from renderer.scene import Light, Material
 from renderer.shade import illuminate
 from renderer.shadows import NO_MAPS
@@ -57,6 +57,20 @@ def test_shininess_zero_is_a_constant_highlight():
     assert np.allclose(away, 0.25)
     behind = Light(type="directional", key_path="l", direction=(0.0, 1.0, 0.0))
     assert np.allclose(shade((0, 1, 0), (0, 0, 0), (0, 1, 0), m, [behind]), 0.0)
+
+
+@pytest.mark.parametrize("highlight", ["phong", "blinn"])
+@pytest.mark.parametrize("n", [1e-178, 1e-46, 1e-30])
+def test_a_tiny_positive_shininess_is_not_zero(highlight, n):
+    # 0^n = 0 for any n > 0: where R.V <= 0 (N.H <= 0) there is no highlight, however small n
+    # is (below float32's smallest positive number it would round to 0, and 0^0 = 1); where
+    # R.V > 0, x^n = 1 to rounding.
+    m = Material(color=(0, 0, 0), diffuse=0.0, specular=0.25, shininess=n, highlight=highlight)
+    light = Light(type="directional", key_path="l", direction=unit((1.0, -1.0, 0.0)))
+    away = unit((-1.0, 0.05, 0.0)) if highlight == "phong" else unit((-0.2, -1.0, 0.0))
+    assert np.all(shade((0, 1, 0), (0, 0, 0), away, m, [light]) == 0.0)
+    toward = shade((0, 1, 0), (0, 0, 0), unit((1.0, 1.0, 0.0)), m, [light])
+    assert np.allclose(toward, 0.25, rtol=1e-6)
 
 
 def test_blinn_uses_the_half_vector():
@@ -285,11 +299,14 @@ def f32_record(record, fields):
 def as_packed(material, lights):
     """The material and lights as the kernel sees them: every float rounded to float32, the
     radiance (intensity x colour, rounded once) carried as the colour with intensity 1."""
-    material = f32_record(material, ("color", "ambient", "diffuse", "specular",
-                                     "specular_color", "shininess", "emission"))
+    # An exponent > 0 stays > 0 however small (pack.positive_exponent).
+    material = f32_record(dataclasses.replace(material, shininess=positive_exponent(
+        material.shininess)), ("color", "ambient", "diffuse", "specular", "specular_color",
+                               "shininess", "emission"))
     out = []
     for light in lights:
-        light = f32_record(light, ("position", "direction", "attenuation", "exponent"))
+        light = f32_record(dataclasses.replace(light, exponent=positive_exponent(light.exponent)),
+                           ("position", "direction", "attenuation", "exponent"))
         radiance = tuple(float(np.float32(c)) for c in light.radiance)
         out.append(dataclasses.replace(light, color=radiance, intensity=1.0))
     return material, out
