@@ -200,6 +200,22 @@ def test_validate_checks_meshes(tmp_path):
     assert r.exit_code == 2 and "bad.obj" in r.stderr
 
 
+def test_an_internal_error_is_one_error_line_and_exit_1(scene, tmp_path, monkeypatch):
+    # A bug, not the input's fault: exit 1 (not 2), one `error:` line, no traceback, no image.
+    from renderer import pipeline
+
+    def broken(*args, **kwargs):
+        raise ZeroDivisionError("deliberately broken")
+    monkeypatch.setattr(pipeline, "render", broken)
+    out = tmp_path / "never.png"
+    r = invoke("render", scene, "-o", out)
+    assert r.exit_code == 1, r.output
+    assert r.stderr.strip().splitlines() == [
+        "error: internal error: ZeroDivisionError: deliberately broken "
+        "(run with --debug for a traceback)"]
+    assert "Traceback" not in r.output and not out.exists()
+
+
 def test_debug_shows_a_traceback(scene, tmp_path):
     r = CliRunner().invoke(cli, ["--debug", "render", str(scene), "--set", "render.width=0"])
     assert r.exception is not None and not isinstance(r.exception, SystemExit)

@@ -211,6 +211,37 @@ def test_opaque_surface_in_front_hides_transparent_ones():
     assert np.allclose(img[12, 12], [0.5, 0.5, 0.5, 1.0])
 
 
+@pytest.mark.parametrize("first, second", [("red", "blue"), ("blue", "red")])
+def test_coincident_transparent_surfaces_keep_the_first_drawn_in_front(first, second):
+    # The depth test's tie rule (SCENE_FORMAT.md: at equal depth the one drawn first keeps
+    # the pixel) for transparent surfaces: of two panes at the same depth, the one drawn first
+    # lies in front, composited last.
+    text = PANES + PANE.format(name=first, size=1.5, z=0.0) + PANE.format(name=second,
+                                                                           size=1.5, z=0.0)
+    centre = pipeline.render(parse_scene(text)).rgba[12, 12]
+    pane = {"red": (0.5, np.array([1.0, 0.0, 0.0])), "blue": (0.25, np.array([0.0, 0.0, 1.0]))}
+    c = np.array([0.1, 0.2, 0.3])
+    for name in (second, first):                        # far to near
+        opacity, colour = pane[name]
+        c = opacity * colour + (1 - opacity) * c
+    assert np.allclose(centre[:3], c, atol=1e-6), (centre, c)
+    assert centre[3] == pytest.approx(1 - 0.5 * 0.75)
+
+
+def test_opaque_surface_under_glass_keeps_its_depth_and_only_glass_is_layered():
+    # CLI.md: the depth AOV is the nearest opaque surface's depth along the view axis, so a
+    # glass pane in front does not change it; and the opaque surfaces of a scene with glass
+    # are depth-tested, never composited as layers: the transparent fragments are the glass's
+    # samples, as many as the same pane covers when it is opaque.
+    glass = PANE.format(name="red", size=1.5, z=0.5)
+    wall = PANE.format(name="grey", size=1.0, z=-1.5)
+    res = pipeline.render(parse_scene(PANES + glass + wall), aovs=("depth", "normal"))
+    assert res.aovs["depth"][12, 12, 0] == pytest.approx(5.0 + 1.5, rel=1e-6)
+    assert np.allclose(res.aovs["normal"][12, 12], [0.0, 0.0, 1.0], atol=1e-6)
+    alone = pipeline.render(parse_scene(PANES.replace("opacity = 0.5", "opacity = 1.0") + glass))
+    assert res.stats["transparent_fragments"] == alone.stats["pixels_shaded"] > 50
+
+
 # Area lights ---------------------------------------------------------------------------------
 def rectangle_form_factor(a, b):
     """Point to a parallel a x b rectangle whose corner lies straight above it, at height 1."""
@@ -351,6 +382,79 @@ def test_lit_side_of_the_ball_has_no_acne():
     x, z = floor_points(with_shadows.shape[:2])
     ball_top = np.hypot(x, z) < 0.9          # seen from above: the ball's upper half
     assert np.array_equal(with_shadows[ball_top], without[ball_top])
+
+
+PLATE_SCENE = """
+[render]
+width = 96
+height = 96
+shading = "phong"
+[camera]
+position = [0.0, 10.0, 8.0]
+look_at = [0.0, 0.0, 0.0]
+fov = 12.0
+[materials.white]
+color = [1.0, 1.0, 1.0]
+ambient = 0.0
+diffuse = 1.0
+[[lights]]
+type = "directional"
+direction = [0.0, -1.0, 0.0]
+shadows = true
+shadow_map_size = {size}
+shadow_filter = {radius}
+shadow_bias = {bias}
+[[objects]]
+name = "plate"
+primitive = "plane"
+size = 1.0
+translate = [0.0, 1.0, 0.0]
+material = "white"
+[[objects]]
+name = "floor"
+primitive = "plane"
+size = 6.0
+material = "white"
+"""
+
+
+def plate_render(size, radius, bias):
+    """A 1 x 1 plate 1 above a 6 x 6 floor, lit straight down (N.L = 1: a pixel's value is
+    the light's visibility there), seen at an angle that shows the floor under the plate."""
+    return pipeline.render(parse_scene(PLATE_SCENE.format(size=size, radius=radius,
+                                                          bias=bias))).rgba
+
+
+def test_shadow_bias_is_in_texels_of_the_map():
+    # A directional light's map spans the scene's bounding sphere: texel = 2 R / size. Lit
+    # straight down (tan = 0) with no filter, the bias is shadow_bias texels, so the floor 1
+    # below the plate is in its shadow for a bias below 1 / texel texels, and lit above it.
+    size = 64
+    radius = math.sqrt(6.0 ** 2 + 1.0 ** 2 + 6.0 ** 2) / 2     # the floor, and the plate at 1
+    threshold = 1.0 / (2 * radius / size)                      # 7.5 texels
+    shadowed = plate_render(size, 0, 0.5 * threshold)
+    lit = plate_render(size, 0, 2.0 * threshold)
+    assert shadowed[48, 48, 0] == 0.0                # the floor under the plate's middle
+    assert (shadowed[..., 0] == 0.0).sum() > 500
+    assert (lit[..., 3] == 1.0).all() and np.allclose(lit[..., 0], 1.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("radius", [0, 1, 2])
+def test_shadow_filter_averages_2r_plus_1_squared_texels(radius):
+    # Percentage-closer filtering over (2 r + 1)^2 texels: every value of the light's
+    # visibility is a multiple of 1 / (2 r + 1)^2, and the plate's shadow has a soft edge of
+    # such values when r > 0.
+    img = plate_render(128, radius, 1.0)
+    assert (img[..., 3] == 1.0).all()
+    values = img[..., 0].astype(np.float64)
+    taps = (2 * radius + 1) ** 2
+    k = np.rint(values * taps)
+    assert np.abs(values - k / taps).max() < 1e-6
+    assert (k == 0).sum() > 300 and (k == taps).sum() > 5000
+    soft = (k > 0) & (k < taps)
+    assert soft.sum() > 20 if radius else not soft.any()
+    if radius:
+        assert len(np.unique(k[soft])) >= radius + 1
 
 
 # Effect analysis and variants ----------------------------------------------------------------

@@ -86,6 +86,20 @@ def test_attenuation_spot_and_ambient_emission():
     assert np.allclose(outside, 0.0)
 
 
+@pytest.mark.parametrize("cutoff", [20.0, 45.0, 80.0])
+def test_spot_cone_edge_is_at_the_cutoff_angle(cutoff):
+    # cutoff is the half angle between the axis and the cone's edge: a floor point 0.05
+    # degrees inside it gets S = cos^e, one 0.05 degrees outside nothing.
+    spot = Light(type="spot", key_path="l", position=(0.0, 2.0, 0.0), direction=(0.0, -1.0, 0.0),
+                 cutoff_degrees=cutoff, exponent=2.0)
+    m = Material(color=(1, 1, 1), diffuse=1.0)
+    for angle, lit in ((cutoff - 0.05, True), (cutoff + 0.05, False)):
+        x = 2.0 * math.tan(math.radians(angle))
+        out = shade((0, 1, 0), (x, 0, 0), (0, 1, 0), m, [spot])
+        cos = math.cos(math.radians(angle))                    # the spot's cos and N.L
+        assert np.allclose(out, cos ** 2 * cos if lit else 0.0, rtol=1e-5, atol=0.0), angle
+
+
 vec = st.tuples(st.floats(-1, 1), st.floats(-1, 1), st.floats(-1, 1)).filter(
     lambda v: 1e-3 < math.sqrt(sum(x * x for x in v)))
 pos = st.tuples(st.floats(-10, 10), st.floats(-10, 10), st.floats(-10, 10))
