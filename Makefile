@@ -3,9 +3,10 @@ VENV   ?= .venv
 PYTHON ?= python3
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
+comma  := ,
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test scenes bench clean
+.PHONY: demo test scenes bench accuracy mutants clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -36,6 +37,10 @@ bench: $(STAMP)
 
 accuracy: $(STAMP)
 	$(PY) bench/accuracy.py
+
+# The suite against each small wrong change of bench/mutants.toml (ONLY=id,id for a few).
+mutants: $(STAMP)
+	$(PY) bench/mutants.py $(subst $(comma), ,$(ONLY))
 
 clean:
 	rm -rf out demo.png .pytest_cache .hypothesis

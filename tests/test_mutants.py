@@ -1,0 +1,237 @@
+"""bench/mutants.py, the `make mutants` tool: its list, snippet matching and bookkeeping (no
+suite runs here), and that every mutant of bench/mutants.toml still fits the code."""
+import os
+import textwrap
+from pathlib import Path
+
+import pytest
+
+from bench import mutants
+from bench.mutants import Mutant, MutantError
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def mutant(**fields):
+    base = dict(id="m", file="a.py", find="x = 1", replace="x = 2", breaks="x", tests=("t",))
+    return Mutant(**{**base, **fields})
+
+
+ENTRY = """
+[[mutant]]
+id = "{id}"
+file = "renderer/shade.py"
+find = 'a'
+replace = 'b'
+breaks = "what"
+tests = ["tests/test_shade.py"]
+"""
+
+
+# ---- the committed list ------------------------------------------------------------------------
+
+def test_every_mutant_of_the_list_matches_exactly_once_in_the_tree():
+    listed = mutants.load_list()
+    assert len(listed) >= 20
+    assert mutants.check_list(ROOT, listed) == []
+
+
+def test_every_aimed_test_of_the_list_exists():
+    # An aimed node id names a test function (or one of its cases) defined in its file.
+    for m in mutants.load_list():
+        assert m.tests or m.pending, m.id
+        for node in m.tests:
+            path, _, name = node.partition("::")
+            assert (ROOT / path).is_file(), (m.id, node)
+            function = name.split("[")[0].split("::")[-1]
+            if function:
+                assert f"def {function}(" in (ROOT / path).read_text(), (m.id, node)
+
+
+# ---- snippets ----------------------------------------------------------------------------------
+
+def test_apply_replaces_the_one_occurrence():
+    assert mutants.apply("a = 0\nx = 1\n", mutant()) == "a = 0\nx = 2\n"
+
+
+def test_a_missing_snippet_is_an_error():
+    with pytest.raises(MutantError, match=r"mutant m: its snippet is not found in a\.py"):
+        mutants.apply("x = 3\n", mutant())
+
+
+def test_an_ambiguous_snippet_is_an_error():
+    with pytest.raises(MutantError, match="found 2 times"):
+        mutants.apply("x = 1\nx = 1\n", mutant())
+
+
+def test_whitespace_is_part_of_the_snippet():
+    with pytest.raises(MutantError, match="not found"):
+        mutants.apply("x  = 1\n", mutant())
+
+
+def test_check_list_reports_every_problem(tmp_path):
+    (tmp_path / "a.py").write_text("x = 1\ny = 1\ny = 1\n")
+    listed = [mutant(id="ok"), mutant(id="gone", find="z = 1"), mutant(id="twice", find="y = 1"),
+              mutant(id="broken", replace="x = (("), mutant(id="nofile", file="b.py")]
+    problems = mutants.check_list(tmp_path, listed)
+    assert len(problems) == 4
+    for word, problem in zip(("gone: its snippet is not found", "twice: its snippet is found 2",
+                              "broken: the mutated a.py does not compile", "nofile: no file b.py"),
+                             problems):
+        assert word in problem, problem
+
+
+# ---- the list's format -------------------------------------------------------------------------
+
+def test_parse_list_reads_literal_snippets():
+    text = textwrap.dedent("""
+        [[mutant]]
+        id = "one"
+        file = "renderer/x.py"
+        find = '''    if a:
+                return "b\\\\n"
+        '''
+        replace = 'pass'
+        breaks = "it"
+        tests = ["tests/test_x.py::test_y[1]"]
+        pending = "item 1"
+        """)
+    [m] = mutants.parse_list(text)
+    assert m.find == '    if a:\n        return "b\\\\n"\n'
+    assert m.tests == ("tests/test_x.py::test_y[1]",) and m.pending == "item 1"
+
+
+@pytest.mark.parametrize("text, message", [
+    (ENTRY.format(id="a") + ENTRY.format(id="a"), "id used twice"),
+    (ENTRY.format(id="Bad-Id"), "id must be"),
+    (ENTRY.format(id="a").replace('breaks = "what"\n', ""), "missing ['breaks']"),
+    (ENTRY.format(id="a") + "colour = 'red'\n", "unknown ['colour']"),
+    (ENTRY.format(id="a").replace("replace = 'b'", "replace = 'a'"), "differ from replace"),
+    (ENTRY.format(id="a").replace('["tests/test_shade.py"]', "[]"), "no aimed tests"),
+    (ENTRY.format(id="a").replace('["tests/test_shade.py"]', '"tests/test_shade.py"'),
+     "tests must be a list"),
+    ("[mutants]\n", "only [[mutant]] tables"),
+    ("[[mutant]\n", "mutants.toml"),
+])
+def test_parse_list_refuses_a_malformed_entry(text, message):
+    with pytest.raises(MutantError) as info:
+        mutants.parse_list(text)
+    assert message in str(info.value)
+
+
+def test_a_pending_mutant_may_have_no_aimed_test_yet():
+    text = ENTRY.format(id="a").replace('["tests/test_shade.py"]', "[]") + 'pending = "item 1"\n'
+    [m] = mutants.parse_list(text)
+    assert m.tests == () and m.pending == "item 1"
+
+
+def test_select_keeps_list_order_and_refuses_unknown_ids():
+    listed = [mutant(id=i) for i in ("a", "b", "c")]
+    assert [m.id for m in mutants.select(listed, [])] == ["a", "b", "c"]
+    assert [m.id for m in mutants.select(listed, ["c,a"])] == ["a", "c"]
+    assert [m.id for m in mutants.select(listed, ["c", "b"])] == ["b", "c"]
+    with pytest.raises(MutantError, match=r"\['x'\]"):
+        mutants.select(listed, ["a,x"])
+
+
+# ---- pytest's output ---------------------------------------------------------------------------
+
+def test_failures_are_read_from_the_short_summary():
+    output = textwrap.dedent("""\
+        ....F
+        /tmp/x/tests/test_a.py:12: AssertionError
+        =========================== short test summary info ============================
+        FAILED tests/test_a.py::test_b[0.5-linear] - assert 1 == 2
+        ERROR tests/test_c.py - ImportError: nope
+        FAILED tests/test_a.py::test_d
+        !!!!!!!!!!!!!!!!!!!!!!!!!! stopping after 1 failures !!!!!!!!!!!!!!!!!!!!!!!!!!!
+        1 failed, 4 passed in 1.00s
+        """)
+    assert mutants.failures(output) == ["tests/test_a.py::test_b[0.5-linear]",
+                                        "ERROR tests/test_c.py", "tests/test_a.py::test_d"]
+    assert mutants.failures("5 passed in 1.0s\n") == []
+
+
+@pytest.mark.parametrize("node, aimed, want", [
+    ("tests/test_a.py::test_b", ["tests/test_a.py::test_b"], True),
+    ("tests/test_a.py::test_b[3]", ["tests/test_a.py::test_b"], True),
+    ("tests/test_a.py::test_b", ["tests/test_a.py"], True),
+    ("tests/test_a.py::test_bc", ["tests/test_a.py::test_b"], False),
+    ("tests/test_a.py::test_b[2]", ["tests/test_a.py::test_b[3]"], False),
+    ("ERROR tests/test_a.py::test_b", ["tests/test_a.py::test_b"], True),
+    ("tests/test_x.py::test_b", [], False),
+])
+def test_is_aimed(node, aimed, want):
+    assert mutants.is_aimed(node, aimed) is want
+
+
+def test_contract_node_ids_are_named_as_the_list_names_them():
+    assert (mutants.contract_node("test_contract.py::test_x[1]")
+            == "../shared/contract/test_contract.py::test_x[1]")
+    assert (mutants.contract_node("../../work/shared/contract/test_contract.py::test_x")
+            == "../shared/contract/test_contract.py::test_x")
+    assert mutants.split_roots(["tests/a.py", "../shared/contract/b.py", "tests/c.py"]) == [
+        ["tests/a.py", "tests/c.py"], ["../shared/contract/b.py"]]
+
+
+# ---- the scratch copy --------------------------------------------------------------------------
+
+def test_affected_modules_are_the_file_and_its_importers(tmp_path):
+    pkg = tmp_path / "renderer"
+    pkg.mkdir()
+    (pkg / "pack.py").write_text("A = 1\n")
+    (pkg / "shade.py").write_text("from renderer.pack import (\n    A)\n")
+    (pkg / "raster.py").write_text("from .jit import kernel\n")
+    (pkg / "pipeline.py").write_text("from . import clip, pack, raster\n")
+    (pkg / "other.py").write_text("import renderer.package\npacked = 1\n")
+    assert mutants.affected_modules(tmp_path, "renderer/pack.py") == {"pack", "shade",
+                                                                     "pipeline"}
+    assert mutants.affected_modules(tmp_path, "renderer/raster.py") == {"raster", "pipeline"}
+
+
+def test_scratch_mutates_and_restores_the_file_and_its_kernel_caches(tmp_path):
+    # A fake repository: a kernel module with a cached kernel, and one that imports it.
+    root = tmp_path / "repo"
+    (root / "renderer").mkdir(parents=True)
+    (root / ".venv").mkdir()
+    (root / ".venv" / "big").write_text("not copied")
+    source = root / "renderer" / "pack.py"
+    source.write_text("A = 1\n")
+    os.utime(source, ns=(1_000_000_000_000, 1_000_000_000_000))
+    (root / "renderer" / "shade.py").write_text("from renderer.pack import A\n")
+    scratch = mutants.Scratch(root)
+    try:
+        assert not (scratch.tree / ".venv").exists()
+        tree_file = scratch.tree / "renderer" / "pack.py"
+        assert tree_file.stat().st_mtime_ns == 1_000_000_000_000        # copied with its time
+        kernels = scratch.cache / "numba" / "renderer_0123"
+        kernels.mkdir(parents=True)
+        for name in ("pack.f-1.py311.nbi", "shade.g-2.py311.nbi", "raster.h-3.py311.nbi"):
+            (kernels / name).write_bytes(b"original " + name.encode())
+        m = mutant(file="renderer/pack.py", find="A = 1", replace="A = 2")
+        scratch.mutate(m, mutants.mutated_source(scratch.tree, m))
+        assert tree_file.read_text() == "A = 2\n"
+        assert tree_file.stat().st_mtime_ns != 1_000_000_000_000        # Numba sees a change
+        # The mutant's run recompiles pack's and shade's kernels and adds a variant.
+        for name in ("pack.f-1.py311.nbi", "shade.g-2.py311.nbi", "shade.g-3.py311.nbi",
+                     "raster.h-3.py311.nbi"):
+            (kernels / name).write_bytes(b"mutant")
+        (scratch.cache / "variants").mkdir()
+        (scratch.cache / "variants" / "shade_abc.py").write_text("mutant variant")
+        (kernels / "shade_abc.k-1.py311.nbi").write_bytes(b"mutant")
+        scratch.restore(m)
+        assert tree_file.read_text() == "A = 1\n"
+        assert tree_file.stat().st_mtime_ns == 1_000_000_000_000
+        assert sorted(p.name for p in kernels.iterdir()) == [
+            "pack.f-1.py311.nbi", "raster.h-3.py311.nbi", "shade.g-2.py311.nbi"]
+        assert (kernels / "pack.f-1.py311.nbi").read_bytes() == b"original pack.f-1.py311.nbi"
+        assert (kernels / "shade.g-2.py311.nbi").read_bytes() == b"original shade.g-2.py311.nbi"
+        assert (kernels / "raster.h-3.py311.nbi").read_bytes() == b"mutant"   # not affected
+        assert list((scratch.cache / "variants").iterdir()) == []
+        env = scratch.env()
+        assert env["PYTHONPATH"].split(os.pathsep)[0] == str(scratch.tree)
+        assert env["CI"] == "true" and env["SHADELINE_CACHE_DIR"] == str(scratch.cache)
+        assert env["NUMBA_CACHE_DIR"] == str(scratch.cache / "numba")
+    finally:
+        scratch.close()
+    assert not scratch.base.exists()
