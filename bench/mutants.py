@@ -116,7 +116,11 @@ def parse_list(text, where="mutants.toml"):
 
 
 def load_list(path=LIST):
-    return parse_list(Path(path).read_text(), Path(path).name)
+    try:
+        text = Path(path).read_text()
+    except OSError as e:
+        raise MutantError(f"{path}: {e.strerror}") from None
+    return parse_list(text, Path(path).name)
 
 
 def apply(source, mutant):
@@ -231,8 +235,10 @@ class Scratch:
 
     def pytest(self, args, timeout):
         """Run pytest in the scratch folder; (returncode or None on timeout, output)."""
+        # --assert=plain: pass or fail is all that counts here, and the rewritten asserts'
+        # report of two unequal 1000-element sets (difflib) can take longer than the suite.
         cmd = [sys.executable, "-m", "pytest", "-x", "-q", "-p", "no:cacheprovider",
-               "--tb=line", "-rfE", *args]
+               "--assert=plain", "--tb=line", "-rfE", *args]
         try:
             r = subprocess.run(cmd, cwd=self.tree, env=self.env(), capture_output=True,
                                text=True, timeout=timeout)
@@ -386,7 +392,7 @@ def table(results):
                              else "")
         rows.append((r.id, r.breaks, status, r.killer or r.detail, f"{r.seconds:.0f}"))
     widths = [min(max(len(row[i]) for row in rows), cap) for i, cap in
-              enumerate((28, 60, 60, 100, 6))]
+              enumerate((32, 70, 60, 100, 6))]
 
     def cell(text, width):
         return text if len(text) <= width else text[:width - 1] + "…"
@@ -406,6 +412,7 @@ def main(argv=None):
                         help="seconds per pytest run (default 3600)")
     parser.add_argument("--keep", action="store_true", help="keep the scratch folder")
     args = parser.parse_args(argv)
+    results = []
     try:
         mutants = select(load_list(), args.ids)
         if args.list:
@@ -422,7 +429,6 @@ def main(argv=None):
             baseline(scratch, mutants, args.timeout)
             print(f"baseline: the unmutated copy passes the aimed tests; {len(mutants)} "
                   "mutants", flush=True)
-            results = []
             for m in mutants:
                 r = run_mutant(scratch, m, args.timeout)
                 results.append(r)
@@ -431,6 +437,8 @@ def main(argv=None):
         finally:
             scratch.close()
     except MutantError as e:
+        if results:
+            print("\n" + table(results), file=sys.stderr)
         print(f"error: {e}", file=sys.stderr)
         return 2
     print()

@@ -119,6 +119,11 @@ def test_parse_list_refuses_a_malformed_entry(text, message):
     assert message in str(info.value)
 
 
+def test_a_missing_list_is_an_error(tmp_path):
+    with pytest.raises(MutantError, match="no.toml"):
+        mutants.load_list(tmp_path / "no.toml")
+
+
 def test_a_pending_mutant_may_have_no_aimed_test_yet():
     text = ENTRY.format(id="a").replace('["tests/test_shade.py"]', "[]") + 'pending = "item 1"\n'
     [m] = mutants.parse_list(text)
