@@ -17,16 +17,24 @@ the list or the baseline is broken.
 
 The scratch copy is made once with shutil.copy2 (modification times kept, so Numba's on-disk
 cache of the unchanged kernel modules stays valid) and each mutated file is restored after
-its run, together with the Numba cache entries of the modules it could have changed. Tests
-run with the venv's python from the scratch folder, CI=true, PYTHONPATH set to it (so `python
--m cli` and the `shadeline` console script of subprocesses import it too, not the editable
-install) and SHADELINE_CACHE_DIR pointing into the scratch area.
+its run. Numba checks a cached kernel against the time stamp of its own file only, and a
+kernel that calls another (resolve.py's bands call raster.py's `raster_band`, every image
+kernel inlines vmath.py) carries the callee's code in its cache entry: so a mutant inside a
+kernel, or at module level (a constant a kernel reads), first removes the cache entries of
+its module and of every module of the package that imports it, directly or not, and they
+are put back after its run. (The shading variants need none of this: their names hash the
+sources they are built from, variants.kernel_sources(), so a mutant of any of those gets
+variants of its own, removed after its run.) Tests run with the venv's python from the
+scratch folder, CI=true, PYTHONPATH set to it (so `python -m cli` and the `shadeline`
+console script of subprocesses import it too, not the editable install) and
+SHADELINE_CACHE_DIR and NUMBA_CACHE_DIR pointing into the scratch area.
 
     python bench/mutants.py                 # every mutant
     python bench/mutants.py rot_order fog_exp2_as_exp
     python bench/mutants.py --list
 """
 import argparse
+import ast
 import json
 import os
 import re
@@ -265,16 +273,19 @@ class Scratch:
         return found
 
     def mutate(self, mutant, text):
-        """Write the mutant; back up the file and the kernel caches it could change."""
+        """Write the mutant; move the kernel caches it could make stale to the backup."""
         path = self.tree / mutant.file
         shutil.rmtree(self.backup, ignore_errors=True)
         self.backup.mkdir()
         shutil.copy2(path, self.backup / "source")
-        self._stems = affected_modules(self.tree, mutant.file)
+        source = path.read_text()
+        self._stems = (affected_modules(self.tree, mutant.file)
+                       if changes_kernels(source, source.index(mutant.find), mutant.find)
+                       else {path.stem})
         for cached in self._kernel_caches(self._stems):
             target = self.backup / "kernels" / cached.relative_to(self.base)
             target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copy2(cached, target)
+            shutil.move(cached, target)
         self._variants = set((self.cache / "variants").glob("shade_*.py"))
         before = path.stat().st_mtime_ns
         path.write_text(text)
@@ -285,7 +296,7 @@ class Scratch:
         """Put the file, its kernel caches and the cache folder back as they were."""
         path = self.tree / mutant.file
         shutil.copy2(self.backup / "source", path)
-        for cached in self._kernel_caches(self._stems):
+        for cached in self._kernel_caches(self._stems):        # what the mutant compiled
             cached.unlink()
         kernels = self.backup / "kernels"
         if kernels.is_dir():
@@ -306,20 +317,55 @@ class Scratch:
             shutil.rmtree(self.base, ignore_errors=True)
 
 
-def affected_modules(tree, file):
-    """Stems of the modules whose compiled kernels a change to `file` can change: the file's
-    own, and those of the modules of its package that import it (Numba's cache does not
-    notice a change in a module a kernel takes constants or functions from)."""
-    path = Path(tree) / file
-    stem, package = path.stem, path.parent.name
+def _importers(folder, package, stem):
+    """Stems of the modules in `folder` (the package `package`) that import module `stem`."""
     pattern = re.compile(rf"from\s+(\.|{package}\.){stem}\s+import|"
                          rf"from\s+(\.|{package})\s+import\s+[^\n]*\b{stem}\b|"
                          rf"import\s+{package}\.{stem}\b")
-    stems = {stem}
-    for other in path.parent.glob("*.py"):
-        if other != path and pattern.search(other.read_text()):
-            stems.add(other.stem)
+    return {other.stem for other in folder.glob("*.py")
+            if other.stem != stem and pattern.search(other.read_text())}
+
+
+def affected_modules(tree, file):
+    """Stems of the modules whose compiled kernels a change to `file` can change: the file's
+    own, and those of the modules of its package that import it, directly or through
+    others (Numba's cache does not notice a change in a module a kernel takes constants or
+    functions from)."""
+    path = Path(tree) / file
+    stems, todo = set(), [path.stem]
+    while todo:
+        stem = todo.pop()
+        if stem not in stems:
+            stems.add(stem)
+            todo.extend(_importers(path.parent, path.parent.name, stem))
     return stems
+
+
+#: decorators that compile a function (renderer/jit.py's, and Numba's own)
+JIT_DECORATORS = {"kernel", "inline_kernel", "parallel_kernel", "shading_entry", "njit", "jit",
+                  "cfunc", "vectorize", "guvectorize", "intrinsic", "overload"}
+
+
+def _decorator_name(node):
+    while isinstance(node, ast.Call):
+        node = node.func
+    return node.attr if isinstance(node, ast.Attribute) else getattr(node, "id", "")
+
+
+def changes_kernels(source, offset, snippet):
+    """Whether the text source[offset:offset + len(snippet)] lies where compiled code can
+    see it: inside a function a JIT decorator compiles (or a function nested in one), or at
+    module level (a constant a kernel reads, a decorator's arguments). A change inside a
+    plain Python function or a class body changes no compiled code."""
+    first = source.count("\n", 0, offset) + 1
+    last = first + snippet.count("\n", 0, len(snippet.rstrip("\n")))
+    around = [node for node in ast.walk(ast.parse(source))
+              if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef))
+              and node.lineno <= first and last <= node.end_lineno]
+    functions = [node for node in around if not isinstance(node, ast.ClassDef)]
+    if not functions:
+        return not around
+    return any(_decorator_name(d) in JIT_DECORATORS for f in functions for d in f.decorator_list)
 
 
 # ---- running -------------------------------------------------------------------------------
@@ -357,6 +403,11 @@ def run_mutant(scratch, mutant, timeout):
                 break
             if code == 0:
                 continue
+            if code < 0:
+                # Killed by a signal (a segfault in a kernel): whatever test ran then.
+                result.status = KILLED_AIMED if kind == "aimed" else KILLED_OTHER
+                result.killer = f"the {kind} run crashed (signal {-code})"
+                break
             failed = failures(output)
             if not failed:
                 # No failing test named: pytest itself failed (a usage or collection error).

@@ -194,6 +194,72 @@ def test_affected_modules_are_the_file_and_its_importers(tmp_path):
     assert mutants.affected_modules(tmp_path, "renderer/raster.py") == {"raster", "pipeline"}
 
 
+def test_affected_modules_follow_importers_of_importers(tmp_path):
+    # resolve's kernels call raster's, which inline clip's: a change in clip.py makes the
+    # cached kernels of all three stale.
+    pkg = tmp_path / "renderer"
+    pkg.mkdir()
+    (pkg / "clip.py").write_text("X = 1\n")
+    (pkg / "raster.py").write_text("from . import clip\n")
+    (pkg / "resolve.py").write_text("from .raster import raster_band\n")
+    (pkg / "srgb.py").write_text("from .jit import kernel\n")
+    assert mutants.affected_modules(tmp_path, "renderer/clip.py") == {"clip", "raster",
+                                                                     "resolve"}
+
+
+SOURCE = textwrap.dedent("""\
+    import numpy as np
+    from .jit import inline_kernel, kernel
+
+    LIMIT = 3
+
+
+    @kernel
+    def twice(x):
+        def inner(y):
+            return y + 1
+        return 2 * x
+
+
+    @inline_kernel
+    def thrice(x):
+        return 3 * x
+
+
+    @functools.lru_cache()
+    def table():
+        return np.arange(LIMIT)
+
+
+    class Error(Exception):
+        code = 2
+    """)
+
+
+@pytest.mark.parametrize("snippet, compiled", [
+    ("LIMIT = 3", True),                 # module level: a kernel may read it
+    ("return 2 * x", True),              # in a @kernel
+    ("return y + 1", True),              # nested in one
+    ("return 3 * x", True),              # in an @inline_kernel
+    ("return np.arange(LIMIT)", False),  # plain Python, whatever decorates it
+    ("code = 2", False),                 # a class body
+    ("def table():\n    return", False),
+])
+def test_changes_kernels_tells_compiled_code_from_plain_python(snippet, compiled):
+    assert mutants.changes_kernels(SOURCE, SOURCE.index(snippet), snippet) is compiled
+
+
+def test_the_committed_mutants_of_plain_python_leave_other_modules_caches_alone():
+    # pack.py's mutants change what pack_lights computes, not a kernel: no other module's
+    # compiled kernels can depend on them. raster.py's change a kernel resolve.py calls.
+    listed = {m.id: m for m in mutants.load_list()}
+    for name, compiled in (("area_sample_weight", False), ("fog_start_end", False),
+                           ("top_left_inverted", True), ("zero_pow_zero", True)):
+        m = listed[name]
+        source = (ROOT / m.file).read_text()
+        assert mutants.changes_kernels(source, source.index(m.find), m.find) is compiled, name
+
+
 def test_scratch_mutates_and_restores_the_file_and_its_kernel_caches(tmp_path):
     # A fake repository: a kernel module with a cached kernel, and one that imports it.
     root = tmp_path / "repo"
@@ -217,6 +283,9 @@ def test_scratch_mutates_and_restores_the_file_and_its_kernel_caches(tmp_path):
         scratch.mutate(m, mutants.mutated_source(scratch.tree, m))
         assert tree_file.read_text() == "A = 2\n"
         assert tree_file.stat().st_mtime_ns != 1_000_000_000_000        # Numba sees a change
+        # The mutant's run cannot load the kernels it may have made stale: pack's, and
+        # shade's, which import it (a module-level change); raster's stay.
+        assert sorted(p.name for p in kernels.iterdir()) == ["raster.h-3.py311.nbi"]
         # The mutant's run recompiles pack's and shade's kernels and adds a variant.
         for name in ("pack.f-1.py311.nbi", "shade.g-2.py311.nbi", "shade.g-3.py311.nbi",
                      "raster.h-3.py311.nbi"):
