@@ -100,7 +100,8 @@ else:
 
 @inline_kernel
 def log2(x):
-    """log2 of a positive, finite float64 (normal or not), to 2.1e-11 relative."""
+    """log2 of a positive, finite, normal float64 (every float32 is one, subnormal float32s
+    too; a subnormal float64 is not split right), to 2.1e-11 relative."""
     bits = float64_bits(x)
     e = (bits >> 52) - 1023
     m = bits_float64((bits & _MANTISSA) | _ONE_BITS)          # in [1, 2)

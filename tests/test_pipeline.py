@@ -127,6 +127,19 @@ def test_exposure_doubles_per_stop():
     assert (brighter[..., 3] == base[..., 3]).all()
 
 
+@pytest.mark.parametrize("samples", [1, 4])
+def test_exposure_scales_the_background_too(samples):
+    # 2^exposure multiplies the whole image, the background where nothing is drawn too (one
+    # sample a pixel takes a path of its own): an empty corner is background x 2^1.5, alpha 0.
+    settings = "background = [0.2, 0.4, 0.6]\nexposure = 1.5"
+    text = sphere(samples=samples).replace(f"samples = {samples}",
+                                           f"samples = {samples}\n{settings}")
+    corner = render(text).rgba[0, 0]
+    want = np.float32([0.2, 0.4, 0.6]).astype(np.float64) * 2 ** 1.5
+    # Within the float32 roundings of the box filter's sum and mean and of the product.
+    assert np.allclose(corner[:3], want, rtol=2 ** -21, atol=0) and corner[3] == 0.0
+
+
 def test_depth_and_normal_aovs_on_a_sphere():
     res = render(sphere(), aovs=("depth", "normal"))
     depth = res.aovs["depth"][..., 0]

@@ -104,11 +104,21 @@ def test_a_moved_light_renders_its_shadow_maps_again(reuse):
     assert same(got, fresh(moved)) and not same(got, fresh(scene))
 
 
-def test_a_moved_object_builds_its_geometry_but_not_its_mesh(reuse):
+PLACED = 'translate = [0.0, 0.4, 0.0]'
+
+
+@pytest.mark.parametrize("change", [
+    'translate = [0.3, 0.4, 0.0]',
+    PLACED + '\nrotate = [20.0, 30.0, 10.0]',
+    PLACED + '\nscale = [1.2, 1.0, 1.0]',
+    PLACED + '\nshading = "flat"',
+])
+def test_a_moved_object_builds_its_geometry_but_not_its_mesh(reuse, change):
+    # Moved, rotated, scaled or shaded otherwise: the same object-space mesh, new geometry.
     scene = parse_scene(SCENE)
     pipeline.render(scene, reuse=reuse)
     built = dict(reuse.builds)
-    moved = parse_scene(SCENE.replace("translate = [0.0, 0.4, 0.0]", "translate = [0.3, 0.4, 0.0]"))
+    moved = parse_scene(SCENE.replace(PLACED, change))
     got = pipeline.render(moved, reuse=reuse)
     assert reuse.builds["mesh"] == built["mesh"]                   # same shapes
     assert reuse.builds["geometry"] == built["geometry"] + 1
@@ -126,8 +136,23 @@ def test_a_new_shape_builds_its_mesh(reuse):
     assert same(got, fresh(finer)) and not same(got, fresh(scene))
 
 
+@pytest.mark.parametrize("setting", ["crease_angle = 5.0", 'normals = "faceted"'])
+def test_new_normals_settings_build_the_mesh(reuse, setting):
+    # The icosphere's neighbouring faces meet at 7 to 11 degrees: a 5-degree crease or
+    # faceted normals split every vertex, so the mesh (and its normals) must be built again.
+    scene = parse_scene(SCENE)
+    pipeline.render(scene, reuse=reuse)
+    built = dict(reuse.builds)
+    changed = parse_scene(SCENE.replace("subdivisions = 2", f"subdivisions = 2\n{setting}"))
+    got = pipeline.render(changed, reuse=reuse)
+    assert reuse.builds["mesh"] == built["mesh"] + 1
+    assert same(got, fresh(changed)) and not same(got, fresh(scene))
+
+
+# Two triangles whose files have the same size: only the modification time tells them apart.
 OBJ_A = "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n"
-OBJ_B = "v -1 -1 0\nv 1 -1 0\nv 0 0.2 0\nf 1 2 3\n"
+OBJ_B = "v -1 -1 0\nv 1 -1 0\nv 0 0 0\nf 1 2 3\n"
+assert len(OBJ_A) == len(OBJ_B)
 
 
 def test_a_mesh_file_changed_on_disk_is_read_again(tmp_path, reuse):
@@ -139,7 +164,7 @@ def test_a_mesh_file_changed_on_disk_is_read_again(tmp_path, reuse):
     first = pipeline.render(scene, reuse=reuse)
     pipeline.render(scene, reuse=reuse)
     assert reuse.builds["mesh"] == 1
-    # The same name, new content (and a new modification time).
+    # The same name and size, new content (and a new modification time).
     (tmp_path / "t.obj").write_text(OBJ_B)
     stat = os.stat(tmp_path / "t.obj")
     os.utime(tmp_path / "t.obj", ns=(stat.st_atime_ns, stat.st_mtime_ns + 10 ** 9))
