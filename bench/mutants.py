@@ -56,6 +56,7 @@ EXCLUDE = (".venv", ".git", ".hypothesis", ".pytest_cache", "out", "demo.png", "
            "build")
 FIELDS = {"id", "file", "find", "replace", "breaks", "tests", "pending"}
 REQUIRED = FIELDS - {"pending"}
+OUTPUT_KEPT = 4000      # characters of pytest's output the report keeps for a bad result
 KILLED_AIMED, KILLED_OTHER, SURVIVED, TIMEOUT = (
     "killed by aimed", "killed by other", "SURVIVED", "TIMEOUT")
 
@@ -85,6 +86,7 @@ class Result:
     aimed: list = field(default_factory=list)
     pending: str = ""
     detail: str = ""
+    output: str = ""        # the end of pytest's output where no aimed test killed it
 
 
 # ---- the list ------------------------------------------------------------------------------
@@ -400,6 +402,7 @@ def run_mutant(scratch, mutant, timeout):
             code, output = scratch.pytest(args, timeout)
             if code is None:
                 result.status, result.detail = TIMEOUT, f"{kind} run past {timeout} s"
+                result.output = output[-OUTPUT_KEPT:]
                 break
             if code == 0:
                 continue
@@ -407,6 +410,7 @@ def run_mutant(scratch, mutant, timeout):
                 # Killed by a signal (a segfault in a kernel): whatever test ran then.
                 result.status = KILLED_AIMED if kind == "aimed" else KILLED_OTHER
                 result.killer = f"the {kind} run crashed (signal {-code})"
+                result.output = output[-OUTPUT_KEPT:]
                 break
             failed = failures(output)
             if not failed:
@@ -419,6 +423,8 @@ def run_mutant(scratch, mutant, timeout):
             aimed = kind == "aimed" or is_aimed(killer, mutant.tests)
             result.status = KILLED_AIMED if aimed else KILLED_OTHER
             result.killer = killer
+            if not aimed:
+                result.output = output[-OUTPUT_KEPT:]
             break
     finally:
         scratch.restore(mutant)

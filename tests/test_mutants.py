@@ -309,3 +309,50 @@ def test_scratch_mutates_and_restores_the_file_and_its_kernel_caches(tmp_path):
     finally:
         scratch.close()
     assert not scratch.base.exists()
+
+
+class FakeScratch:
+    """What run_mutant needs of a Scratch: a tree, and pytest runs answered from a script
+    (kind of run -> (exit status, output))."""
+
+    def __init__(self, tree, answers):
+        self.tree, self.answers, self.runs = tree, answers, []
+
+    def mutate(self, mutant, text):
+        (self.tree / mutant.file).write_text(text)
+
+    def restore(self, mutant):
+        (self.tree / mutant.file).write_text(mutant.find)
+
+    def node_args(self, nodes):
+        return list(nodes)
+
+    def pytest(self, args, timeout):
+        kind = "aimed" if args[0].startswith("tests/test_a.py") else (
+            "suite" if args[0] == "tests" else "contract")
+        self.runs.append(kind)
+        return self.answers.get(kind, (0, "1 passed"))
+
+
+FAILED_OTHER = "F\n=== short test summary info ===\nFAILED tests/test_b.py::test_c - boom\n"
+
+
+@pytest.mark.parametrize("answers, status, killer, kept", [
+    ({"aimed": (1, "FAILED tests/test_a.py::test_x - no\n")}, mutants.KILLED_AIMED,
+     "tests/test_a.py::test_x", False),
+    ({"suite": (1, FAILED_OTHER)}, mutants.KILLED_OTHER, "tests/test_b.py::test_c", True),
+    ({"suite": (-11, "Fatal Python error: Segmentation fault")}, mutants.KILLED_OTHER,
+     "the suite run crashed (signal 11)", True),
+    ({"aimed": (-6, "Fatal Python error: Aborted")}, mutants.KILLED_AIMED,
+     "the aimed run crashed (signal 6)", True),
+    ({"suite": (None, "...")}, mutants.TIMEOUT, "", True),
+    ({}, mutants.SURVIVED, "", False),
+])
+def test_run_mutant_reports_who_killed_it(tmp_path, answers, status, killer, kept):
+    (tmp_path / "a.py").write_text("x = 1")
+    scratch = FakeScratch(tmp_path, answers)
+    result = mutants.run_mutant(scratch, mutant(tests=("tests/test_a.py::test_x",)), 60)
+    assert (result.status, result.killer) == (status, killer)
+    assert bool(result.output) is kept
+    assert (tmp_path / "a.py").read_text() == "x = 1"              # restored
+    assert scratch.runs[0] == "aimed"

@@ -42,6 +42,20 @@ def test_a_change_in_any_module_the_kernels_import_makes_a_new_variant(package_c
         seen.add(key)
 
 
+def test_an_edit_that_keeps_the_size_makes_a_new_variant_too(package_copy):
+    # One character changed (its size and line count kept): the key hashes the text.
+    seen = {variants.variant_name(["diffuse"])}
+    for name in [p.name for p in variants.kernel_sources()]:
+        path = package_copy / name
+        text = path.read_text()
+        path.write_text(text[:-1] + ("#" if text[-1] != "#" else "!"))
+        assert path.stat().st_size == len(text.encode())
+        variants._fingerprint.cache_clear()
+        key = variants.variant_name(["diffuse"])
+        assert key not in seen, f"an edit of {name} kept the variant's name"
+        seen.add(key)
+
+
 def test_a_change_elsewhere_keeps_the_variant(package_copy):
     before = variants.variant_name(["diffuse"])
     path = package_copy / "output.py"
