@@ -28,6 +28,7 @@ import numpy as np  # noqa: E402
 
 from renderer import metrics  # noqa: E402
 from renderer import study as lib  # noqa: E402
+from renderer import study_report as report  # noqa: E402
 
 OUT = os.path.join("docs", "accuracy")
 SCENES = os.path.join(OUT, "scenes")
@@ -83,11 +84,11 @@ def run(name, reference=None):
                           reference_samples=spec.get("reference_samples"),
                           progress=lambda m: print(f"  {m}", file=sys.stderr, flush=True))
     folder = os.path.join(OUT, name)
-    lib.write_all(study, folder, metric=spec.get("metric", "rmse"),
+    report.write_all(study, folder, metric=spec.get("metric", "rmse"),
                   timing=spec.get("time", "total"))
     with open(os.path.join(folder, "command.txt"), "w") as f:
         f.write(command_line(name, spec, reference) + "\n")
-    print(lib.format_table(study))
+    print(report.format_table(study))
     print(f"  ({time.perf_counter() - started:.0f} s)")
     return study
 
@@ -121,8 +122,8 @@ def analyse_shading(study):
         subs = [r["settings"][key] for r, _, _ in sel]
         faces = [20 * 4 ** s for s in subs]
         fit = [(f, r) for f, s, (r, _, _) in zip(faces, subs, sel) if 2 <= s <= 6]
-        slope_all, _ = lib.fit_loglog([f for f, _ in fit], [r["rmse"] for _, r in fit])
-        slope_in, _ = lib.fit_loglog([f for f, _ in fit], [r["rmse_interior"] for _, r in fit])
+        slope_all, _ = report.fit_loglog([f for f, _ in fit], [r["rmse"] for _, r in fit])
+        slope_in, _ = report.fit_loglog([f for f, _ in fit], [r["rmse_interior"] for _, r in fit])
         out["modes"][mode] = {
             "faces": faces,
             "rmse": [r["rmse"] for r, _, _ in sel],
@@ -140,7 +141,7 @@ def analyse_shading(study):
         m = out["modes"][mode]
         m["rmse_core"] = core
         fit = [(f, c) for f, c, s in zip(m["faces"], core, range(len(core))) if 2 <= s <= 6]
-        m["slope_rmse_core_per_face"] = lib.fit_loglog(*zip(*fit))[0]
+        m["slope_rmse_core_per_face"] = report.fit_loglog(*zip(*fit))[0]
         m["order_in_edge_length_core"] = -2 * m["slope_rmse_core_per_face"]
     # The floor: Phong at the finest tessellations, the float32 formula's own error, and the
     # error the rasterizer's 1/256-sample vertex snap accounts for.
@@ -453,6 +454,8 @@ def analyse_blinn(size=384):
 
 
 def analyse_perspective(study):
+    # The exact image's brightest channel: what the affine error is measured against.
+    reference_max = float(max(ref[..., :3].max() for ref in study.reference_images))
     out = []
     for d in STUDIES["perspective"]["vary"][1].split("=")[1].split(","):
         d = int(d)
@@ -464,7 +467,7 @@ def analyse_perspective(study):
                     "rmse_perspective": pc["rmse"], "rmse_affine": af["rmse"],
                     "max_perspective": pc["max_abs"], "max_affine": af["max_abs"],
                     "ms_perspective": pc["seconds"] * 1e3, "ms_affine": af["seconds"] * 1e3})
-    return save("perspective", {"lines": out})
+    return save("perspective", {"lines": out, "reference_max_channel": reference_max})
 
 
 def area_reference(folder):
@@ -495,40 +498,56 @@ def main():
         with open(summary_path) as f:
             summary = json.load(f)
     started = time.perf_counter()
+    # What docs/ACCURACY.md says about the run: the machine, and per part its seconds and
+    # the load average around it (the timings of a loaded machine are labelled as such).
+    sys.path.insert(0, HERE)
+    from common import load_average, machine_facts
+    summary["machine"] = machine_facts()
+    runs = summary.setdefault("runs", {})
     for part in parts:
-        if part == "blinn":
-            print("\n$ python bench/accuracy.py --only blinn")
-            summary["blinn"] = analyse_blinn()
-            continue
-        if part == "area":
-            with tempfile.TemporaryDirectory() as tmp:
-                study = run("area", reference=area_reference(tmp))
-            summary["area"] = save("area", {
-                "rows": [{"samples": r["settings"]["lights[0].samples"],
-                          "ms": r["seconds"] * 1e3, "rmse": r["rmse"],
-                          "max_abs": r["max_abs"]} for r in study.rows],
-                "analytic_sampling_error": area_sampling()})
-            continue
-        study = run(part)
-        if part == "shading":
-            summary["shading"] = analyse_shading(study)
-        elif part == "highlight":
-            summary["highlight"] = analyse_highlight(study)
-        elif part == "perspective":
-            summary["perspective"] = analyse_perspective(study)
-        elif part == "effects":
-            summary["effects"] = save("effects", {
-                "rows": [{**r["settings"], "ms": r["seconds"] * 1e3,
-                          **{m: r[m] for m in metrics.METRICS}} for r in study.rows],
-                "fresnel_formula": fresnel_check()})
-        else:
-            summary[part] = {"rows": [{**r["settings"], "ms": r["seconds"] * 1e3,
-                                       **{m: r[m] for m in metrics.METRICS}}
-                                      for r in study.rows]}
+        runs[part] = {"load_average_at_start": load_average(),
+                      "started": time.strftime("%Y-%m-%d %H:%M:%S")}
+        part_started = time.perf_counter()
+        run_part(part, summary)
+        runs[part].update(seconds=time.perf_counter() - part_started,
+                          load_average_at_end=load_average())
     with open(summary_path, "w") as f:
         json.dump(summary, f, indent=1, allow_nan=False, default=float)
         f.write("\n")
     print(f"\nwrote {summary_path} ({time.perf_counter() - started:.0f} s)")
+
+
+def run_part(part, summary):
+    """Run one part of make accuracy; its figures go into `summary` under its name."""
+    if part == "blinn":
+        print("\n$ python bench/accuracy.py --only blinn")
+        summary["blinn"] = analyse_blinn()
+        return
+    if part == "area":
+        with tempfile.TemporaryDirectory() as tmp:
+            study = run("area", reference=area_reference(tmp))
+        summary["area"] = save("area", {
+            "rows": [{"samples": r["settings"]["lights[0].samples"],
+                      "ms": r["seconds"] * 1e3, "rmse": r["rmse"],
+                      "max_abs": r["max_abs"]} for r in study.rows],
+            "analytic_sampling_error": area_sampling()})
+        return
+    study = run(part)
+    if part == "shading":
+        summary["shading"] = analyse_shading(study)
+    elif part == "highlight":
+        summary["highlight"] = analyse_highlight(study)
+    elif part == "perspective":
+        summary["perspective"] = analyse_perspective(study)
+    elif part == "effects":
+        summary["effects"] = save("effects", {
+            "rows": [{**r["settings"], "ms": r["seconds"] * 1e3,
+                      **{m: r[m] for m in metrics.METRICS}} for r in study.rows],
+            "fresnel_formula": fresnel_check()})
+    else:
+        summary[part] = {"rows": [{**r["settings"], "ms": r["seconds"] * 1e3,
+                                   **{m: r[m] for m in metrics.METRICS}}
+                                  for r in study.rows]}
 
 
 if __name__ == "__main__":
