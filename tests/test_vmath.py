@@ -1,4 +1,5 @@
-"""vmath's power, exponential and normalization against numpy's float64 and exact values."""
+"""vmath's power, exponential and normalization against numpy's float64 and exact values; its
+log2 and exp2 within their polynomial fits' errors."""
 import math
 
 import numba
@@ -9,6 +10,11 @@ from renderer import vmath
 
 F32 = np.float32
 TINY = np.finfo(np.float32).tiny          # the smallest normal float32
+EPS64 = 2.0 ** -52
+#: the fits' relative errors on their intervals (vmath's docstring), measured on a Chebyshev
+#: grid of 4000 nodes each by `fit_coefficients`' own data
+LOG2_FIT_ERROR = 2.1e-11
+EXP2_FIT_ERROR = 3.8e-14
 
 
 @numba.njit
@@ -45,6 +51,50 @@ def test_the_literal_coefficients_are_the_documented_fits():
     log2, exp2 = vmath.fit_coefficients()
     assert np.allclose(log2, vmath.LOG2_COEFFICIENTS, rtol=1e-12, atol=0)
     assert np.allclose(exp2, vmath.EXP2_COEFFICIENTS, rtol=1e-12, atol=0)
+
+
+def call(function, *columns):
+    """`function` (a vmath kernel, called from Python) at each row of the columns."""
+    return np.array([function(*row) for row in zip(*columns)])
+
+
+def _split(x):
+    """x = m 2^e with m in [sqrt(1/2), sqrt(2)): log2's split, by numpy's frexp."""
+    mantissa, e = np.frexp(x)                      # mantissa in [1/2, 1)
+    low = mantissa < math.sqrt(0.5)
+    return np.where(low, 2 * mantissa, mantissa), np.where(low, e - 1, e)
+
+
+def test_log2_is_within_its_fit_error():
+    # Every positive float32 (what `power` hands it), subnormal ones too: random bit patterns,
+    # the ends of the mantissa interval and powers of two.
+    rng = np.random.default_rng(14)
+    bits = rng.integers(1, 0x7F800000, 20000, dtype=np.int64).astype(np.int32)
+    edges = np.nextafter(np.float32(math.sqrt(0.5)), F32([0, 1]))
+    x = np.concatenate([bits.view(np.float32), edges, edges * F32(2), edges * F32(2 ** -70),
+                        F32([1.0, 0.5, 2.0, 2 ** -149, 2 ** -126, 2 ** 127])]).astype(np.float64)
+    got = call(vmath.log2, x)
+    m, e = _split(x)
+    # log2 x = e + log2 m: P's relative error on log2 m, then the rounding of t P and of the
+    # sum (a few float64 ulps of the result).
+    bound = LOG2_FIT_ERROR * np.abs(np.log2(m)) + 4 * EPS64 * np.abs(np.log2(x))
+    assert (np.abs(got - np.log2(x)) <= bound).all()
+    # The powers of two exactly.
+    assert call(vmath.log2, [1.0, 0.5, 2.0 ** -149, 2.0 ** 127]).tolist() == [0, -1, -149, 127]
+
+
+def test_exp2_is_within_its_fit_error():
+    # Random y over the whole clamp range, and around the integers and half-integers where
+    # the split f = y - round(y) changes sides.
+    rng = np.random.default_rng(8)
+    k = rng.integers(-999, 999, 2000).astype(np.float64)
+    y = np.concatenate([rng.uniform(-1000, 1000, 20000), rng.uniform(-1, 1, 5000),
+                        k, k + 0.5, np.nextafter(k + 0.5, k), np.nextafter(k + 0.5, k + 1)])
+    got = call(vmath.exp2, y)
+    want = np.exp2(y)
+    assert (np.abs(got / want - 1) <= EXP2_FIT_ERROR + 4 * EPS64).all()
+    # An integer power of two exactly.
+    assert call(vmath.exp2, k).tolist() == np.exp2(k).tolist()
 
 
 def bases():
