@@ -5,7 +5,10 @@ input, 1 for a failure that is not the input's fault); usage errors exit 2; anyt
 an internal error, exit 1; Ctrl-C exits 130 without a word. `--debug` (before or after
 the command name) adds the traceback and changes nothing else.
 """
+import os
+import signal
 import sys
+import threading
 import traceback
 
 import click
@@ -62,9 +65,62 @@ def one_line(message):
     return "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
 
 
+class _CtrlC:
+    """SIGINT as KeyboardInterrupt, delivered again every 0.1 s until it lands: one raised
+    while Python runs inside a C callback (Numba's compiler calls back into Python through
+    ctypes) is printed and dropped there, and the command would run on to its end."""
+
+    def __init__(self):
+        self.pending = False         # an interrupt raised that the command has not caught
+        self.resent = False
+
+    def __call__(self, signum, frame):
+        if self.resent and not self.pending:
+            return                   # a resend that crossed the catch: it has landed
+        self.pending, self.resent = True, False
+        again = threading.Timer(0.1, self._again)
+        again.daemon = True
+        again.start()
+        raise KeyboardInterrupt
+
+    def _again(self):
+        if self.pending:
+            self.resent = True
+            os.kill(os.getpid(), signal.SIGINT)
+
+    def landed(self):
+        self.pending = False
+
+    def _unraisable(self, info):
+        # The interrupt dropped in a callback is delivered again: no "Exception ignored" line.
+        if not issubclass(info.exc_type, KeyboardInterrupt):
+            self.hook(info)
+
+    def __enter__(self):
+        # Only the main thread sets handlers, and only over Python's own (not a caller's).
+        self.previous = None
+        if threading.current_thread() is threading.main_thread() and \
+                signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+            self.previous = signal.signal(signal.SIGINT, self)
+            self.hook, sys.unraisablehook = sys.unraisablehook, self._unraisable
+        return self
+
+    def __exit__(self, *exc):
+        self.pending = False
+        if self.previous is not None:
+            signal.signal(signal.SIGINT, self.previous)
+            sys.unraisablehook = self.hook
+        return False
+
+
 def _run(call, debug):
     """Call `call`; return the exit status, printing one `error:` line for any failure (after
     its traceback with `debug`: the status is the same either way)."""
+    with _CtrlC() as ctrl_c:
+        return _run_once(call, debug, ctrl_c)
+
+
+def _run_once(call, debug, ctrl_c):
     def fail(message, status):
         if debug:
             traceback.print_exc()
@@ -79,9 +135,11 @@ def _run(call, debug):
     except click.exceptions.Abort as e:
         # click turns Ctrl-C into Abort: exit 130 without a word (the shell shows ^C).
         if isinstance(e.__cause__, KeyboardInterrupt):
+            ctrl_c.landed()
             return fail(None, 130)
         return fail("aborted", 1)
     except KeyboardInterrupt:
+        ctrl_c.landed()
         return fail(None, 130)
     except click.ClickException as e:
         return fail(e.format_message(), 2)

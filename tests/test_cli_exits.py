@@ -245,3 +245,34 @@ def test_sigint_to_a_real_render_exits_130_without_a_traceback(tmp_path):
     assert p.returncode == 130, stderr
     assert "Traceback" not in stderr and stderr.strip() == "", stderr
     assert sorted(os.listdir(tmp_path)) == ["slow.toml"]
+
+
+def test_ctrl_c_inside_a_c_callback_still_exits_130(tmp_path):
+    # Numba's compiler calls back into Python through ctypes; a KeyboardInterrupt raised
+    # there is dropped by ctypes ("Exception ignored ..."), and the command ran on to exit 0.
+    # The interrupt must be delivered again once Python is out of the callback.
+    script = textwrap.dedent("""
+        import ctypes, sys, time
+        from cli import main
+        def inside():
+            print("ready", flush=True)
+            time.sleep(1.5)          # the signal arrives here, inside the C callback
+        callback = ctypes.CFUNCTYPE(None)(inside)
+        def command():
+            callback()
+            time.sleep(3.0)          # ordinary Python again: the interrupt lands here
+            print("ran to the end", flush=True)
+            return 0
+        sys.exit(main._run(command, False))
+    """)
+    p = subprocess.Popen([sys.executable, "-c", script], stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True, cwd=os.getcwd())
+    try:
+        assert p.stdout.readline() == "ready\n"
+        time.sleep(0.3)
+        p.send_signal(signal.SIGINT)
+        stdout, stderr = p.communicate(timeout=60)
+    finally:
+        p.kill()
+    assert p.returncode == 130, (stdout, stderr)
+    assert "ran to the end" not in stdout and stderr == "", stderr
