@@ -1,6 +1,7 @@
 """Spectral rendering (SCENE_FORMAT.md, "Spectral rendering"): closed forms and exact
 equivalences of spectral.py's colorimetry, the spectral kernel against its twin
 (naive.illuminate_bands: the formula once per band, then integrated), and renders."""
+import dataclasses
 import math
 from pathlib import Path
 
@@ -233,6 +234,25 @@ def test_spectral_kernel_matches_its_twin(case):
     # of the terms' sizes (the twin is float64).
     scale = 1.0 + np.abs(want).max()
     assert np.all(np.abs(got - want) <= 2e-5 * scale), (got, want)
+
+
+@pytest.mark.parametrize("n_bands", [4, 16])
+@pytest.mark.parametrize("ior, fresnel", [(1.5, "none"), ("gold", "conductor")])
+def test_no_light_from_behind_the_surface_in_bands(n_bands, ior, fresnel):
+    # [N.L > 0] gates the diffuse term and the highlight in every band: with n = 0 the
+    # highlight is k_s wherever the light is in front (0^0 = 1), and exactly 0 from behind.
+    m = Material(color=(0.3, 0.5, 0.7), ambient=0.0, diffuse=0.8, specular=0.6,
+                 specular_color=(0.9, 0.6, 0.2), shininess=0.0, fresnel=fresnel, ior=ior)
+    behind = Light(type="directional", key_path="lights[0]", color=(1.0, 0.5, 0.2),
+                   direction=tuple(np.array([0.3, 0.9, 0.1]) / np.linalg.norm([0.3, 0.9, 0.1])))
+    v = (math.sin(0.4), math.cos(0.4), 0.0)
+    got, _ = _shade_bands((0.0, 1.0, 0.0), (0.0, 0.0, 0.0), v, m, [behind], n_bands,
+                          (0.0, (0.0, 0.0, 0.0)))
+    assert np.all(got == 0.0), got
+    front = dataclasses.replace(behind, direction=tuple(-x for x in behind.direction))
+    lit, _ = _shade_bands((0.0, 1.0, 0.0), (0.0, 0.0, 0.0), v, m, [front], n_bands,
+                          (0.0, (0.0, 0.0, 0.0)))
+    assert np.all(lit > 0.0), lit
 
 
 def test_rgb_with_a_tabulated_ior_is_per_channel_fresnel_at_the_dominant_wavelengths():
