@@ -3,9 +3,10 @@ VENV   ?= .venv
 PYTHON ?= python3
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
+comma  := ,
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test scenes animation bench bench-quick accuracy robustness docs docs-images clean
+.PHONY: demo test scenes animation bench bench-quick accuracy robustness docs docs-images mutants clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -90,6 +91,10 @@ docs-images: $(STAMP)
 	$(VENV)/bin/shadeline render scenes/shading_modes.toml -o docs/images/shading_modes.jpg -q
 	$(VENV)/bin/shadeline render scenes/effects.toml -o docs/images/effects.jpg -q
 	$(VENV)/bin/shadeline render scenes/gold.toml -o docs/images/gold.jpg -q
+
+# The suite against each small wrong change of bench/mutants.toml (ONLY=id,id for a few).
+mutants: $(STAMP)
+	$(PY) bench/mutants.py $(subst $(comma), ,$(ONLY))
 
 clean:
 	rm -rf out demo.png .pytest_cache .hypothesis
