@@ -53,6 +53,7 @@ bench: $(BENCH_STAMP)
 	$(PY) bench/bench_effects.py
 	$(PY) bench/bench_mesh.py
 	$(PY) bench/bench_write.py
+	$(PY) bench/bench_bands.py
 	$(PY) bench/bench_batch.py
 	$(PY) bench/bench_spectral.py
 	$(PY) bench/report.py
@@ -62,6 +63,7 @@ bench-quick: $(BENCH_STAMP)
 	$(PY) bench/bench_compile.py --quick
 	$(PY) bench/bench_effects.py --quick
 	$(PY) bench/bench_write.py --quick
+	$(PY) bench/bench_bands.py --quick
 	$(PY) bench/bench_batch.py --quick
 	$(PY) bench/bench_spectral.py --quick
 	$(PY) bench/report.py --quick

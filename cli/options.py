@@ -51,3 +51,27 @@ def threads(help="Worker threads (default: all cores)."):
 
 def quiet(help="Nothing on stderr but errors."):
     return click.option("-q", "--quiet", is_flag=True, help=help)
+
+
+def _parsed(parse, name):
+    """A click callback: the option's text through `parse` (None when not given), a
+    ValueError as a usage error naming the option."""
+    def callback(ctx, param, value):
+        try:
+            return None if value is None else parse(value)
+        except ValueError as e:
+            raise click.BadParameter(str(e), param_hint=f"'{name}'") from None
+    return callback
+
+
+def region(help="Render only the pixels x0 <= x < x1, y0 <= y < y1 of the full image."):
+    from renderer.bands import parse_region
+    return click.option("--region", callback=_parsed(parse_region, "--region"),
+                        metavar="X0,Y0,X1,Y1", help=help)
+
+
+def max_memory(help="The frame buffers' budget (512M, 2G; default half the available "
+                    "memory): a larger image is rendered in bands, streamed to the file."):
+    from renderer.bands import parse_size
+    return click.option("--max-memory", callback=_parsed(parse_size, "--max-memory"),
+                        metavar="SIZE", help=help)

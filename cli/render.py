@@ -39,15 +39,19 @@ from . import options
 @click.option("--stats", is_flag=True, help="Print a JSON object per image (JSON Lines).")
 @options.threads("Worker threads (default: all cores; with --jobs, each worker's share).")
 @options.quiet()
+@options.region()
+@options.max_memory()
 @click.pass_context
 def render(ctx, scenes, output, bits, half, width, height, shading, samples, overrides, aovs,
-           frames, resume, jobs, scheduler, retries, stats, threads, quiet):
+           frames, resume, jobs, scheduler, retries, stats, threads, quiet, region,
+           max_memory):
     """Render SCENE files to images: one each, or the frames of their [animation]."""
     from renderer import batch
     from renderer.render_file import ImageOptions, scene_overrides
 
     # Plan: every frame of every scene validated, every output checked, before any render.
-    image_options = ImageOptions(bits=int(bits), half=half, aovs=aovs)
+    image_options = ImageOptions(bits=int(bits), half=half, aovs=aovs, region=region,
+                                 max_memory=max_memory)
     plan = batch.plan(list(scenes), image_options,
                       overrides=scene_overrides(overrides, width, height, samples),
                       shading=shading, frames=frames, pattern=output, resume=resume)

@@ -1,8 +1,9 @@
 """`shadeline validate SCENE...`: check scene files against the contract without rendering.
 
 Every check `render` makes before rendering is made here too, with the same options: every
-frame of the scene's [animation] (or of --frames), its meshes, the frame's memory, and with
--o the output names (the pattern) and whether each image can be written."""
+frame of the scene's [animation] (or of --frames), its meshes, the region, the frame's memory
+in one piece or in bands, and with -o the output names (the pattern) and whether each image
+can be written (in parts, when it is banded)."""
 import click
 
 from renderer.errors import ShadelineError
@@ -21,29 +22,35 @@ from . import options
               help="Also check that these images can be written (as render would).")
 @options.bits("With -o: the integer depth to check the format for.")
 @options.half("With -o: check the format takes half floats.")
-def validate(scenes, overrides, width, height, samples, aovs, frames, output, bits, half):
+@options.region("Check this part of the image (as render --region would).")
+@options.max_memory("Check within this budget for the frame buffers (as render would: in "
+                    "bands, and with -o in a format that takes them).")
+def validate(scenes, overrides, width, height, samples, aovs, frames, output, bits, half,
+             region, max_memory):
     """Check SCENES (and the meshes they name) as render would before rendering; exit 0
     when all are valid, else 2."""
     from renderer import batch
     from renderer.frames import parse_frames
-    from renderer.pipeline import check_meshes, preflight
-    from renderer.render_file import ImageOptions, scene_overrides
+    from renderer.pipeline import check_meshes
+    from renderer.render_file import ImageOptions, check_image, scene_overrides
     from renderer.scene_file import read_scene
 
     from .main import one_line
 
     overrides = scene_overrides(overrides, width, height, samples)
     wanted = None if frames is None else parse_frames(frames)
-    image_options = ImageOptions(bits=int(bits), half=half, aovs=aovs)
+    image_options = ImageOptions(bits=int(bits), half=half, aovs=aovs, region=region,
+                                 max_memory=max_memory)
     problems = 0
     for path in scenes:
         source = read_scene(path, overrides)
         errors = source.check(wanted)
         if not errors:
-            # What render checks before rendering (each frame's memory), then the meshes.
+            # What render checks before rendering (each frame's region and memory), then the
+            # meshes.
             for frame in (source.frames if wanted is None else wanted):
                 try:
-                    preflight(source.scene(frame), image_options.aovs)
+                    check_image(source.scene(frame), None, image_options)
                 except ShadelineError as e:
                     errors.append(e)
                     break

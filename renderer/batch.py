@@ -15,6 +15,9 @@ job, `render_file.render_image` (an image out), and writes the image with
 - `--scheduler`: one Dask task per image (`render_remote`), the scene records and any mesh
   file's arrays shipped with it, so workers need shadeline but not the scene's files; the
   images come back and this process writes them, as they complete.
+An image too large for `--max-memory` (its job's `band_plan` is banded) is made by
+`render_file.render_to_file`, streamed to its file band by band: here, in a worker process,
+or with `--scheduler` its bands on the cluster (bands.cluster_bands), written here in order.
 An image that fails does not stop the rest; `run` returns the failures.
 """
 import os
@@ -34,12 +37,18 @@ DEFAULT_RETRIES_SCHEDULER = 2
 
 @dataclass(frozen=True)
 class Job:
-    """One image to make: the frame's validated scene (shading override applied) and its
-    output file (and the files beside it)."""
+    """One image to make: the frame's validated scene (shading override applied), its
+    output file (and the files beside it), and how it is made (bands.BandPlan: in one piece
+    or in bands; None: made from the options when rendered)."""
     scene: object
     output: str
     files: tuple
     load_seconds: float = 0.0
+    band_plan: object = None
+
+    @property
+    def banded(self):
+        return self.band_plan is not None and self.band_plan.banded
 
     @property
     def label(self):
@@ -97,8 +106,9 @@ def plan(scene_paths, options, *, overrides=(), shading=None, frames=None, patte
                                          frames_mode)
     images = frame_names.name_images(requests, pattern,
                                      lambda out: render_file.image_files(out, options))
-    for image in images:
-        render_file.check_image(scenes[image.scene, image.frame][0], image.output, options)
+    band_plans = {image.output: render_file.check_image(scenes[image.scene, image.frame][0],
+                                                        image.output, options)
+                  for image in images}
     if len(images) > 1:
         # And each scene's meshes (tracks change no mesh file), not to fail frame after
         # frame. One image's render reports them itself, reading each file once.
@@ -109,7 +119,7 @@ def plan(scene_paths, options, *, overrides=(), shading=None, frames=None, patte
         from .output import temporaries_of
         todo, removed = frame_names.resume(images, temporaries_of)
     jobs = [Job(scenes[im.scene, im.frame][0], im.output, im.files,
-                scenes[im.scene, im.frame][1]) for im in todo]
+                scenes[im.scene, im.frame][1], band_plans[im.output]) for im in todo]
     left = set(todo)
     skipped = [im for im in images if im not in left]
     return Plan(jobs, len(images), skipped, removed)
@@ -213,11 +223,18 @@ def _run_here(jobs, options, retries, events):
 
     with ThreadPoolExecutor(1, thread_name_prefix="shadeline-write") as writer:
         for job in jobs:
+            if job.banded:                   # streamed to its file as its bands are made
+                if pending is not None:
+                    finish(pending)
+                    pending = None
+                _banded_here(job, options, retries, events, events.progress)
+                continue
             rendered, left = None, retries
             while rendered is None:
                 try:
                     rendered = render_file.render_image(job.scene, options, progress=stage,
-                                                        load_seconds=job.load_seconds)
+                                                        load_seconds=job.load_seconds,
+                                                        band_plan=job.band_plan)
                 except Exception as e:
                     if left == 0:
                         events.failed(failure_of(job, e))
@@ -234,6 +251,24 @@ def _run_here(jobs, options, retries, events):
                 rendered = None          # the writer holds it now
         if pending is not None:
             finish(pending)
+
+
+def _banded_here(job, options, retries, events, progress, client=None, band_retries=0):
+    """A banded image rendered and streamed to its file (here, or its bands on `client`'s
+    cluster, each band task tried `band_retries` more times), the whole image tried again
+    while `retries` last."""
+    for left in range(retries, -1, -1):
+        try:
+            stats = render_file.render_to_file(job.scene, job.output, options,
+                                               progress=progress, load_seconds=job.load_seconds,
+                                               band_plan=job.band_plan, client=client,
+                                               band_retries=band_retries)
+        except Exception as e:
+            if left == 0:
+                events.failed(failure_of(job, e))
+            continue
+        events.done(job, stats)
+        return
 
 
 # ---------------------------------------------------------------------------------------
@@ -392,7 +427,8 @@ def _worker_main(conn, threads, options, parent):
             job = message[1]
             try:
                 stats = render_file.render_to_file(job.scene, job.output, options,
-                                                   load_seconds=job.load_seconds)
+                                                   load_seconds=job.load_seconds,
+                                                   band_plan=job.band_plan)
                 reply = ("done", stats)
             except Exception as e:
                 f = failure_of(job, e)
@@ -446,7 +482,7 @@ def connect(address, timeout=30):
                          f"({type(e).__name__}: {e})") from None
 
 
-def _hosts_threads(client):
+def hosts_threads(client):
     """host -> the task threads of every worker on it (to give each task its share)."""
     hosts = {}
     for address, info in client.scheduler_info()["workers"].items():
@@ -474,10 +510,12 @@ def _run_dask(jobs, options, address, retries, events):
     client = connect(address)
     futures = {}
     try:
-        hosts = _hosts_threads(client)
+        hosts = hosts_threads(client)
         shipped = {}                     # the meshes of a frame, scattered once to every worker
         token = uuid.uuid4().hex[:8]
         for i, job in enumerate(jobs):
+            if job.banded:                   # its bands are the tasks: below, one at a time
+                continue
             meshes = None
             if _needs_meshes(job.scene):
                 key = tuple(pipeline.mesh_key(o) for o in job.scene.objects)
@@ -487,7 +525,8 @@ def _run_dask(jobs, options, address, retries, events):
                 meshes = shipped[key]
             name = f"shadeline-{frame_names.scene_name(job.scene.path)}-{job.scene.frame}"
             future = client.submit(render_remote, job.scene, options, meshes, hosts,
-                                   key=f"{name}-{token}-{i}", retries=retries, pure=False)
+                                   job.band_plan, key=f"{name}-{token}-{i}", retries=retries,
+                                   pure=False)
             futures[future] = job
         for future in as_completed(list(futures)):
             job = futures.pop(future)
@@ -501,6 +540,11 @@ def _run_dask(jobs, options, address, retries, events):
             except Exception as e:
                 events.failed(failure_of(job, e))
             del rendered, future
+        # The banded images: each band a task, written here in order as they come back.
+        for job in jobs:
+            if job.banded:
+                _banded_here(job, options, 0, events, events.progress, client=client,
+                             band_retries=retries)
     finally:
         if futures:
             client.cancel(list(futures))
@@ -510,19 +554,29 @@ def _run_dask(jobs, options, address, retries, events):
 _local = threading.local()
 
 
-def render_remote(scene, options, meshes=None, hosts=None):
-    """The task a Dask worker runs for one image: `render_file.render_image` with the Numba
-    threads set to this task's share of the machine (its cores over the task threads of every
-    worker on it), and what this worker thread reuses between its tasks."""
+def task_setup(hosts=None):
+    """What a Dask task does first, on its worker: Numba's cache chosen (before numba loads,
+    as the CLI does), its threads set to this task's share of the machine (its cores over
+    the task threads of every worker on it: `hosts`, hosts_threads'); returns what this
+    worker thread reuses between its tasks (a pipeline.Reuse of its own)."""
     from .cache import choose_numba_cache
-    choose_numba_cache()                 # before numba loads, as the CLI does
+    choose_numba_cache()
     from . import jit
     from .pipeline import Reuse
     jit.set_threads(_task_threads(hosts or {}))
     reuse = getattr(_local, "reuse", None)
     if reuse is None:
         reuse = _local.reuse = Reuse()
-    return render_file.render_image(scene, options, meshes=meshes, reuse=reuse)
+    return reuse
+
+
+def render_remote(scene, options, meshes=None, hosts=None, band_plan=None):
+    """The task a Dask worker runs for one image in one piece: `render_file.render_image`
+    (task_setup: its share of the cores, what its thread reuses); `band_plan` is the one the
+    client planned (default: planned here)."""
+    reuse = task_setup(hosts)
+    return render_file.render_image(scene, options, meshes=meshes, reuse=reuse,
+                                    band_plan=band_plan)
 
 
 def _task_threads(hosts):

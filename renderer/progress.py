@@ -2,8 +2,9 @@
 for work longer than about a second.
 
 One image shows its stage (`progress("raster")`); a run of many images counts the images
-done out of all, with the time left (`progress.image_done()`). While Numba compiles kernels
-(a cold first run) the line says so instead. `clock` (seconds) may be replaced, for tests.
+done out of all, with the time left (`progress.image_done()`); an image made in bands counts
+its bands written out of all, with the time left (`progress.bands(done, total)`). While
+Numba compiles kernels (a cold first run) the line says so instead. `clock` (seconds) may be replaced, for tests.
 """
 import contextlib
 import sys
@@ -27,6 +28,7 @@ class Progress:
         self.compiling = 0               # kernels being compiled now (nested)
         self.images = images
         self.done = 0
+        self.parts = None                # (bands written, bands, when) of a banded image
         self._width = 0                  # the longest line shown
         self._done = threading.Event()
         self._lock = threading.Lock()
@@ -39,6 +41,18 @@ class Progress:
     def image_done(self):
         with self._lock:
             self.done += 1
+            self.parts = None
+
+    def bands(self, done, total):
+        """A banded image's count: `done` of its `total` bands written (bands.stream's
+        on_band); the line then counts bands, with the time left at the pace so far."""
+        self.parts = (done, total, self.clock() - self.started)
+
+    def _band_count(self, elapsed):
+        from .bands import time_left
+        done, total, at = self.parts
+        left = time_left(done, total, at, elapsed - at)
+        return f"band {done}/{total}" + ("" if left is None else f", {left:.0f} s left")
 
     def line(self, elapsed):
         """The text of the display `elapsed` seconds in."""
@@ -46,11 +60,16 @@ class Progress:
             what = f"{self.done}/{self.images} images"
             if self.compiling:
                 what += ", " + self.COMPILING
+            elif self.parts is not None:
+                what += ", " + self._band_count(elapsed).split(",")[0]
             elif self.done:
                 left = elapsed / self.done * (self.images - self.done)
                 what += f", {left:.0f} s left"
             return f"shadeline: {what:<28} {elapsed:6.1f} s"
-        what = self.COMPILING if self.compiling else self.stage
+        if self.parts is not None and not self.compiling:
+            what = self._band_count(elapsed)
+        else:
+            what = self.COMPILING if self.compiling else self.stage
         return f"shadeline: {what:<10} {elapsed:6.1f} s"
 
     def __enter__(self):

@@ -125,6 +125,41 @@ def test_frames_on_a_cluster_are_the_local_frames(cluster, tmp_path, monkeypatch
     assert header(remote / "f_1.exr")["shadeline:scene"] == str(scene)
 
 
+def test_a_frame_too_large_for_the_budget_has_its_bands_rendered_on_the_cluster(cluster,
+                                                                                tmp_path):
+    # Frames 2 and 3 in bands of 16 rows or so: each band a task, written here in order.
+    from renderer import bands
+    c, _ = cluster
+    path = write_scene(tmp_path, SCENE)
+    whole = bands.plan(load_scene(path, frame=2), ("depth",)).whole_bytes
+    budget = str(whole - 1)
+    n = len(bands.plan(load_scene(path, frame=2), ("depth",), max_memory=whole - 1).bands)
+    assert n > 1
+    r = CliRunner().invoke(cli, ["render", str(path), "-q", "--frames", "2-3", "--aov", "depth",
+                                 "-o", str(tmp_path / "local_#.exr")], catch_exceptions=False)
+    assert r.exit_code == 0, r.output
+    p = shadeline("anim.toml", "-q", "--frames", "2-3", "--aov", "depth", "-o", "remote_#.exr",
+                  "--stats", "--max-memory", budget, "--scheduler", c.scheduler_address,
+                  cwd=tmp_path)
+    stdout, stderr = p.communicate(timeout=300)
+    assert p.returncode == 0, stderr
+    stats = [json.loads(line) for line in stdout.splitlines()]
+    assert sorted((s["frame"], s["bands"]) for s in stats) == [(2, n), (3, n)]
+    for f in (2, 3):
+        assert pixels(tmp_path / f"remote_{f}.exr") == pixels(tmp_path / f"local_{f}.exr")
+        assert header(tmp_path / f"remote_{f}.exr")["shadeline:bands"] == n
+    assert not [name for name in os.listdir(tmp_path) if name.startswith(".")]
+    # A region in one piece is a task of its own; the EXR keeps its data window.
+    p = shadeline("anim.toml", "-q", "--frames", "2", "-o", "part_#.exr", "--region",
+                  "7,5,40,30", "--scheduler", c.scheduler_address, cwd=tmp_path)
+    assert p.communicate(timeout=300)[1] == "" and p.returncode == 0
+    spec = oiio.ImageInput.open(str(tmp_path / "part_2.exr")).spec()
+    assert (spec.x, spec.y, spec.width, spec.height, spec.full_width) == (7, 5, 33, 25, 48)
+    whole = oiio.ImageBuf(str(tmp_path / "local_2.exr")).get_pixels(oiio.FLOAT)
+    part = oiio.ImageBuf(str(tmp_path / "part_2.exr")).get_pixels(oiio.FLOAT)
+    assert part[..., :4].tobytes() == whole[5:30, 7:40, :4].tobytes()
+
+
 def test_a_scheduler_file_names_the_cluster(cluster, tmp_path):
     c, _ = cluster
     write_scene(tmp_path, SCENE)
