@@ -6,7 +6,7 @@ STAMP  := $(VENV)/.installed-stamp
 comma  := ,
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test scenes animation bench bench-quick accuracy robustness docs docs-images mutants clean
+.PHONY: demo test test-fast scenes animation bench bench-quick accuracy robustness docs docs-images mutants clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -22,6 +22,10 @@ test: $(STAMP)
 	$(PY) -m pytest tests -q
 	@if [ -d ../shared/contract ]; then $(PY) -m pytest ../shared/contract -q; \
 	else echo "no ../shared/contract here: contract tests skipped"; fi
+
+# While iterating: the suite without the slow sweeps and process tests (marked slow).
+test-fast: $(STAMP)
+	$(PY) -m pytest tests -q -m "not slow"
 
 scenes: $(STAMP)
 	@mkdir -p out/scenes

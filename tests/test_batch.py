@@ -343,6 +343,7 @@ def test_the_progress_counts_images_and_the_time_left(monkeypatch):
 
 # --- worker processes ----------------------------------------------------------------------
 
+@pytest.mark.slow
 def test_jobs_give_byte_identical_images(scene, tmp_path):
     for jobs in (1, 2):
         (tmp_path / f"j{jobs}").mkdir()
@@ -401,6 +402,7 @@ def slow_reference(tmp_path_factory):
     return folder
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("jobs", [1, 2])
 def test_a_run_killed_mid_sequence_resumes_exactly_the_missing_images(slow_reference,
                                                                        tmp_path, jobs):
@@ -440,6 +442,7 @@ def test_a_run_killed_mid_sequence_resumes_exactly_the_missing_images(slow_refer
     assert r.communicate(timeout=300)[0] == "" and r.returncode == 0
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("retries", [0, 1])
 def test_a_worker_killed_mid_run_fails_its_image_or_retries_it(slow_reference, tmp_path,
                                                                retries):

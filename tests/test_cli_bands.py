@@ -342,6 +342,7 @@ def peak_bytes(tmp_path, *args):
     return int(peak)
 
 
+@pytest.mark.slow
 def test_peak_memory_stays_within_a_budget_that_forces_bands(tmp_path):
     # 2400 x 2400 pixels: 98 MB of frame buffers (rgba and coverage) in one piece. A 24 MB
     # budget makes bands of about a hundred rows, three in flight (13 MB).
@@ -388,6 +389,7 @@ def start_banded_render(tmp_path):
     return p, target
 
 
+@pytest.mark.slow
 def test_a_banded_render_killed_mid_render_leaves_no_image_and_only_its_temporary(tmp_path):
     p, target = start_banded_render(tmp_path)
     time.sleep(0.5)

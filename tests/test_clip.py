@@ -3,6 +3,7 @@ bit-identical new vertices on an edge two triangles share."""
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given, settings, strategies as st
 
 from renderer.clip import clip_triangles, guard_band
@@ -70,6 +71,7 @@ def polygon_area_ndc(poly):
 
 
 @mostly_exercised()
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(straddling(3), st.permutations(range(3)))
 def test_clipping_matches_the_twin(case, order):
@@ -115,6 +117,7 @@ def test_behind_the_eye_is_dropped():
 
 
 @mostly_exercised()
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(straddling(4), st.booleans())
 def test_shared_edge_gets_bit_identical_points(case, swap):

@@ -23,6 +23,9 @@ from renderer import batch, pipeline  # noqa: E402
 from renderer.render_file import ImageOptions, render_image  # noqa: E402
 from renderer.scene_file import load_scene  # noqa: E402
 
+# A real scheduler and workers per test: seconds each.
+pytestmark = pytest.mark.slow
+
 OBJ = "v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3\nf 1 3 4\n"
 
 SCENE = """

@@ -167,6 +167,7 @@ def test_a_spot_whose_cone_grazes_a_box_is_kept():
     assert "spot" in scene_effects(scene)
 
 
+@pytest.mark.slow
 @settings(max_examples=300)
 @given(st.lists(st.floats(-6, 6), min_size=3, max_size=3),
        st.lists(st.floats(-1, 1), min_size=3, max_size=3).filter(
@@ -276,6 +277,7 @@ def test_the_ball_over_the_floor_keeps_its_shadows():
     assert "shadows" in scene_effects(scene)
 
 
+@pytest.mark.slow
 @settings(max_examples=300)
 @given(st.sampled_from(["point", "directional"]),
        st.lists(st.floats(-4, 4), min_size=3, max_size=3),

@@ -488,6 +488,7 @@ def random_meshes(draw):
     return positions, faces
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(random_meshes(), st.sampled_from(["smooth", "faceted"]), st.floats(0, 180))
 def test_normals_of_any_mesh_are_finite_units(mesh, mode, crease):

@@ -102,12 +102,14 @@ def lattice_meshes(draw):
     return positions, faces
 
 
+@pytest.mark.slow
 @settings(max_examples=400, deadline=None)
 @given(random_meshes(), CREASES)
 def test_smooth_of_any_mesh_is_the_twins(mesh_arrays, crease):
     assert_same_as_twin(*mesh_arrays, "smooth", crease)
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(lattice_meshes(), CREASES)
 def test_smooth_of_lattice_meshes_is_the_twins(mesh_arrays, crease):

@@ -113,6 +113,7 @@ def triangles(draw, kinds=KINDS):
 
 
 @mostly_exercised()
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(triangles(), st.booleans())
 def test_coverage_matches_exact_reference(tri, cull):

@@ -1004,6 +1004,7 @@ def fuzz_dir(tmp_path_factory):
     return folder
 
 
+@pytest.mark.slow
 @settings(max_examples=400, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(doc=documents, sets=overrides)
 def test_fuzz_gives_a_scene_or_a_scene_error(fuzz_dir, doc, sets):

@@ -414,6 +414,7 @@ def r32(vector):
 
 # No shrinking: a failure is reported with the example as found (with got, want and the
 # bound), since shrinking these forty-draw examples takes minutes.
+@pytest.mark.slow
 @settings(max_examples=600, deadline=None,
           phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.target])
 @given(shading_cases())
