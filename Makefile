@@ -64,6 +64,7 @@ accuracy: $(STAMP)
 docs-images: $(STAMP)
 	$(VENV)/bin/shadeline render scenes/shading_modes.toml -o docs/images/shading_modes.jpg -q
 	$(VENV)/bin/shadeline render scenes/effects.toml -o docs/images/effects.jpg -q
+	$(VENV)/bin/shadeline render scenes/brushed_disc.toml -o docs/images/anisotropy.jpg -q
 
 clean:
 	rm -rf out demo.png .pytest_cache .hypothesis

@@ -21,8 +21,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-EFFECT_NAMES = ("ambient", "diffuse", "specular", "fresnel", "attenuation", "spot", "area",
-                "shadows", "transparency", "emission", "fog")
+EFFECT_NAMES = ("ambient", "diffuse", "specular", "fresnel", "anisotropy", "attenuation",
+                "spot", "area", "shadows", "transparency", "emission", "fog")
 
 
 @dataclass(frozen=True)
@@ -91,6 +91,21 @@ def analyse(scene, meshes=None, reach=None):
                                               'fresnel = "none"')
     else:
         found["fresnel"] = Finding(True, fresnel_mats)
+    # Anisotropy shapes the highlight only, and only where n_u != n_v (else it is Blinn's).
+    anisotropic = material_paths(lambda m: m.anisotropic and m.specular > 0
+                                 and max(m.specular_color) > 0)
+    equal = material_paths(lambda m: m.highlight == "anisotropic" and not m.anisotropic
+                           and m.specular > 0)
+    if not found["specular"].on:
+        found["anisotropy"] = Finding(False, why="no highlight to shape (specular is off)")
+    elif anisotropic:
+        found["anisotropy"] = Finding(True, anisotropic)
+    elif equal:
+        found["anisotropy"] = Finding(False, why="every anisotropic material has shininess_u "
+                                                 "= shininess_v (the blinn highlight)")
+    else:
+        found["anisotropy"] = Finding(False, why='no material with a highlight has highlight '
+                                                 '= "anisotropic"')
     # Attenuation, spot cones and area sampling come from the lights.
     attenuated = tuple(light.key_path for light in lights if light.type != "directional"
                        and tuple(light.attenuation) != (1.0, 0.0, 0.0))
@@ -152,7 +167,8 @@ def _fog_visible(fog, camera, render):
 def without(scene, effect):
     """`scene` with one effect removed (what `shadeline cost` compares against): its
     coefficients set to their no-op values, spot and area lights made point lights (an area
-    light becomes one point at its centre carrying all of its light)."""
+    light becomes one point at its centre carrying all of its light), anisotropic highlights
+    made Blinn's of the mean exponent."""
     replace = dataclasses.replace
 
     def materials(**changes):
@@ -163,6 +179,14 @@ def without(scene, effect):
 
     if effect == "ambient":
         return replace(scene, ambient=replace(scene.ambient, intensity=0.0))
+    if effect == "anisotropy":
+        # Blinn's highlight of the mean exponent: what the anisotropic one is at N.H = 1.
+        def blinn(m):
+            if m.highlight != "anisotropic":
+                return m
+            n = sum(m.exponents) / 2
+            return replace(m, highlight="blinn", shininess=n, shininess_u=n, shininess_v=n)
+        return replace(scene, materials={name: blinn(m) for name, m in scene.materials.items()})
     if effect in ("diffuse", "specular", "fresnel", "transparency", "emission"):
         change = {"diffuse": dict(diffuse=0.0), "specular": dict(specular=0.0),
                   "fresnel": dict(fresnel="none"), "transparency": dict(opacity=1.0),

@@ -23,9 +23,11 @@ def equation(found, scene):
     if "diffuse" in on:
         inner.append("k_d · color_c · max(N·L, 0)")
     if "specular" in on:
-        highlights = {m.highlight for _, m in used_materials(scene) if m.specular > 0}
-        power = " or ".join({"phong": "max(R·V, 0)^n", "blinn": "max(N·H, 0)^n"}[h]
-                            for h in sorted(highlights))
+        highlights = {("anisotropic" if m.anisotropic and "anisotropy" in on else
+                       "blinn" if m.highlight == "anisotropic" else m.highlight)
+                      for _, m in used_materials(scene) if m.specular > 0}
+        power = " or ".join({"phong": "max(R·V, 0)^n", "blinn": "max(N·H, 0)^n",
+                             "anisotropic": "max(N·H, 0)^e"}[h] for h in sorted(highlights))
         weight = "k_s · F(θ)" if "fresnel" in on else "k_s"
         inner.append(f"[N·L > 0] · {weight} · specular_color_c · {power}")
     if inner:
@@ -35,6 +37,9 @@ def equation(found, scene):
         body = ("\n" + " " * (len(over) + len(factors) + 14) + "+ ").join(inner)
         terms.append(f"{over} {factors}Il_c · ( {body} )")
     lines = ["I_c = " + ("\n    + ".join(terms) if terms else "0")]
+    if "anisotropy" in on:
+        lines.append("      e = (n_u (H·T)² + n_v (H·B)²) / (1 − (N·H)²), T the object's "
+                     "tangent, B = N × T")
     if "area" in on:
         lines.append("      an area sample carries Il / samples · max(cos θ_e, 0)")
     if "fog" in on:
@@ -54,7 +59,9 @@ def _material_line(name, m):
     parts = [f"color {_vec(m.color)}", f"k_a {m.ambient:g}", f"k_d {m.diffuse:g}",
              f"k_s {m.specular:g}"]
     if m.specular > 0:
-        parts += [f"specular_color {_vec(m.specular_color)}", f"n {m.shininess:g}",
+        n = (f"n_u {m.exponents[0]:g}, n_v {m.exponents[1]:g}"
+             if m.highlight == "anisotropic" else f"n {m.shininess:g}")
+        parts += [f"specular_color {_vec(m.specular_color)}", n,
                   f"highlight {m.highlight}", f"fresnel {m.fresnel}"]
         if m.fresnel != "none":
             parts.append(f"ior {m.ior:g}" + (f" k {m.k:g}" if m.fresnel == "conductor" else ""))

@@ -4,7 +4,9 @@
   several meshes merged, every way it can be broken turned into a `MeshError` naming the file.
 - `vertex_normals(positions, faces, mode, crease_angle_degrees)`: the render mesh, its vertices
   split wherever the normal must differ (faceted faces, creases).
-- `object_mesh(obj)`: both for a `SceneObject`.
+- `object_mesh(obj)`: both for a `SceneObject`; with `tangents=True` also the anisotropic
+  highlight's unit tangents, one per render-mesh vertex, built on its normals (so a crease
+  that splits a normal splits the tangent too): `tangent_frame`.
 
 Smooth normals are four serial kernels (a hash table merges equal positions, a counting sort
 lists each vertex's corners, a small union-find per vertex joins them across smooth edges, the
@@ -17,7 +19,7 @@ import numpy as np
 
 from .errors import MeshError
 from .jit import inline_kernel, kernel
-from .mesh_file import check_file_normals, load_mesh_file, object_shape  # noqa: F401
+from .mesh_file import check_file_normals, check_uv, load_mesh_file, object_shape  # noqa: F401
 from .scene import NORMAL_MODES
 
 #: the normal of a vertex whose faces all have zero area (it shades nothing anyway)
@@ -437,17 +439,157 @@ def _cluster_normals(normals, output_of_corner, out_normals):
 
 
 # ---------------------------------------------------------------------------------------------
+# Tangents (SCENE_FORMAT.md, "Anisotropic highlights")
+
+#: below this length, a projected axis counts as parallel to the normal (scene_file's
+#: PARALLEL_SINE for unit vectors)
+_PARALLEL = 1e-6
+
+
+@inline_kernel
+def _towards(ax, ay, az, nx, ny, nz):
+    """normalize(a - (a.N) N) for the unit axis a and unit normal N; where a is parallel to
+    N, normalize(Z - (Z.N) N) instead, and then X (the contract's fallbacks)."""
+    for attempt in range(3):
+        if attempt == 1:
+            ax, ay, az = 0.0, 0.0, 1.0
+        elif attempt == 2:
+            ax, ay, az = 1.0, 0.0, 0.0
+        d = ax * nx + ay * ny + az * nz
+        tx, ty, tz = ax - d * nx, ay - d * ny, az - d * nz
+        length = np.sqrt(tx * tx + ty * ty + tz * tz)
+        if length > _PARALLEL:
+            return tx / length, ty / length, tz / length
+    return 1.0, 0.0, 0.0
+
+
+@kernel
+def _axis_tangents(normals, ax, ay, az, out):
+    """out[v] = normalize(a - (a.N) N) at each unit normal N (the fallbacks of _towards)."""
+    for v in range(normals.shape[0]):
+        out[v, 0], out[v, 1], out[v, 2] = _towards(ax, ay, az, np.float64(normals[v, 0]),
+                                                   np.float64(normals[v, 1]),
+                                                   np.float64(normals[v, 2]))
+
+
+@kernel
+def _radial_tangents(normals, out):
+    """out[v] = normalize(Y x N) (around the object's Y axis); where N is parallel to Y,
+    normalize(Z - (Z.N) N), then X."""
+    for v in range(normals.shape[0]):
+        nx, ny, nz = np.float64(normals[v, 0]), np.float64(normals[v, 1]), np.float64(normals[v, 2])
+        tx, tz = nz, -nx                         # Y x N = (nz, 0, -nx)
+        length = np.sqrt(tx * tx + tz * tz)
+        if length > _PARALLEL:
+            out[v, 0], out[v, 1], out[v, 2] = tx / length, 0.0, tz / length
+        else:
+            out[v, 0], out[v, 1], out[v, 2] = _towards(0.0, 0.0, 1.0, nx, ny, nz)
+
+
+@kernel
+def _uv_tangents(positions, faces, uv, out_faces, normals, sums, seen, out):
+    """The u direction of the texture coordinates, per render-mesh vertex: each face's dP/du
+    (from its corners' positions and `uv`, through the input `faces`) made unit, summed over
+    the faces of each vertex of `out_faces` (the render mesh's faces, one for one with
+    `faces`) with each face's sign turned to agree with the first (the highlight reads only
+    the tangent's line), then projected onto the vertex's unit normal and normalized; where
+    that leaves nothing (no face with usable coordinates, or a tangent along N), the
+    fallbacks of _towards from Z. Scratch: `sums` (V', 3) and `seen` (V',), zeroed."""
+    for f in range(faces.shape[0]):
+        a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
+        e1x, e1y, e1z = (positions[b, 0] - positions[a, 0], positions[b, 1] - positions[a, 1],
+                         positions[b, 2] - positions[a, 2])
+        e2x, e2y, e2z = (positions[c, 0] - positions[a, 0], positions[c, 1] - positions[a, 1],
+                         positions[c, 2] - positions[a, 2])
+        du1, dv1 = uv[b, 0] - uv[a, 0], uv[b, 1] - uv[a, 1]
+        du2, dv2 = uv[c, 0] - uv[a, 0], uv[c, 1] - uv[a, 1]
+        det = du1 * dv2 - du2 * dv1
+        if det == 0.0 or not np.isfinite(det):
+            continue                           # no u direction on this face
+        # dP/du = (e1 dv2 - e2 dv1) / det
+        tx = (e1x * dv2 - e2x * dv1) / det
+        ty = (e1y * dv2 - e2y * dv1) / det
+        tz = (e1z * dv2 - e2z * dv1) / det
+        length = np.sqrt(tx * tx + ty * ty + tz * tz)
+        if not (length > 0.0 and length < np.inf):
+            continue
+        tx, ty, tz = tx / length, ty / length, tz / length
+        for k in range(3):
+            v = out_faces[f, k]
+            sign = 1.0
+            if seen[v]:
+                if sums[v, 0] * tx + sums[v, 1] * ty + sums[v, 2] * tz < 0.0:
+                    sign = -1.0
+            seen[v] = True
+            sums[v, 0] += sign * tx
+            sums[v, 1] += sign * ty
+            sums[v, 2] += sign * tz
+    for v in range(normals.shape[0]):
+        nx, ny, nz = np.float64(normals[v, 0]), np.float64(normals[v, 1]), np.float64(normals[v, 2])
+        tx, ty, tz = sums[v, 0], sums[v, 1], sums[v, 2]
+        d = tx * nx + ty * ny + tz * nz
+        tx, ty, tz = tx - d * nx, ty - d * ny, tz - d * nz
+        length = np.sqrt(tx * tx + ty * ty + tz * tz)
+        if length > _PARALLEL:
+            out[v, 0], out[v, 1], out[v, 2] = tx / length, ty / length, tz / length
+        else:
+            out[v, 0], out[v, 1], out[v, 2] = _towards(0.0, 0.0, 1.0, nx, ny, nz)
+
+
+def tangent_frame(tangent, normals, faces=None, shape=None):
+    """Unit tangents (V', 3) float64 of a render mesh with unit `normals` (V', 3) and faces
+    `faces` (F, 3), in object space, for an object's `tangent`: a unit vec3 axis projected
+    onto each vertex's tangent plane, "radial" (Y x N) or "uv" (the u direction of `shape`'s
+    texture coordinates; `shape` is the mesh_file.Shape the render mesh was built from, its
+    faces one for one with `faces`). Where the axis is parallel to N: Z projected, then X."""
+    normals = np.ascontiguousarray(normals)
+    out = np.empty((len(normals), 3), dtype=np.float64)
+    if tangent == "radial":
+        _radial_tangents(normals, out)
+    elif tangent == "uv":
+        if shape is None or shape.uv is None:
+            raise ValueError('tangent = "uv" needs the shape\'s texture coordinates')
+        _uv_tangents(np.ascontiguousarray(shape.positions, dtype=np.float64),
+                     _kernel_faces(_integer_faces(shape.faces), len(shape.positions)),
+                     np.ascontiguousarray(shape.uv, dtype=np.float64),
+                     _kernel_faces(_integer_faces(faces), len(normals)), normals,
+                     np.zeros((len(normals), 3)), np.zeros(len(normals), dtype=np.bool_), out)
+    else:
+        a = np.asarray(tangent, dtype=np.float64)
+        a = a / np.linalg.norm(a)
+        _axis_tangents(normals, float(a[0]), float(a[1]), float(a[2]), out)
+    return out
+
+
+class RenderMesh(tuple):
+    """(positions, faces, normals) of an object's render mesh, unpacked as a triple; with
+    `tangents` (V', 3) float32 unit, or None when nobody asked for them."""
+
+    def __new__(cls, positions, faces, normals, tangents=None):
+        mesh = super().__new__(cls, (positions, faces, normals))
+        mesh.tangents = tangents
+        return mesh
+
+
+# ---------------------------------------------------------------------------------------------
 # Objects
 
-def object_mesh(obj):
+def object_mesh(obj, tangents=False):
     """Object-space render mesh of a SceneObject: positions (V, 3) float64, faces (F, 3) int32,
-    unit normals (V, 3) float32. A primitive has no file normals: normals = "file" on one is a
-    MeshError naming "<primitive NAME>" and the object's `normals` key path."""
+    unit normals (V, 3) float32 (a RenderMesh; with `tangents`, also its unit tangents (V, 3)
+    float32 for the object's `tangent`). A primitive has no file normals: normals = "file" on
+    one is a MeshError naming "<primitive NAME>" and the object's `normals` key path; likewise
+    tangent = "uv" on a file without texture coordinates, naming its `tangent`."""
     shape = object_shape(obj)
+    if tangents:
+        check_uv(shape, obj)
     positions, faces, normals = vertex_normals(shape.positions, shape.faces, obj.normals,
                                                obj.crease_angle_degrees,
                                                file_normals=shape.file_normals,
                                                file=shape.source, key_path=shape.key_path)
     normals = normals.astype(np.float32)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)  # unit in float32 too
-    return positions, faces, normals
+    frame = None
+    if tangents:
+        frame = tangent_frame(obj.tangent, normals, faces, shape).astype(np.float32)
+    return RenderMesh(positions, faces, normals, frame)

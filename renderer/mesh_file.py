@@ -22,6 +22,7 @@ class Shape(NamedTuple):
     file_normals: Optional[np.ndarray]   # (V, 3) float64, or None
     source: object                   # the file, or "<primitive NAME>", for messages
     key_path: str                    # the key a MeshError names
+    uv: Optional[np.ndarray] = None  # (V, 2) float64 texture coordinates of a file, or None
 
 
 def object_shape(obj):
@@ -31,8 +32,8 @@ def object_shape(obj):
         return Shape(positions, faces, None, f"<primitive {obj.primitive}>",
                      f"{obj.key_path}.normals")
     key_path = f"{obj.key_path}.mesh"
-    positions, faces, file_normals = load_mesh_file(obj.mesh, key_path=key_path)
-    return Shape(positions, faces, file_normals, obj.mesh, key_path)
+    positions, faces, file_normals, uv = load_mesh_file(obj.mesh, key_path=key_path, uv=True)
+    return Shape(positions, faces, file_normals, obj.mesh, key_path, uv)
 
 
 def check_file_normals(positions, file_normals, file, key_path):
@@ -46,6 +47,19 @@ def check_file_normals(positions, file_normals, file, key_path):
         raise MeshError(file, "non-finite vertex normals (NaN or infinity)", key_path)
 
 
+def check_uv(shape, obj):
+    """tangent = "uv" needs the file's texture coordinates, finite: else a MeshError naming
+    the file and the object's `tangent`."""
+    if obj.tangent != "uv":
+        return
+    where = f"{obj.key_path}.tangent"
+    if shape.uv is None:
+        raise MeshError(shape.source, 'tangent = "uv", but the file holds no texture '
+                        'coordinates', where)
+    if not np.isfinite(shape.uv).all():
+        raise MeshError(shape.source, "non-finite texture coordinates (NaN or infinity)", where)
+
+
 def check_object(obj):
     """Every MeshError `mesh.object_mesh(obj)` could raise, without building its normals;
     returns its Shape."""
@@ -53,13 +67,16 @@ def check_object(obj):
     if obj.normals == "file":
         check_file_normals(np.asarray(shape.positions, dtype=np.float64).reshape(-1, 3),
                            shape.file_normals, shape.source, shape.key_path)
+    check_uv(shape, obj)
     return shape
 
 
-def load_mesh_file(path, key_path=None):
+def load_mesh_file(path, key_path=None, uv=False):
     """Positions (V, 3) float64, faces (F, 3) int32 and the file's vertex normals (V, 3) float64
     or None, from any file trimesh loads; a file holding several meshes is merged into one with
-    each node's transform applied. Raises MeshError naming the file.
+    each node's transform applied. Raises MeshError naming the file. With `uv`, also the
+    file's texture coordinates (V, 2) float64 or None (trimesh keeps them for OBJ `vt` and
+    glTF TEXCOORD_0, splitting vertices where they differ; only when every mesh has them).
 
     File normals: those trimesh read from the file (OBJ `vn`, PLY nx/ny/nz, glTF NORMAL),
     recognised by trimesh's loaders storing them in the mesh's cache before anything asks for
@@ -67,8 +84,10 @@ def load_mesh_file(path, key_path=None):
     path = Path(path)
     _check_readable(path, key_path)
     scene = _trimesh_scene(path, key_path)
-    positions, faces, normals = _merged(scene, path, key_path)
+    positions, faces, normals, coordinates = _merged(scene, path, key_path)
     _check_mesh(positions, faces, path, key_path)
+    if uv:
+        return positions, faces.astype(np.int32), normals, coordinates
     return positions, faces.astype(np.int32), normals
 
 
@@ -158,7 +177,9 @@ def _merged(scene, path, key_path):
     faces = np.concatenate([p[1] + offset for p, offset in zip(parts, offsets)])
     has_normals = all(p[2] is not None for p in parts)
     normals = np.concatenate([p[2] for p in parts]) if has_normals else None
-    return positions, faces, normals
+    has_uv = all(p[3] is not None for p in parts)
+    uv = np.concatenate([p[3] for p in parts]) if has_uv else None
+    return positions, faces, normals, uv
 
 
 def _transformed(geometry, transform, path, key_path):
@@ -166,6 +187,7 @@ def _transformed(geometry, transform, path, key_path):
     mirroring transform reverses the winding so outward faces stay counter-clockwise."""
     # Read what the file gave before touching anything lazily computed
     normals = _file_normals(geometry)
+    uv = _file_uv(geometry)
     positions = np.array(geometry.vertices, dtype=np.float64)
     faces = np.array(geometry.faces, dtype=np.int64).reshape(-1, 3)
     if len(faces) and (faces.min() < 0 or faces.max() >= len(positions)):
@@ -179,7 +201,19 @@ def _transformed(geometry, transform, path, key_path):
             normals = normals @ _normal_matrix(linear).T
         if np.linalg.det(linear) < 0:
             faces = faces[:, ::-1].copy()
-    return positions, faces, normals
+    return positions, faces, normals, uv
+
+
+def _file_uv(geometry):
+    """The texture coordinates the file held per vertex, or None."""
+    try:
+        uv = getattr(geometry.visual, "uv", None)
+    except Exception:  # a visual that cannot say: treat as "no texture coordinates"
+        return None
+    if uv is None:
+        return None
+    uv = np.array(uv, dtype=np.float64)
+    return uv if uv.shape == (len(geometry.vertices), 2) else None
 
 
 def _file_normals(geometry):

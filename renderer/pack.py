@@ -30,7 +30,10 @@ M_OPACITY = 14
 M_IOR = 15
 M_K = 16
 M_FRESNEL = 17         # 0 none, 1 schlick, 2 dielectric, 3 conductor
-M_COLUMNS = 18
+M_ANISOTROPIC = 18     # 1.0 for an anisotropic highlight with n_u != n_v
+M_SHININESS_U = 19     # its n_u, n_v (M_SHININESS: their mean, Blinn's n without the effect)
+M_SHININESS_V = 20
+M_COLUMNS = 21
 FRESNEL_CODE = {"none": 0, "schlick": 1, "dielectric": 2, "conductor": 3}
 
 # Light table columns.
@@ -82,9 +85,10 @@ FOG_COLUMNS = 7
 #: the surfaces: world positions (V, 3) float64 and their float32 copy, unit normals (V, 3)
 #: float32, faces (F, 3) int32, each face's material row (F,) int32 and shading mode (F,) int8,
 #: the Gouraud colours of the vertices (V, 2, 3) and the flat colours of the faces (F, 2, 3)
-#: float32, front and back (one row each where no face needs them)
+#: float32, front and back (one row each where no face needs them); unit tangents (V, 3)
+#: float32 for anisotropic highlights (one row of zeros when no object needs them)
 Surfaces = namedtuple("Surfaces", "positions positions32 normals faces face_material face_mode "
-                                  "vertex_colors face_colors")
+                                  "vertex_colors face_colors tangents")
 #: what the illumination formula reads: the material and light tables, Ia (3,), the eye (3,)
 #: float64, the shadow maps (texels,) float32 with their table (n, S_COLUMNS) float64, fog
 Lighting = namedtuple("Lighting", "materials lights ambient eye shadow_maps shadow_info fog")
@@ -111,8 +115,9 @@ CHUNK = 256                  # shading points at a time: their columns stay in t
  COS,                        # R.V (or N.H)
  WEIGHT,                     # k_s F(theta)
  CR, CG, CB,                 # the colour
- B1, B2) = (k * CHUNK for k in range(21))   # the sample's barycentrics
-POINT_COLUMNS = 21
+ B1, B2,                     # the sample's barycentrics
+ TX, TY, TZ) = (k * CHUNK for k in range(24))   # the tangent (anisotropy), unit, normal to N
+POINT_COLUMNS = 24
 
 #: The illumination formula's entry point, one per kernel variant (shade.shade_points): a C
 #: function over a chunk of points, called through a pointer by the image's kernels
@@ -138,6 +143,7 @@ class PackedGeometry:
     face_material: np.ndarray        # (F,) int32, row of the material table
     face_mode: np.ndarray            # (F,) int8, FLAT / GOURAUD / PHONG
     material_names: tuple            # the material table's rows, by name
+    tangents_world: np.ndarray = None   # (V, 3) float32 unit, or (1, 3) zeros: none needed
 
 
 @dataclass
@@ -156,6 +162,7 @@ class PackedScene:
     ambient: np.ndarray              # (3,) float32: Ia = intensity x color
     eye: np.ndarray                  # (3,) float64
     clip_from_world: np.ndarray      # (4, 4) float64
+    tangents_world: np.ndarray = None   # (V, 3) float32 unit, or (1, 3) zeros: none needed
 
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -177,6 +184,14 @@ def pack_materials(materials):
         table[row, M_SPEC_COLOR:M_SPEC_COLOR + 3] = m.specular_color
         table[row, M_SHININESS] = m.shininess
         table[row, M_BLINN] = 1.0 if m.highlight == "blinn" else 0.0
+        if m.highlight == "anisotropic":
+            # Blinn's N.H; with n_u = n_v exactly Blinn's highlight of that n, and without the
+            # anisotropy effect Blinn's of their mean (effects.without).
+            n_u, n_v = m.exponents
+            table[row, M_BLINN] = 1.0
+            table[row, M_SHININESS] = (n_u + n_v) / 2
+            table[row, M_ANISOTROPIC] = 1.0 if m.anisotropic else 0.0
+            table[row, M_SHININESS_U], table[row, M_SHININESS_V] = n_u, n_v
         table[row, M_EMISSION:M_EMISSION + 3] = m.emission
         table[row, M_OPACITY] = m.opacity
         table[row, M_IOR], table[row, M_K] = m.ior, m.k
@@ -239,13 +254,30 @@ def _unit_rows(v):
     return np.divide(v, length, out=np.zeros_like(v), where=length > 0)
 
 
+NO_TANGENTS = np.zeros((1, 3), np.float32)
+
+
+def world_tangents(m, normals_world, tangents):
+    """Object-space unit tangents through the object transform m (tangent vectors go by its
+    linear part), made normal to the unit world normals again (Gram-Schmidt: a non-uniform
+    scale keeps them in the tangent plane, up to rounding) and unit."""
+    t = np.asarray(tangents, dtype=np.float64) @ m[:3, :3].T
+    n = np.asarray(normals_world, dtype=np.float64)
+    t -= np.einsum("ij,ij->i", t, n)[:, None] * n
+    return _unit_rows(t)
+
+
 def pack_geometry(scene, meshes):
-    """`meshes[i]` is (positions, faces, normals) in object space for scene.objects[i]."""
+    """`meshes[i]` is (positions, faces, normals) in object space for scene.objects[i] (a
+    mesh.RenderMesh whose `tangents`, where not None, are packed too)."""
     names = tuple(scene.materials)
     row_of = {name: i for i, name in enumerate(names)}
     positions, normals, faces, face_material, face_mode = [], [], [], [], []
+    tangents = []
+    any_tangents = any(getattr(mesh, "tangents", None) is not None for mesh in meshes)
     offset = 0
-    for obj, (p, f, n) in zip(scene.objects, meshes):
+    for obj, mesh in zip(scene.objects, meshes):
+        p, f, n = mesh
         # Object to world; a mirroring transform reverses the winding to keep outward faces front.
         m = transform.world_from_object(obj.translate, obj.rotate_degrees, obj.scale)
         f = np.asarray(f, dtype=np.int64)
@@ -254,6 +286,10 @@ def pack_geometry(scene, meshes):
         positions.append(transform.apply_points(m, p))
         normals.append(_unit_rows(np.asarray(n, dtype=np.float64)
                                   @ transform.normal_from_object(m).T))
+        if any_tangents:
+            t = getattr(mesh, "tangents", None)
+            tangents.append(np.zeros((len(p), 3)) if t is None else
+                            world_tangents(m, normals[-1], t))
         faces.append(f + offset)
         face_material.append(np.full(len(f), row_of[obj.material], dtype=np.int32))
         face_mode.append(np.full(len(f), MODE_CODE[scene.shading_of(obj)], dtype=np.int8))
@@ -270,7 +306,9 @@ def pack_geometry(scene, meshes):
         faces=np.ascontiguousarray(cat(faces, (0, 3), np.int32)),
         face_material=cat(face_material, (0,), np.int32),
         face_mode=cat(face_mode, (0,), np.int8),
-        material_names=names)
+        material_names=names,
+        tangents_world=(np.ascontiguousarray(cat(tangents, (0, 3), np.float32))
+                        if any_tangents else NO_TANGENTS))
 
 
 def clip_from_world(scene):
@@ -303,4 +341,6 @@ def pack_scene(scene, meshes, geometry=None):
         ambient=to_float32([scene.ambient.intensity * c for c in scene.ambient.color]),
         eye=np.array(scene.camera.position, dtype=np.float64),
         clip_from_world=clip_from_world(scene),
+        tangents_world=(NO_TANGENTS if geometry.tangents_world is None
+                        else geometry.tangents_world),
     )

@@ -185,9 +185,17 @@ class Reuse:
 REUSE = Reuse()
 
 
-def mesh_key(obj):
+def needs_tangents(scene, obj):
+    """Whether `obj`'s material has an anisotropic highlight (n_u != n_v) that shows: then
+    its render mesh carries tangents."""
+    m = scene.materials[obj.material]
+    return m.anisotropic and m.specular > 0 and max(m.specular_color) > 0
+
+
+def mesh_key(obj, tangents=False):
     """What an object's object-space mesh is made from: its primitive and parameters, or its
-    mesh file (path, size, modification time), and its normals settings."""
+    mesh file (path, size, modification time), and its normals settings (and its tangent
+    setting, when it carries `tangents`)."""
     if obj.primitive is not None:
         source = ("primitive", obj.primitive, tuple(sorted(obj.params.items())))
     else:
@@ -197,7 +205,8 @@ def mesh_key(obj):
         except OSError:
             stamp = None                     # not there: loading it reports the error
         source = ("file", str(obj.mesh), stamp)
-    return source + (obj.normals, obj.crease_angle_degrees)
+    return source + (obj.normals, obj.crease_angle_degrees) + (
+        ("tangent", obj.tangent) if tangents else ())
 
 
 def load_meshes(scene, reuse=None):
@@ -210,11 +219,12 @@ def load_meshes(scene, reuse=None):
     def build(obj):
         if reuse is not None:
             reuse.builds["mesh"] += 1
-        return object_mesh(obj)
+        return object_mesh(obj, tangents=needs_tangents(scene, obj))
     try:
         if reuse is None:
             return [build(obj) for obj in scene.objects]
-        return [reuse.meshes.get(mesh_key(obj), lambda obj=obj: build(obj))
+        return [reuse.meshes.get(mesh_key(obj, needs_tangents(scene, obj)),
+                                 lambda obj=obj: build(obj))
                 for obj in scene.objects]
     except MeshError as e:
         raise e.in_scene(scene.path) from None
@@ -235,8 +245,9 @@ def _geometry(scene, meshes, reuse):
         return _Geometry(pack_geometry(scene, meshes), object_bounds(scene, meshes), {})
     if reuse is None or meshes is not None:
         return build(load_meshes(scene, reuse) if meshes is None else meshes)
-    key = (tuple((mesh_key(o), o.translate, o.rotate_degrees, o.scale, o.material,
-                  scene.shading_of(o)) for o in scene.objects), tuple(scene.materials))
+    key = (tuple((mesh_key(o, needs_tangents(scene, o)), o.translate, o.rotate_degrees, o.scale,
+                  o.material, scene.shading_of(o)) for o in scene.objects),
+           tuple(scene.materials))
 
     def build_reused():
         reuse.builds["geometry"] += 1
@@ -367,17 +378,17 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
         needed[packed.faces[gouraud_faces]] = True
         vertex_colors = np.zeros((n_vertices, 2, 3), np.float32)
         resolve.shade_vertices(shade.shade_points, packed.positions_world,
-                               packed.normals_world, vertex_material, needed, lighting,
-                               two_sided, vertex_colors)
+                               packed.normals_world, packed.tangents_world, vertex_material,
+                               needed, lighting, two_sided, vertex_colors)
     face_colors = np.zeros((1, 2, 3), np.float32)
     if (packed.face_mode == FLAT).any():
         face_colors = np.zeros((len(packed.faces), 2, 3), np.float32)
         resolve.shade_faces(shade.shade_points, packed.positions_world, packed.faces,
-                            packed.face_material, packed.face_mode, lighting, two_sided,
-                            face_colors)
+                            packed.tangents_world, packed.face_material, packed.face_mode,
+                            lighting, two_sided, face_colors)
     surfaces = Surfaces(packed.positions_world, packed.positions32, packed.normals_world,
                         packed.faces, packed.face_material, packed.face_mode, vertex_colors,
-                        face_colors)
+                        face_colors, packed.tangents_world)
     whole = (y0, y1) == (0, r.height)
     count_inline = "fragments" in aovs and s == 1 and transparent is None and whole
     n_bands = len(setup.band_start) - 1

@@ -113,6 +113,54 @@ def _world_normal(obj, n):
     return _rotate(obj, np.asarray(n, dtype=np.float64) / np.asarray(obj.scale, dtype=np.float64))
 
 
+def _object_normal(obj, n):
+    """A world normal back in object space: the inverse of R . S^-1 is S . R^-1 (the
+    rotations undone in reverse order), made unit."""
+    v = np.atleast_2d(np.asarray(n, dtype=np.float64))
+    for axis, degrees in reversed(list(zip(np.eye(3), obj.rotate_degrees))):
+        v = _turn(v, axis, -degrees)
+    v = v * np.asarray(obj.scale, dtype=np.float64)
+    return v / np.linalg.norm(v, axis=1, keepdims=True)
+
+
+def _projected(a, n):
+    """Rows a (k, 3) made normal to the unit rows n and unit: a - (a.n) n, normalized (zero
+    rows where that has no length), and that length."""
+    t = a - np.einsum("ij,ij->i", a, n)[:, None] * n
+    length = np.linalg.norm(t, axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(length[:, None] > 0.0, t / length[:, None], 0.0), length
+
+
+def tangents(obj, n_world):
+    """The unit world tangents T at points of `obj` with outward unit world normals
+    n_world (k, 3), from its `tangent` as SCENE_FORMAT.md words it, in object space: an axis
+    a gives normalize(a - (a.N) N), "radial" normalize(Y x N); where that is parallel to N
+    (below 1e-6), normalize(Z - (Z.N) N), then X. Taken to world space as a tangent vector
+    (R . S) and made normal to the world normal again."""
+    n_obj = _object_normal(obj, n_world)
+    k = len(n_obj)
+    if obj.tangent == "radial":
+        t = np.cross(np.broadcast_to([0.0, 1.0, 0.0], (k, 3)), n_obj)
+        length = np.linalg.norm(t, axis=1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = np.where(length[:, None] > 0.0, t / length[:, None], 0.0)
+    elif obj.tangent == "uv":
+        raise ValueError('the analytic reference has no texture coordinates (tangent = "uv")')
+    else:
+        a = np.asarray(obj.tangent, dtype=np.float64)
+        t, length = _projected(np.broadcast_to(a / np.linalg.norm(a), (k, 3)), n_obj)
+    for fallback in ((0.0, 0.0, 1.0), (1.0, 0.0, 0.0)):
+        parallel = length <= 1e-6
+        if not parallel.any():
+            break
+        t_f, length_f = _projected(np.broadcast_to(fallback, (k, 3)), n_obj)
+        t = np.where(parallel[:, None], t_f, t)
+        length = np.where(parallel, length_f, length)
+    world, _ = _projected(_world_vector(obj, t), np.asarray(n_world, dtype=np.float64))
+    return world
+
+
 def _camera_axes(cam):
     """The camera's right, up and backward unit axes in world space: it looks down its -Z
     towards look_at, its up is the given up made perpendicular to the view (Gram-Schmidt),
@@ -295,12 +343,25 @@ def _blocked(shapes, p, L, dist):
     return blocked
 
 
-def illuminate(n, p, v, material, lights, ambient, shapes=None):
+def anisotropic_exponent(n, t, h, n_u, n_v):
+    """The Ashikhmin-Shirley exponent as SCENE_FORMAT.md writes it: e = (n_u (H.T)^2 +
+    n_v (H.B)^2) / (1 - (N.H)^2), B = N x T; (n_u + n_v) / 2 where N.H = 1. Rows (k, 3)."""
+    b = np.cross(n, t)
+    n_h = np.einsum("ij,ij->i", n, h)
+    denominator = 1.0 - n_h * n_h
+    numerator = (n_u * np.einsum("ij,ij->i", h, t) ** 2
+                 + n_v * np.einsum("ij,ij->i", h, b) ** 2)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return np.where(denominator > 0.0, numerator / denominator, 0.5 * (n_u + n_v))
+
+
+def illuminate(n, p, v, material, lights, ambient, shapes=None, t=None):
     """The contract's illumination formula in float64, vectorized: unit normals n, points p
     and unit vectors v to the eye, all (k, 3); returns (k, 3). `lights` are Light records
     (area lights are sampled) or `light_samples`; `shapes` the occluders for lights with
-    shadows = true (tested exactly, by a ray to the light). Follows the kernel's guards: a
-    light at the point itself shines head-on (L = N), 0^0 = 1."""
+    shadows = true (tested exactly, by a ray to the light); `t` the unit tangents (k, 3), for
+    an anisotropic highlight. Follows the kernel's guards: a light at the point itself
+    shines head-on (L = N), 0^0 = 1."""
     mat = material
     color = np.asarray(mat.color, dtype=np.float64)
     spec_color = np.asarray(mat.specular_color, dtype=np.float64)
@@ -335,7 +396,15 @@ def illuminate(n, p, v, material, lights, ambient, shapes=None):
         diffuse = mat.diffuse * np.where(lit, n_dot_l, 0.0)
         highlight = np.zeros(len(n))
         if mat.specular > 0.0:
-            if mat.highlight == "blinn":
+            exponent = mat.shininess
+            if mat.highlight == "anisotropic":
+                h = L + v
+                length = np.sqrt(np.einsum("ij,ij->i", h, h))
+                with np.errstate(divide="ignore", invalid="ignore"):
+                    h = np.where(length[:, None] > _TINY, h / length[:, None], 0.0)
+                cos_spec = np.einsum("ij,ij->i", n, h)
+                exponent = anisotropic_exponent(n, t, h, *mat.exponents)
+            elif mat.highlight == "blinn":
                 h = L + v
                 length = np.sqrt(np.einsum("ij,ij->i", h, h))
                 with np.errstate(divide="ignore", invalid="ignore"):
@@ -345,7 +414,7 @@ def illuminate(n, p, v, material, lights, ambient, shapes=None):
                 r = 2.0 * n_dot_l[:, None] * n - L
                 cos_spec = np.einsum("ij,ij->i", r, v)
             weight = mat.specular * fresnel(mat.fresnel, n_dot_l, mat.ior, mat.k)
-            highlight = np.where(lit, weight * np.maximum(cos_spec, 0.0) ** mat.shininess, 0.0)
+            highlight = np.where(lit, weight * np.maximum(cos_spec, 0.0) ** exponent, 0.0)
         out += (a_s * lit)[:, None] * light.radiance * (diffuse[:, None] * color
                                                         + highlight[:, None] * spec_color)
     return out
@@ -410,11 +479,13 @@ def render_analytic(scene, samples=None):
             i = owners[k]
             p = eye + ts[k][sel, None] * d[sel]
             normal = shapes[i].normal(p)
+            t = (tangents(scene.objects[i], normal)
+                 if materials[i].highlight == "anisotropic" else None)
             normal[backs[k][sel]] *= -1.0        # two-sided: towards the viewer
             to_eye = eye - p
             dist = np.linalg.norm(to_eye, axis=1)
             v = to_eye / np.maximum(dist, _TINY)[:, None]
-            c = illuminate(normal, p, v, materials[i], lights, ambient, shapes)
+            c = illuminate(normal, p, v, materials[i], lights, ambient, shapes, t)
             if scene.fog is not None:
                 f = fog_factor(scene.fog, dist)[:, None]
                 c = f * c + (1.0 - f) * np.asarray(scene.fog.color, dtype=np.float64)

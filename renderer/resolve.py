@@ -24,7 +24,7 @@ import numpy as np
 from .jit import inline_kernel, kernel
 from .pack import (
     B1, B2, CB, CG, CHUNK, CR, FLAT, M_OPACITY, NX, NY, NZ, PHONG, POINT_COLUMNS, PX, PY, PZ,
-    VX, VY, VZ)
+    TX, TY, TZ, VX, VY, VZ)
 from .raster import COUNT_LAYERS, EMPTY, FILL_LAYERS, OPAQUE, Layers, Samples, raster_band
 from .vmath import normalize
 
@@ -108,10 +108,22 @@ def _light_both_sides(shade_fn, f, slot, material_of, k, lighting, two_sided, ou
             out[row, side, 2] = f[CB + i]
 
 
+@inline_kernel
+def _aligned(tangents, a, b):
+    """Tangent row b of `tangents`, its sign turned to agree with row a's (the highlight
+    reads only a tangent's line: corners of opposite sign would cancel when interpolated)."""
+    tx, ty, tz = tangents[b, 0], tangents[b, 1], tangents[b, 2]
+    if tangents[a, 0] * tx + tangents[a, 1] * ty + tangents[a, 2] * tz < _ZERO:
+        return -tx, -ty, -tz
+    return tx, ty, tz
+
+
 @kernel
-def shade_vertices(shade_fn, positions, normals, vertex_material, needed, lighting, two_sided,
-                   out):
-    """Gouraud: the illumination at each needed vertex; out[v, 0] front, out[v, 1] back."""
+def shade_vertices(shade_fn, positions, normals, tangents, vertex_material, needed, lighting,
+                   two_sided, out):
+    """Gouraud: the illumination at each needed vertex; out[v, 0] front, out[v, 1] back.
+    `tangents`: (V, 3), or one row when no vertex needs one."""
+    has_tangents = tangents.shape[0] == positions.shape[0]
     eye = lighting.eye
     f = np.zeros(POINT_COLUMNS * CHUNK, np.float32)
     slot = np.zeros(CHUNK, np.int64)
@@ -129,15 +141,20 @@ def shade_vertices(shade_fn, positions, normals, vertex_material, needed, lighti
             f[VX + k], f[VY + k], f[VZ + k] = _view_dir(eye, positions[v, 0], positions[v, 1],
                                                         positions[v, 2])
             f[NX + k], f[NY + k], f[NZ + k] = normals[v, 0], normals[v, 1], normals[v, 2]
+            if has_tangents:
+                f[TX + k], f[TY + k], f[TZ + k] = tangents[v, 0], tangents[v, 1], tangents[v, 2]
             slot[k] = v
             material_of[k] = vertex_material[v]
             k += 1
 
 
 @kernel
-def shade_faces(shade_fn, positions, faces, face_material, face_mode, lighting, two_sided,
-                out):
-    """Flat: the illumination once per triangle at its centroid with its face normal."""
+def shade_faces(shade_fn, positions, faces, tangents, face_material, face_mode, lighting,
+                two_sided, out):
+    """Flat: the illumination once per triangle at its centroid with its face normal (and
+    the mean of its corners' tangents, signs aligned: `tangents` (V, 3), or one row when no
+    face needs one)."""
+    has_tangents = tangents.shape[0] == positions.shape[0]
     eye = lighting.eye
     f = np.zeros(POINT_COLUMNS * CHUNK, np.float32)
     slot = np.zeros(CHUNK, np.int64)
@@ -157,6 +174,12 @@ def shade_faces(shade_fn, positions, faces, face_material, face_mode, lighting, 
             f[PX + k], f[PY + k], f[PZ + k] = np.float32(cx), np.float32(cy), np.float32(cz)
             f[VX + k], f[VY + k], f[VZ + k] = _view_dir(eye, cx, cy, cz)
             f[NX + k], f[NY + k], f[NZ + k] = _face_normal(positions, faces, t)
+            if has_tangents:
+                t1x, t1y, t1z = _aligned(tangents, a, b)
+                t2x, t2y, t2z = _aligned(tangents, a, c)
+                f[TX + k] = tangents[a, 0] + t1x + t2x
+                f[TY + k] = tangents[a, 1] + t1y + t2y
+                f[TZ + k] = tangents[a, 2] + t1z + t2z
             slot[k] = t
             material_of[k] = face_material[t]
             k += 1
@@ -200,6 +223,25 @@ def _resolve_phong_run(g, count, corners, flip, eye):
 
 
 @kernel
+def _resolve_tangent_run(g, count, tangent_corners):
+    """The tangents of points 0..count-1 of `g` (a run of _resolve_phong_run's, with the
+    same clamped barycentrics) interpolated from the corners' `tangent_corners` (9 float32,
+    signs aligned), not normalized: the formula makes them unit and normal to N."""
+    t0x, t0y, t0z, t1x, t1y, t1z, t2x, t2y, t2z = tangent_corners
+    for j in range(count):
+        b1 = max(g[B1 + j], _ZERO)
+        b2 = max(g[B2 + j], _ZERO)
+        total = b1 + b2
+        over = total > _ONE
+        b1 = b1 / total if over else b1
+        b2 = b2 / total if over else b2
+        w0 = _ONE - b1 - b2
+        g[TX + j] = w0 * t0x + b1 * t1x + b2 * t2x
+        g[TY + j] = w0 * t0y + b1 * t1y + b2 * t2y
+        g[TZ + j] = w0 * t0z + b1 * t1z + b2 * t2z
+
+
+@kernel
 def _resolve(n, f, tri, material_of, surfaces, eye, want_normal):
     """Points 0..n-1 of a chunk from their sample records (tri, the barycentric columns):
     position, and for Phong shading normal (facing the viewer) and vector to the eye, to be
@@ -207,7 +249,8 @@ def _resolve(n, f, tri, material_of, surfaces, eye, want_normal):
     unlit (material_of = -1). A run of RUN or more Phong points of one triangle goes
     through _resolve_phong_run (the same values, several points at once)."""
     positions, positions32, normals, faces, face_material, face_mode, vertex_colors, \
-        face_colors = surfaces
+        face_colors, tangents = surfaces
+    has_tangents = tangents.shape[0] == positions.shape[0]
     k = 0
     while k < n:
         sid = tri[k]
@@ -223,6 +266,13 @@ def _resolve(n, f, tri, material_of, surfaces, eye, want_normal):
                        normals[a, 0], normals[a, 1], normals[a, 2],
                        normals[b, 0], normals[b, 1], normals[b, 2],
                        normals[c, 0], normals[c, 1], normals[c, 2])
+            if has_tangents:
+                # The tangents (corner signs aligned), with the run's weights.
+                t1x, t1y, t1z = _aligned(tangents, a, b)
+                t2x, t2y, t2z = _aligned(tangents, a, c)
+                _resolve_tangent_run(f[k:], end - k, (tangents[a, 0], tangents[a, 1],
+                                                      tangents[a, 2], t1x, t1y, t1z,
+                                                      t2x, t2y, t2z))
             _resolve_phong_run(f[k:], end - k, corners, (sid & 1) == 1, eye)
             m = face_material[t]
             for j in range(k, end):
@@ -258,6 +308,12 @@ def _resolve(n, f, tri, material_of, surfaces, eye, want_normal):
                     nx, ny, nz = -nx, -ny, -nz
                 f[VX + j], f[VY + j], f[VZ + j] = _view_dir(eye, px, py, pz)
                 material_of[j] = face_material[t]
+                if has_tangents:
+                    t1x, t1y, t1z = _aligned(tangents, a, b)
+                    t2x, t2y, t2z = _aligned(tangents, a, c)
+                    f[TX + j] = w0 * tangents[a, 0] + w1 * t1x + w2 * t2x
+                    f[TY + j] = w0 * tangents[a, 1] + w1 * t1y + w2 * t2y
+                    f[TZ + j] = w0 * tangents[a, 2] + w1 * t1z + w2 * t2z
             else:
                 if mode == FLAT:
                     f[CR + j] = face_colors[t, back, 0]

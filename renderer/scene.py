@@ -12,7 +12,9 @@ from typing import Mapping, Optional
 Vec3 = tuple[float, float, float]
 
 SHADING_MODES = ("flat", "gouraud", "phong")
-HIGHLIGHTS = ("phong", "blinn")
+HIGHLIGHTS = ("phong", "blinn", "anisotropic")
+#: an object's `tangent` given by name (else a vec3 axis in object space)
+TANGENT_MODES = ("radial", "uv")
 FRESNEL_MODELS = ("none", "schlick", "dielectric", "conductor")
 LIGHT_TYPES = ("directional", "point", "spot", "area")
 PRIMITIVES = ("sphere", "icosphere", "cube", "plane", "cylinder", "torus")
@@ -67,12 +69,28 @@ class Material:
     specular: float = 0.0               # k_s
     specular_color: Vec3 = (1.0, 1.0, 1.0)
     shininess: float = 32.0             # n
-    highlight: str = "phong"            # "phong": (R.V)^n, "blinn": (N.H)^n
+    highlight: str = "phong"            # "phong": (R.V)^n, "blinn": (N.H)^n, "anisotropic"
     fresnel: str = "none"
     ior: float = 1.5
     k: float = 0.0
     emission: Vec3 = (0.0, 0.0, 0.0)
     opacity: float = 1.0
+    shininess_u: Optional[float] = None  # anisotropic: n_u along the tangent (None: shininess)
+    shininess_v: Optional[float] = None  # n_v along the bitangent N x T (None: shininess)
+
+    @property
+    def exponents(self) -> tuple[float, float]:
+        """(n_u, n_v) of the anisotropic highlight: shininess_u and shininess_v, each
+        defaulting to shininess."""
+        return (self.shininess if self.shininess_u is None else self.shininess_u,
+                self.shininess if self.shininess_v is None else self.shininess_v)
+
+    @property
+    def anisotropic(self) -> bool:
+        """An anisotropic highlight that is not Blinn's: n_u != n_v (with n_u = n_v the
+        Ashikhmin-Shirley exponent is exactly n, the blinn highlight)."""
+        n_u, n_v = self.exponents
+        return self.highlight == "anisotropic" and n_u != n_v
 
 
 # Texels per side of a shadow map when a light gives no shadow_map_size.
@@ -126,6 +144,8 @@ class SceneObject:
     shading: Optional[str] = None       # None: the scene's [render].shading
     normals: str = "smooth"
     crease_angle_degrees: float = 60.0
+    #: the anisotropic highlight's tangent: a unit vec3 axis in object space, "radial" or "uv"
+    tangent: object = (1.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)

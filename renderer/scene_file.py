@@ -22,8 +22,8 @@ from types import MappingProxyType
 
 from .errors import SceneError
 from .scene import (FOG_MODES, FRESNEL_MODELS, HIGHLIGHTS, LIGHT_TYPES, NORMAL_MODES,
-                    PRIMITIVE_PARAMS, PRIMITIVES, SHADING_MODES, Ambient, Camera, Fog, Light,
-                    Material, RenderSettings, Scene, SceneObject)
+                    PRIMITIVE_PARAMS, PRIMITIVES, SHADING_MODES, TANGENT_MODES, Ambient, Camera,
+                    Fog, Light, Material, RenderSettings, Scene, SceneObject)
 
 # Below this sine of the angle between two vectors they count as parallel.
 PARALLEL_SINE = 1e-6
@@ -310,6 +310,16 @@ def _attenuation(value):
     return v
 
 
+def _tangent(value):
+    """An object's tangent: "radial", "uv", or a nonzero vec3 axis (made unit length)."""
+    if isinstance(value, str):
+        return _choice(TANGENT_MODES)(value)
+    if not isinstance(value, list):
+        raise _Invalid(f"expected {_choices(TANGENT_MODES)} or 3 numbers (an axis), "
+                       f"got {_show(value)}")
+    return _direction(value)
+
+
 def _is_square(n):
     return n >= 1 and math.isqrt(n) ** 2 == n
 
@@ -361,6 +371,8 @@ MATERIAL_KEYS = {
     "k": _NONNEG,
     "emission": _COLOUR,
     "opacity": _COEFFICIENT,
+    "shininess_u": _NONNEG,
+    "shininess_v": _NONNEG,
 }
 
 LIGHT_COMMON_KEYS = {
@@ -402,6 +414,7 @@ OBJECT_KEYS = {
     "shading": _choice(SHADING_MODES),
     "normals": _choice(NORMAL_MODES),
     "crease_angle": _real("in [0, 180]", lambda x: 0 <= x <= 180),
+    "tangent": _tangent,
 }
 
 PARAM_KEYS = {
@@ -590,7 +603,11 @@ def _materials(tables, problems):
         if not isinstance(table, dict):
             problems.add(where, f"expected a table ([{where}]), got {_show(table)}")
             table = {}
-        materials[name] = Material(name=name, **_read_table(table, MATERIAL_KEYS, where, problems))
+        values = _read_table(table, MATERIAL_KEYS, where, problems)
+        # The anisotropic exponents default to shininess (filled in, for the settings).
+        for key in ("shininess_u", "shininess_v"):
+            values.setdefault(key, values.get("shininess", Material.shininess))
+        materials[name] = Material(name=name, **values)
     return materials
 
 
@@ -652,6 +669,9 @@ def _object(i, table, scene_path, materials, problems):
         name = values["material"]
         hint = _did_you_mean(name, materials) or "the scene has " + _choices(materials)
         problems.add(f"{where}.material", f"unknown material {_show(name)} ({hint})")
+    if values.get("tangent") == "uv" and "primitive" in table:
+        problems.add(f"{where}.tangent", 'tangent = "uv" needs a mesh file with texture '
+                     'coordinates; a primitive has none (use "radial" or an axis)')
     params = {**PRIMITIVE_PARAMS[primitive], **params} if primitive else {}
     values.setdefault("name", f"object {i}")
     return SceneObject(index=i, key_path=where, params=MappingProxyType(params), **_fields(values))

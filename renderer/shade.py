@@ -4,7 +4,9 @@
         + sum over lights  A S V Il_c ( k_d color_c max(N.L, 0)
                                       + [N.L > 0] W(theta) specular_color_c max(R.V, 0)^n )
 
-with R = 2 (N.L) N - L, (N.H) for Blinn's variant, W = k_s F(theta) (theta between N and L),
+with R = 2 (N.L) N - L, (N.H) for Blinn's variant, (N.H)^e for the anisotropic one (the
+Ashikhmin-Shirley exponent e from n_u, n_v and the tangent frame: `_anisotropic_cos`),
+W = k_s F(theta) (theta between N and L),
 A = 1 / (c + l d + q d^2), S the spot factor and V the shadow-map visibility; then fog. All
 float32; powers and exponentials come from vmath.py, so the loops vectorize.
 
@@ -30,10 +32,11 @@ from renderer.pack import (
     ATT, CB, CG, CHUNK, COS, CR, FOG_COLOR, FOG_COLUMNS, FOG_DENSITY, FOG_END, FOG_MODE,
     FOG_START, L_ATTENUATION, L_COLUMNS, L_COS_CUTOFF, L_DIRECTION, L_EXPONENT, L_POSITION,
     L_RADIANCE, L_SHADOW_COUNT, L_SHADOW_FIRST, L_TYPE, LIGHT_AREA_SAMPLE, LIGHT_DIRECTIONAL,
-    LIGHT_SPOT, LX, LY, LZ, M_BLINN, M_COLOR, M_COLUMNS, M_EMISSION, M_FRESNEL, M_IOR, M_K,
-    M_KA, M_KD, M_KS, M_SHININESS, M_SPEC_COLOR, NDL, NX, NY, NZ, POINT_COLUMNS, PX, PY, PZ,
-    S_BIAS, S_CLIP_FROM_WORLD, S_COLUMNS, S_FAR, S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC,
-    S_RESOLUTION, S_SCALE, VX, VY, VZ, WEIGHT)
+    LIGHT_SPOT, LX, LY, LZ, M_ANISOTROPIC, M_BLINN, M_COLOR, M_COLUMNS, M_EMISSION, M_FRESNEL,
+    M_IOR, M_K, M_KA, M_KD, M_KS, M_SHININESS, M_SHININESS_U, M_SHININESS_V, M_SPEC_COLOR, NDL,
+    NX, NY, NZ, POINT_COLUMNS, PX, PY, PZ, S_BIAS, S_CLIP_FROM_WORLD, S_COLUMNS, S_FAR,
+    S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC, S_RESOLUTION, S_SCALE, TX, TY, TZ, VX, VY, VZ,
+    WEIGHT)
 from renderer.vmath import exp_neg, normalize, power
 
 # --- effect flags (variants.py replaces this block) ---
@@ -41,6 +44,7 @@ AMBIENT = True
 DIFFUSE = True
 SPECULAR = True
 FRESNEL = True
+ANISOTROPY = True
 ATTENUATION = True
 SPOT = True
 AREA = True
@@ -55,6 +59,8 @@ _TWO = np.float32(2.0)
 _HALF = np.float32(0.5)
 _TINY = np.float32(1e-30)
 _MAX = np.float32(np.finfo(np.float32).max)
+#: below this length relative to its own, a tangent's part normal to N has no direction
+_TANGENT_PARALLEL = np.float32(1e-4)
 
 
 @inline_kernel
@@ -181,6 +187,44 @@ def shadow_visibility(light, px, py, pz, n_dot_l, shadow_maps, shadow_info):
 # --------------------------------------------------------------------------------------------
 # The formula over a chunk of points
 
+@inline_kernel
+def tangent_frame(nx, ny, nz, tx, ty, tz):
+    """The unit tangent T normal to the unit N from an interpolated tangent t:
+    normalize(t - (t.N) N); where t is (nearly) parallel to N or zero, Z's projection
+    instead, then X's (the contract's fallbacks)."""
+    for attempt in range(3):
+        if attempt == 1:
+            tx, ty, tz = _ZERO, _ZERO, _ONE
+        elif attempt == 2:
+            tx, ty, tz = _ONE, _ZERO, _ZERO
+        d = tx * nx + ty * ny + tz * nz
+        px, py, pz = tx - d * nx, ty - d * ny, tz - d * nz
+        length2 = px * px + py * py + pz * pz
+        if length2 > _TANGENT_PARALLEL * _TANGENT_PARALLEL * (tx * tx + ty * ty + tz * tz):
+            return normalize(px, py, pz)
+    return _ONE, _ZERO, _ZERO
+
+
+@inline_kernel
+def anisotropic_power(nx, ny, nz, tx, ty, tz, hx, hy, hz, n_u, n_v):
+    """(N.H)^e with the Ashikhmin-Shirley exponent e = (n_u (H.T)^2 + n_v (H.B)^2) /
+    (1 - (N.H)^2), B = N x T, for unit N, T (normal to N) and H; 0 where N.H <= 0. The
+    denominator is taken as (H.T)^2 + (H.B)^2, which it equals for an orthonormal frame and
+    a unit H, so that e is a weighted mean of n_u and n_v (exactly n for n_u = n_v: Blinn's
+    highlight), with no cancellation where N.H nears 1; there, e = (n_u + n_v) / 2."""
+    nh = nx * hx + ny * hy + nz * hz
+    bx = ny * tz - nz * ty
+    by = nz * tx - nx * tz
+    bz = nx * ty - ny * tx
+    ht = hx * tx + hy * ty + hz * tz
+    hb = hx * bx + hy * by + hz * bz
+    a = ht * ht
+    b = hb * hb
+    total = a + b
+    e = (n_u * a + n_v * b) / total if total > _TINY else _HALF * (n_u + n_v)
+    return power(max(nh, _ZERO), e)
+
+
 @kernel
 def _light_directions(f, n, light):
     """Unit vector L to one light and its A S (attenuation, spot and emitter factors) at
@@ -258,6 +302,14 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
     ior = material[M_IOR]
     k_ext = material[M_K]
     specular = SPECULAR and ks > _ZERO
+    anisotropic = ANISOTROPY and specular and material[M_ANISOTROPIC] > _ZERO
+    n_u = material[M_SHININESS_U]
+    n_v = material[M_SHININESS_V]
+    if anisotropic:
+        # The tangent frame: T unit and normal to N at every point (B = N x T follows).
+        for i in range(n):
+            f[TX + i], f[TY + i], f[TZ + i] = tangent_frame(f[NX + i], f[NY + i], f[NZ + i],
+                                                           f[TX + i], f[TY + i], f[TZ + i])
     cr, cg, cb = material[M_COLOR], material[M_COLOR + 1], material[M_COLOR + 2]
     sr, sg, sb = material[M_SPEC_COLOR], material[M_SPEC_COLOR + 1], material[M_SPEC_COLOR + 2]
     for li in range(lights.shape[0]):
@@ -274,8 +326,15 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
                                                        f[PZ + i], f[NDL + i], shadow_maps,
                                                        shadow_info)
         if specular:
-            # cos of the highlight's angle: R.V, or N.H for Blinn's variant.
-            if blinn:
+            # cos of the highlight's angle: R.V, or N.H for Blinn's variant; for the
+            # anisotropic one the highlight's power itself, (N.H)^e.
+            if anisotropic:
+                for i in range(n):
+                    hx, hy, hz = normalize(f[LX + i] + f[VX + i], f[LY + i] + f[VY + i],
+                                            f[LZ + i] + f[VZ + i])
+                    f[COS + i] = anisotropic_power(f[NX + i], f[NY + i], f[NZ + i], f[TX + i],
+                                                   f[TY + i], f[TZ + i], hx, hy, hz, n_u, n_v)
+            elif blinn:
                 for i in range(n):
                     hx, hy, hz = normalize(f[LX + i] + f[VX + i], f[LY + i] + f[VY + i],
                                             f[LZ + i] + f[VZ + i])
@@ -300,7 +359,8 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
             diffuse = kd * ndl if DIFFUSE else _ZERO
             highlight = _ZERO
             if specular:
-                highlight = f[WEIGHT + i] * power(max(f[COS + i], _ZERO), shininess)
+                highlight = f[WEIGHT + i] * (f[COS + i] if anisotropic else
+                                             power(max(f[COS + i], _ZERO), shininess))
             # No light from behind the surface: [N.L > 0] gates the highlight too.
             lit = a_s != _ZERO and ndl > _ZERO
             dr = a_s * lr * (diffuse * cr + highlight * sr)
@@ -369,5 +429,17 @@ def illuminate(n, p, v, material, lights, ambient, shadow_maps, shadow_info):
     f[PX], f[PY], f[PZ] = p[0], p[1], p[2]
     f[NX], f[NY], f[NZ] = n[0], n[1], n[2]
     f[VX], f[VY], f[VZ] = v[0], v[1], v[2]
+    _illuminate_points(f, 1, material, lights, ambient, shadow_maps, shadow_info)
+    return f[CR], f[CG], f[CB]
+
+
+@kernel
+def illuminate_tangent(n, t, p, v, material, lights, ambient, shadow_maps, shadow_info):
+    """`illuminate` with a tangent t (a tuple of float32) for an anisotropic highlight."""
+    f = np.zeros(POINT_COLUMNS * CHUNK, dtype=np.float32)
+    f[PX], f[PY], f[PZ] = p[0], p[1], p[2]
+    f[NX], f[NY], f[NZ] = n[0], n[1], n[2]
+    f[VX], f[VY], f[VZ] = v[0], v[1], v[2]
+    f[TX], f[TY], f[TZ] = t[0], t[1], t[2]
     _illuminate_points(f, 1, material, lights, ambient, shadow_maps, shadow_info)
     return f[CR], f[CG], f[CB]

@@ -117,11 +117,39 @@ def _unit(a):
     return tuple(x / n for x in a) if n > 0 else (0.0, 0.0, 0.0)
 
 
-def illuminate(n, p, v, material, lights, ambient):
+def _cross(a, b):
+    return (a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0])
+
+
+def tangent_frame(n, t):
+    """The kernel's unit tangent normal to N from an interpolated t: normalize(t - (t.N) N);
+    where that is below 1e-4 of |t| (or t is zero), Z's projection, then X's."""
+    for a in (tuple(t), (0.0, 0.0, 1.0), (1.0, 0.0, 0.0)):
+        d = _dot(a, n)
+        proj = tuple(x - d * y for x, y in zip(a, n))
+        if _dot(proj, proj) > 1e-8 * _dot(a, a):
+            return _unit(proj)
+    return (1.0, 0.0, 0.0)
+
+
+def anisotropic_exponent(n, t, h, n_u, n_v):
+    """e = (n_u (H.T)^2 + n_v (H.B)^2) / ((H.T)^2 + (H.B)^2), B = N x T: the contract's
+    Ashikhmin-Shirley exponent, whose denominator 1 - (N.H)^2 equals this one in an
+    orthonormal frame; (n_u + n_v) / 2 where H is along N."""
+    b = _cross(n, t)
+    a2, b2 = _dot(h, t) ** 2, _dot(h, b) ** 2
+    return (n_u * a2 + n_v * b2) / (a2 + b2) if a2 + b2 > 1e-30 else 0.5 * (n_u + n_v)
+
+
+def illuminate(n, p, v, material, lights, ambient, t=None):
     """I_c = emission + k_a Ia color + sum A S Il (k_d color max(N.L,0)
     + [N.L>0] k_s specular_color max(R.V,0)^n). `material` is a renderer.scene.Material,
-    `lights` renderer.scene.Light records, `ambient` the (r, g, b) of Ia."""
+    `lights` renderer.scene.Light records, `ambient` the (r, g, b) of Ia; `t` the tangent
+    of an anisotropic highlight (made unit and normal to N as the kernel does)."""
     m = material
+    anisotropic = m.anisotropic
+    if anisotropic:
+        t = tangent_frame(n, t)
     out = [m.emission[c] + m.ambient * ambient[c] * m.color[c] for c in range(3)]
     for light in lights:
         if light.type == "directional":
@@ -140,13 +168,70 @@ def illuminate(n, p, v, material, lights, ambient):
         ndotl = _dot(n, L)
         if ndotl <= 0:
             continue
-        if m.highlight == "blinn":
-            cos_spec = _dot(n, _unit(tuple(a + b for a, b in zip(L, v))))
+        exponent = m.shininess
+        if m.highlight == "anisotropic" and not anisotropic:
+            exponent = m.exponents[0]                        # n_u = n_v: Blinn's
+        if m.highlight in ("blinn", "anisotropic"):
+            h = _unit(tuple(a + b for a, b in zip(L, v)))
+            cos_spec = _dot(n, h)
+            if anisotropic:
+                exponent = anisotropic_exponent(n, t, h, *m.exponents)
         else:
             R = tuple(2 * ndotl * nn - ll for nn, ll in zip(n, L))
             cos_spec = _dot(R, v)
-        spec = m.specular * max(cos_spec, 0.0) ** m.shininess if m.specular > 0 else 0.0
+        spec = m.specular * max(cos_spec, 0.0) ** exponent if m.specular > 0 else 0.0
         for ch in range(3):
             out[ch] += a_s * light.radiance[ch] * (m.diffuse * m.color[ch] * ndotl
                                                    + spec * m.specular_color[ch])
     return tuple(out)
+
+
+# Tangents of the render mesh (mesh.tangent_frame's kernels) --------------------------------
+def towards(a, n):
+    """normalize(a - (a.N) N); where a is parallel to N (length <= 1e-6), Z's, then X's."""
+    for axis in (tuple(a), (0.0, 0.0, 1.0), (1.0, 0.0, 0.0)):
+        d = _dot(axis, n)
+        t = tuple(x - d * y for x, y in zip(axis, n))
+        if math.sqrt(_dot(t, t)) > 1e-6:
+            return _unit(t)
+    return (1.0, 0.0, 0.0)
+
+
+def mesh_tangents(mode, normals, positions=None, faces=None, uv=None, out_faces=None):
+    """Per render-mesh vertex: an axis projected onto its tangent plane; "radial" Y x N;
+    "uv" the sign-aligned sum of its faces' unit dP/du, projected and normalized (each with
+    the fallbacks of `towards`)."""
+    normals = [tuple(float(c) for c in n) for n in normals]
+    if mode == "radial":
+        out = []
+        for n in normals:
+            t = _cross((0.0, 1.0, 0.0), n)
+            out.append(_unit(t) if math.sqrt(_dot(t, t)) > 1e-6 else towards((0, 0, 1), n))
+        return out
+    if mode != "uv":
+        a = _unit(tuple(float(c) for c in mode))
+        return [towards(a, n) for n in normals]
+    sums = [[0.0, 0.0, 0.0] for _ in normals]
+    seen = [False] * len(normals)
+    for f, (ia, ib, ic) in enumerate(faces):
+        pa, pb, pc = (tuple(float(c) for c in positions[i]) for i in (ia, ib, ic))
+        du1, dv1 = float(uv[ib][0] - uv[ia][0]), float(uv[ib][1] - uv[ia][1])
+        du2, dv2 = float(uv[ic][0] - uv[ia][0]), float(uv[ic][1] - uv[ia][1])
+        det = du1 * dv2 - du2 * dv1
+        if det == 0.0:
+            continue
+        t = tuple(((b - a) * dv2 - (c - a) * dv1) / det for a, b, c in zip(pa, pb, pc))
+        if not _dot(t, t) > 0.0:
+            continue
+        t = _unit(t)
+        for v in out_faces[f]:
+            sign = -1.0 if seen[v] and _dot(sums[v], t) < 0.0 else 1.0
+            seen[v] = True
+            for k in range(3):
+                sums[v][k] += sign * t[k]
+    out = []
+    for s, n in zip(sums, normals):
+        d = _dot(s, n)
+        t = tuple(x - d * y for x, y in zip(s, n))
+        out.append(_unit(t) if math.sqrt(_dot(t, t)) > 1e-6 else towards((0, 0, 1), n))
+    return out

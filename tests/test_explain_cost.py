@@ -20,6 +20,9 @@ intensity = 0.1
 color = [0.8, 0.5, 0.2]
 specular = 0.5
 shininess = 20.0
+highlight = "anisotropic"
+shininess_u = 10.0
+shininess_v = 40.0
 fresnel = "schlick"
 emission = [0.05, 0.0, 0.0]
 opacity = 0.8
@@ -64,9 +67,10 @@ def test_every_effect_can_be_turned_on_and_removed():
     for effect in EFFECT_NAMES:
         reduced = without(scene, effect)
         assert effect not in scene_effects(reduced), effect
-        # Only that effect goes (fresnel rides on specular, shadows on the lit terms).
+        # Only that effect goes (fresnel and anisotropy ride on specular).
         gone = set(EFFECT_NAMES) - set(scene_effects(reduced))
-        assert gone == {effect} | ({"fresnel"} if effect == "specular" else set()), effect
+        riders = {"fresnel", "anisotropy"} if effect == "specular" else set()
+        assert gone == {effect} | riders, effect
 
 
 def test_explain_shows_only_the_terms_that_are_on(scene_file, tmp_path):
@@ -74,7 +78,8 @@ def test_explain_shows_only_the_terms_that_are_on(scene_file, tmp_path):
     assert r.exit_code == 0, r.output
     out = r.stdout
     for text in ("emission_c", "k_a · Ia_c · color_c", "A · S · V · Il_c", "F(θ)",
-                 "then fog", "then transparency", "area lights"):
+                 "then fog", "then transparency", "area lights", "max(N·H, 0)^e",
+                 "e = (n_u (H·T)² + n_v (H·B)²)"):
         assert text in out, text
     assert "lights[0]: spot" in out and "materials.m:" in out
     plain = tmp_path / "plain.toml"

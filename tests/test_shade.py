@@ -8,7 +8,7 @@ from hypothesis import Phase, assume, given, settings, strategies as st
 
 from renderer.pack import pack_lights, pack_materials
 from renderer.scene import Light, Material
-from renderer.shade import illuminate
+from renderer.shade import illuminate, illuminate_tangent
 from renderer.shadows import NO_MAPS
 from tests import naive
 
@@ -17,11 +17,13 @@ def f32(v):
     return tuple(np.float32(x) for x in v)
 
 
-def shade(n, p, v, material, lights, ambient=(0.0, 0.0, 0.0)):
+def shade(n, p, v, material, lights, ambient=(0.0, 0.0, 0.0), t=None):
     mats, _ = pack_materials({"m": material})
-    return np.array(illuminate(f32(n), f32(p), f32(v), mats[0], pack_lights(lights),
-                               np.asarray(ambient, dtype=np.float32), *NO_MAPS),
-                    dtype=np.float64)
+    args = (mats[0], pack_lights(lights), np.asarray(ambient, dtype=np.float32), *NO_MAPS)
+    if t is not None:
+        return np.array(illuminate_tangent(f32(n), f32(t), f32(p), f32(v), *args),
+                        dtype=np.float64)
+    return np.array(illuminate(f32(n), f32(p), f32(v), *args), dtype=np.float64)
 
 
 def unit(v):
@@ -201,6 +203,17 @@ class Bounded:
         e = max(hi ** n - x, x - lo ** n)
         return Bounded(x, e + 2 * U * (abs(x) + e) + ETA)
 
+    def power_of(self, n, n_range):
+        """self^n for self >= 0 and a computed exponent n (Bounded) that lies in n_range
+        (lo, hi) whatever its rounding: x^n is monotonic in x and in n, so its extremes lie
+        at the corners of the two intervals."""
+        lo, hi = max(self.x - self.e, 0.0), self.x + self.e
+        n_lo = max(n.x - n.e, n_range[0])
+        n_hi = min(n.x + n.e, n_range[1])
+        x = self.x ** n.x
+        e = max(abs(c - x) for c in (lo ** n_lo, lo ** n_hi, hi ** n_lo, hi ** n_hi))
+        return Bounded(x, e + 2 * U * (abs(x) + e) + ETA)
+
 
 class KnifeEdge(Exception):
     """The kernel's float32 value may fall on the other side of a branch than the exact one."""
@@ -219,10 +232,44 @@ def _normalize(x, y, z):
     return [c * inv for c in (x, y, z)]
 
 
-def kernel_error_bound(n, p, v, m, lights, ambient):
+def _tangent_frame(N, t):
+    """shade.tangent_frame on Bounded values: t - (t.N) N normalized (the fallbacks too)."""
+    for a in (t, (0.0, 0.0, 1.0), (1.0, 0.0, 0.0)):
+        a = [Bounded(c) for c in a]
+        d = _dot(a, N)
+        proj = [c - d * nc for c, nc in zip(a, N)]
+        length2 = _dot(proj, proj)
+        limit = 1e-8 * sum(c.x * c.x for c in a)
+        if abs(length2.x - limit) <= length2.e + 1e-7 * limit:
+            raise KnifeEdge("a tangent at the threshold of parallel")
+        if length2.x > limit:
+            return _normalize(*proj)
+    raise KnifeEdge("no tangent")
+
+
+def _anisotropic_power(N, T, H, n_u, n_v):
+    """shade.anisotropic_power on Bounded values."""
+    nh = _dot(N, H)
+    B = [N[1] * T[2] - N[2] * T[1], N[2] * T[0] - N[0] * T[2], N[0] * T[1] - N[1] * T[0]]
+    ht, hb = _dot(H, T), _dot(H, B)
+    a, b = ht * ht, hb * hb
+    total = a + b
+    if abs(total.x - 1e-30) <= total.e:
+        raise KnifeEdge("H along N, to rounding")
+    if total.x <= 1e-30:
+        e = Bounded(0.5) * (Bounded(n_u) + n_v)
+    else:
+        e = (Bounded(n_u) * a + Bounded(n_v) * b) / total
+    span = (min(n_u, n_v) * (1 - 8 * U), max(n_u, n_v) * (1 + 8 * U))
+    return nh.clamp0().power_of(e, span)
+
+
+def kernel_error_bound(n, p, v, m, lights, ambient, t=None):
     """Per channel, how far renderer.shade.illuminate's float32 result may be from the exact
-    formula at these float32 inputs: its operations, in its order, under the rules above."""
+    formula at these float32 inputs: its operations, in its order, under the rules above
+    (`t`: an anisotropic highlight's tangent, made unit and normal to N first)."""
     N, P, V = ([Bounded(c) for c in vector] for vector in (n, p, v))
+    T = _tangent_frame(N, t) if m.anisotropic else None
     out = [Bounded(m.emission[c]) + (Bounded(m.ambient) * ambient[c]) * m.color[c]
            for c in range(3)]
     for light in lights:
@@ -254,13 +301,17 @@ def kernel_error_bound(n, p, v, m, lights, ambient):
         diffuse = m.diffuse * n_dot_l
         highlight = Bounded(0.0)
         if m.specular > 0:
-            if m.highlight == "blinn":
+            exponent = m.exponents[0] if m.highlight == "anisotropic" else m.shininess
+            if m.highlight in ("blinn", "anisotropic"):
                 H = _normalize(*[a + b for a, b in zip(L, V)])
                 cos_spec = _dot(N, H)
             else:
                 R = [(2.0 * n_dot_l) * nc - lc for nc, lc in zip(N, L)]
                 cos_spec = _dot(R, V)
-            highlight = m.specular * cos_spec.clamp0().power(m.shininess)
+            if m.anisotropic:
+                highlight = m.specular * _anisotropic_power(N, T, H, *m.exponents)
+            else:
+                highlight = m.specular * cos_spec.clamp0().power(exponent)
         radiance = light.radiance
         for ch in range(3):
             out[ch] = out[ch] + (a_s * radiance[ch]) * (diffuse * m.color[ch]
@@ -284,7 +335,8 @@ def as_packed(material, lights):
     """The material and lights as the kernel sees them: every float rounded to float32, the
     radiance (intensity x colour, rounded once) carried as the colour with intensity 1."""
     material = f32_record(material, ("color", "ambient", "diffuse", "specular",
-                                     "specular_color", "shininess", "emission"))
+                                     "specular_color", "shininess", "emission", "shininess_u",
+                                     "shininess_v"))
     out = []
     for light in lights:
         light = f32_record(light, ("position", "direction", "attenuation", "exponent"))
@@ -418,3 +470,45 @@ def test_light_at_the_point_is_head_on_for_any_exponent(highlight, n, attenuatio
     cos = 0.5 if highlight == "phong" else math.cos(math.radians(30))
     want = a * (0.64 + cos ** n)
     assert np.allclose(shade((0, 1, 0), (0, 0, 0), v, m, [light]), want, rtol=1e-5, atol=0)
+
+
+# ---------------------------------------------------------------------------------------
+# The anisotropic highlight against its twin, within the same kind of bound
+# ---------------------------------------------------------------------------------------
+#
+# The kernel's (N.H)^e reads e = (n_u a + n_v b) / (a + b), a = (H.T)^2, b = (H.B)^2: a mean
+# of n_u and n_v, whatever the rounding of a and b (it stays within [min, max] to a few
+# rounding steps: `power_of` takes that range); where a + b is small (H near N) its error is
+# large but x^e, with x near 1, hardly depends on it, which the corner rule sees.
+
+@st.composite
+def anisotropic_cases(draw):
+    """A shading case with an anisotropic material (n_u, n_v anywhere up to 1e4, equal ones
+    too) and an interpolated tangent: normal to N, or off it by up to 0.3 of N."""
+    n, p, v, material, light_list, ambient = draw(shading_cases())
+    exponent = st.one_of(st.sampled_from([0.0, 1.0, 50.0]), st.floats(0.0, 1e4), decades(-2, 4))
+    n_u = draw(exponent)
+    n_v = draw(st.one_of(st.just(n_u), exponent))
+    material = dataclasses.replace(material, highlight="anisotropic", shininess_u=n_u,
+                                   shininess_v=n_v)
+    t = _perpendicular(np.asarray(n), unit(draw(vec))) * draw(st.floats(0.2, 1.5))
+    t = tuple(t + draw(st.floats(-0.3, 0.3)) * np.asarray(n))
+    return n, p, v, material, light_list, ambient, t
+
+
+@settings(max_examples=300, deadline=None,
+          phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.target])
+@given(anisotropic_cases())
+def test_anisotropic_kernel_matches_twin(case):
+    n, p, v, material, light_list, ambient, t = case
+    n32, p32, v32, ambient32, t32 = r32(n), r32(p), r32(v), r32(ambient), r32(t)
+    material32, lights32 = as_packed(material, light_list)
+    try:
+        bound = kernel_error_bound(n32, p32, v32, material32, lights32, ambient32, t32)
+    except KnifeEdge:
+        assume(False)
+    got = shade(n32, p32, v32, material, light_list, ambient32, t=t32)
+    want = np.array(naive.illuminate(n32, p32, v32, material32, lights32, ambient32, t32))
+    assert np.all(np.isfinite(got))
+    assert np.all(np.abs(got - want) <= bound + 1e-10 * np.abs(want) + 1e-30), \
+        (got, want, bound)
