@@ -65,6 +65,7 @@ docs-images: $(STAMP)
 	$(VENV)/bin/shadeline render scenes/shading_modes.toml -o docs/images/shading_modes.jpg -q
 	$(VENV)/bin/shadeline render scenes/effects.toml -o docs/images/effects.jpg -q
 	$(VENV)/bin/shadeline render scenes/brushed_disc.toml -o docs/images/anisotropy.jpg -q
+	$(VENV)/bin/shadeline render scenes/light_profiles.toml -o docs/images/light_profiles.jpg -q
 
 clean:
 	rm -rf out demo.png .pytest_cache .hypothesis

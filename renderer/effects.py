@@ -21,8 +21,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import profile
+
 EFFECT_NAMES = ("ambient", "diffuse", "specular", "fresnel", "anisotropy", "attenuation",
-                "spot", "area", "shadows", "transparency", "emission", "fog")
+                "spot", "area", "profile", "shadows", "transparency", "emission", "fog")
 
 
 @dataclass(frozen=True)
@@ -117,6 +119,13 @@ def analyse(scene, meshes=None, reach=None):
         found[name] = (Finding(True, paths) if paths else
                        Finding(False, why=reasons(gone)) if gone else
                        Finding(False, why=f"no {name} light of intensity > 0"))
+    # Light profiles: a point or spot light's candela table, unless it is 1 everywhere.
+    profiled = [light for light in lights if light.profile is not None]
+    shaped = tuple(light.key_path for light in profiled if not profile.load(light.profile).constant)
+    found["profile"] = (Finding(True, shaped) if shaped else
+                        Finding(False, why="every profile is constant over the whole sphere "
+                                           "(the same as none)") if profiled else
+                        Finding(False, why="no light of intensity > 0 has a profile"))
     # Shadows: only lights that do light something, and only where a shadow can fall.
     with_shadows = [(light, r) for light, r in shining if r.lights and light.shadows]
     casting = tuple(light.key_path for light, r in with_shadows if r.shadows)
@@ -168,7 +177,7 @@ def without(scene, effect):
     """`scene` with one effect removed (what `shadeline cost` compares against): its
     coefficients set to their no-op values, spot and area lights made point lights (an area
     light becomes one point at its centre carrying all of its light), anisotropic highlights
-    made Blinn's of the mean exponent."""
+    made Blinn's of the mean exponent, light profiles dropped."""
     replace = dataclasses.replace
 
     def materials(**changes):
@@ -206,6 +215,8 @@ def without(scene, effect):
                                                           light.edge2))
             return replace(light, type="point", position=c, edge1=None, edge2=None)
         return replace(scene, lights=lights(centre))
+    if effect == "profile":
+        return replace(scene, lights=lights(lambda light: replace(light, profile=None)))
     if effect == "shadows":
         return replace(scene, lights=lights(lambda light: replace(light, shadows=False)))
     if effect == "fog":

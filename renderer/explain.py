@@ -32,7 +32,8 @@ def equation(found, scene):
         inner.append(f"[N·L > 0] · {weight} · specular_color_c · {power}")
     if inner:
         factors = "".join(f + " · " for f, e in (("A", "attenuation"), ("S", "spot"),
-                                                   ("V", "shadows")) if e in on)
+                                                   ("P", "profile"), ("V", "shadows"))
+                          if e in on)
         over = "Σ lights (area lights: Σ their samples)" if "area" in on else "Σ lights"
         body = ("\n" + " " * (len(over) + len(factors) + 14) + "+ ").join(inner)
         terms.append(f"{over} {factors}Il_c · ( {body} )")
@@ -40,6 +41,9 @@ def equation(found, scene):
     if "anisotropy" in on:
         lines.append("      e = (n_u (H·T)² + n_v (H·B)²) / (1 − (N·H)²), T the object's "
                      "tangent, B = N × T")
+    if "profile" in on:
+        lines.append("      P = the light's candela table at (vertical angle from profile_up, "
+                     "horizontal from profile_front), bilinear, its maximum 1")
     if "area" in on:
         lines.append("      an area sample carries Il / samples · max(cos θ_e, 0)")
     if "fog" in on:
@@ -83,6 +87,9 @@ def _light_line(light, reach=None):
         parts.append(f"A = 1 / ({c:g} + {l:g} d + {q:g} d²)")
     if light.type == "spot":
         parts.append(f"cutoff {light.cutoff_degrees:g}°, S = cos^{light.exponent:g}")
+    if light.profile is not None:
+        parts.append(f"profile {light.profile.name} (up {_vec(light.profile_up)}, front "
+                     f"{_vec(light.profile_front)})")
     if light.type == "area":
         parts.append(f"edges {_vec(light.edge1)} {_vec(light.edge2)}, {light.samples} samples")
     if reach is not None and not reach.lights:

@@ -47,7 +47,13 @@ L_EXPONENT = 14
 L_SHADOW_FIRST = 15    # first row of this light's shadow maps in the map table
 L_SHADOW_COUNT = 16    # how many (0: no shadows; 6 for a cube map)
 L_SOURCE = 17          # index of the scene light this row comes from
-L_COLUMNS = 18
+L_PROFILE_OFFSET = 18  # a profile's first texel (profile.texels, ahead of the shadow maps)
+L_PROFILE_VERTICAL = 19    # its vertical angles (0: no profile)
+L_PROFILE_HORIZONTAL = 20  # its horizontal angles
+L_PROFILE_UP = 21      # 3 columns, unit: vertical angle 0
+L_PROFILE_FRONT = 24   # 3 columns, unit, normal to up: horizontal angle 0
+L_PROFILE_SIDE = 27    # 3 columns: front x up, horizontal angle 90
+L_COLUMNS = 30
 # Area lights are packed as one row per sample: a point with the emitter's normal in
 # L_DIRECTION, carrying Il / samples, times max(cos theta_e, 0).
 LIGHT_DIRECTIONAL, LIGHT_POINT, LIGHT_SPOT, LIGHT_AREA_SAMPLE = 0, 1, 2, 3
@@ -123,7 +129,8 @@ POINT_COLUMNS = 24
 #: function over a chunk of points, called through a pointer by the image's kernels
 #: (resolve.py), which are compiled once for every variant. Arguments: the chunk's float
 #: columns and material rows, how many points, then the tables (pointer, rows): materials,
-#: lights, ambient (3), eye (3, float64), shadow maps, shadow-map table, fog; and `finish`:
+#: lights, ambient (3), eye (3, float64), texels (the lights' profiles, then the shadow maps:
+#: with_profiles), shadow-map table, fog; and `finish`:
 #: 1 to also keep the colours finite and fog them (samples), 0 not (vertices and faces).
 SHADE_ARGUMENTS = (("f", "pointer"), ("material", "pointer"), ("n", "count"),
                    ("materials", "pointer"), ("n_materials", "count"), ("lights", "pointer"),
@@ -163,6 +170,7 @@ class PackedScene:
     eye: np.ndarray                  # (3,) float64
     clip_from_world: np.ndarray      # (4, 4) float64
     tangents_world: np.ndarray = None   # (V, 3) float32 unit, or (1, 3) zeros: none needed
+    profile_texels: np.ndarray = None   # (k,) float32: the lights' profiles (pack_profiles)
 
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
@@ -238,6 +246,48 @@ def pack_lights(lights):
             sample[L_POSITION:L_POSITION + 3] = p
             rows.append(sample)
     return to_float32(np.array(rows, dtype=np.float64).reshape(-1, L_COLUMNS))
+
+
+def pack_profiles(lights, table):
+    """The candela tables of the `lights` (the list pack_lights packed into `table`) that
+    have a profile, as the kernel reads them (profile.texels, one after another), each row
+    of such a light given its place and frame (the L_PROFILE columns; front made normal to
+    up); (0,) float32 when no light has one. They go ahead of the shadow maps in the
+    kernels' texel array (`with_profiles`)."""
+    from . import profile
+    parts, offset, placed = [], 0, {}
+    for row in table:
+        source = int(row[L_SOURCE])
+        light = lights[source]
+        if light.profile is None:
+            continue
+        if source not in placed:
+            table_of = profile.load(light.profile)
+            parts.append(profile.texels(table_of))
+            placed[source] = offset, table_of
+            offset += len(parts[-1])
+        first, table_of = placed[source]
+        up = np.asarray(light.profile_up, dtype=np.float64)
+        front = np.asarray(light.profile_front, dtype=np.float64)
+        front = front - np.dot(front, up) * up
+        front /= np.linalg.norm(front)
+        row[L_PROFILE_OFFSET] = first
+        row[L_PROFILE_VERTICAL] = len(table_of.vertical)
+        row[L_PROFILE_HORIZONTAL] = len(table_of.horizontal)
+        row[L_PROFILE_UP:L_PROFILE_UP + 3] = up
+        row[L_PROFILE_FRONT:L_PROFILE_FRONT + 3] = front
+        row[L_PROFILE_SIDE:L_PROFILE_SIDE + 3] = np.cross(front, up)
+    if offset >= 1 << 24:
+        raise ValueError("light profiles past 2^24 texels")
+    return np.concatenate(parts) if parts else np.zeros(0, np.float32)
+
+
+def with_profiles(profile_texels, shadow_maps, shadow_info):
+    """The kernels' texel array and map table with the profiles' texels ahead of the shadow
+    maps (each map's S_OFFSET moved past them): new arrays, the given ones untouched."""
+    info = np.array(shadow_info, dtype=np.float64)
+    info[:, S_OFFSET] += len(profile_texels)
+    return np.concatenate([profile_texels, shadow_maps]).astype(np.float32), info
 
 
 def pack_fog(fog):
@@ -327,6 +377,8 @@ def pack_scene(scene, meshes, geometry=None):
         geometry = pack_geometry(scene, meshes)
     materials, names = pack_materials(scene.materials)
     assert names == geometry.material_names
+    lights = pack_lights(scene.lights)
+    profile_texels = pack_profiles(scene.lights, lights)
     return PackedScene(
         positions_world=geometry.positions_world,
         positions32=geometry.positions32,
@@ -336,11 +388,12 @@ def pack_scene(scene, meshes, geometry=None):
         face_mode=geometry.face_mode,
         materials=materials,
         material_names=names,
-        lights=pack_lights(scene.lights),
+        lights=lights,
         fog=pack_fog(scene.fog),
         ambient=to_float32([scene.ambient.intensity * c for c in scene.ambient.color]),
         eye=np.array(scene.camera.position, dtype=np.float64),
         clip_from_world=clip_from_world(scene),
         tangents_world=(NO_TANGENTS if geometry.tangents_world is None
                         else geometry.tangents_world),
+        profile_texels=profile_texels,
     )

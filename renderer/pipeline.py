@@ -192,10 +192,15 @@ def needs_tangents(scene, obj):
     return m.anisotropic and m.specular > 0 and max(m.specular_color) > 0
 
 
-def mesh_key(obj, tangents=False):
+def tangent_key(scene, obj):
+    """What an object's render mesh adds to its `mesh_key`: its tangent setting, when it
+    carries tangents (`needs_tangents`)."""
+    return ("tangent", obj.tangent) if needs_tangents(scene, obj) else ()
+
+
+def mesh_key(obj):
     """What an object's object-space mesh is made from: its primitive and parameters, or its
-    mesh file (path, size, modification time), and its normals settings (and its tangent
-    setting, when it carries `tangents`)."""
+    mesh file (path, size, modification time), and its normals settings."""
     if obj.primitive is not None:
         source = ("primitive", obj.primitive, tuple(sorted(obj.params.items())))
     else:
@@ -205,8 +210,7 @@ def mesh_key(obj, tangents=False):
         except OSError:
             stamp = None                     # not there: loading it reports the error
         source = ("file", str(obj.mesh), stamp)
-    return source + (obj.normals, obj.crease_angle_degrees) + (
-        ("tangent", obj.tangent) if tangents else ())
+    return source + (obj.normals, obj.crease_angle_degrees)
 
 
 def load_meshes(scene, reuse=None):
@@ -223,7 +227,7 @@ def load_meshes(scene, reuse=None):
     try:
         if reuse is None:
             return [build(obj) for obj in scene.objects]
-        return [reuse.meshes.get(mesh_key(obj, needs_tangents(scene, obj)),
+        return [reuse.meshes.get(mesh_key(obj) + tangent_key(scene, obj),
                                  lambda obj=obj: build(obj))
                 for obj in scene.objects]
     except MeshError as e:
@@ -245,9 +249,9 @@ def _geometry(scene, meshes, reuse):
         return _Geometry(pack_geometry(scene, meshes), object_bounds(scene, meshes), {})
     if reuse is None or meshes is not None:
         return build(load_meshes(scene, reuse) if meshes is None else meshes)
-    key = (tuple((mesh_key(o, needs_tangents(scene, o)), o.translate, o.rotate_degrees, o.scale,
-                  o.material, scene.shading_of(o)) for o in scene.objects),
-           tuple(scene.materials))
+    key = (tuple((mesh_key(o), o.translate, o.rotate_degrees, o.scale, o.material,
+                  scene.shading_of(o)) for o in scene.objects), tuple(scene.materials))
+    key += (tuple(tangent_key(scene, o) for o in scene.objects),)
 
     def build_reused():
         reuse.builds["geometry"] += 1
@@ -304,7 +308,7 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
     from . import raster, resolve, shadows, variants
     from .jit import get_threads, run_workers
     from .pack import (FLAT, GOURAUD, M_OPACITY, Image, Lighting, Surfaces, pack_scene,
-                       to_float32)
+                       to_float32, with_profiles)
 
     def stage(name):
         if progress is not None:
@@ -362,6 +366,9 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1):
         if reuse is not None:
             reuse.builds["shadow map"] += len(geometry.shadow_maps) - before
             _trim_maps(geometry.shadow_maps)
+    if "profile" in effects and len(packed.profile_texels):
+        shadow_maps, shadow_info = with_profiles(packed.profile_texels, shadow_maps,
+                                                 shadow_info)
     lighting = Lighting(packed.materials, packed.lights, packed.ambient, packed.eye,
                         shadow_maps, shadow_info, packed.fog)
     two_sided = not r.cull_backfaces

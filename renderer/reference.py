@@ -29,7 +29,9 @@ transform: scale first, so it stays a flat rectangle). Anything else is refused 
 `perspective_correct` do not matter here: this is what every mode converges to.
 
 Effects: Fresnel weights (written from the textbook equations, complex arithmetic for
-conductors), spot lights, area lights (the contract's grid of point samples), fog, and
+conductors), spot lights, area lights (the contract's grid of point samples), anisotropic
+highlights (the contract's exponent, the tangent from the exact normal), light profiles (the
+candela table at the exact angles, profile.Profile.factor), fog, and
 transparent surfaces (composited far to near over the nearest opaque point, alpha
 accumulated the same way) are evaluated exactly. Shadows are exact hard shadows: a ray from
 the point to each light (sample) that meets any object, from either side, removes that
@@ -280,6 +282,27 @@ class _LightSample:
                               if light.direction is not None else None)
         self.cos_cutoff = math.cos(math.radians(light.cutoff_degrees))
         self.exponent = light.exponent
+        self.profile = None
+        if getattr(light, "profile", None) is not None:
+            # The candela table and its frame: front made normal to up, side = front x up.
+            from .profile import load
+            self.profile = load(light.profile)
+            self.up = np.asarray(light.profile_up, dtype=np.float64)
+            front = np.asarray(light.profile_front, dtype=np.float64)
+            front = front - np.dot(front, self.up) * self.up
+            self.front = front / np.linalg.norm(front)
+            self.side = np.cross(self.front, self.up)
+
+    def profile_factor(self, d):
+        """The profile's table in the unit directions d (k, 3) from the light (1 without
+        one): vertical angle acos(d.up) (as atan2(|d x up|, d.up), exact at the poles too),
+        horizontal atan2(d.side, d.front), in degrees."""
+        if self.profile is None:
+            return np.ones(len(d))
+        gamma = np.degrees(np.arctan2(np.linalg.norm(np.cross(d, self.up), axis=1),
+                                      d @ self.up))
+        phi = np.degrees(np.arctan2(d @ self.side, d @ self.front)) % 360.0
+        return self.profile.factor(gamma, phi)
 
 
 def light_samples(lights):
@@ -388,6 +411,7 @@ def illuminate(n, p, v, material, lights, ambient, shapes=None, t=None):
                                a_s * np.maximum(cos_axis, 0.0) ** light.exponent, 0.0)
             elif light.type == "area":
                 a_s = a_s * np.maximum(-(L @ light.direction), 0.0)
+            a_s = a_s * light.profile_factor(-L)
         n_dot_l = np.einsum("ij,ij->i", n, L)
         lit = (n_dot_l > 0.0) & (a_s != 0.0)
         if light.shadows and shapes and lit.any():

@@ -116,6 +116,9 @@ class Light:
     shadow_map_size: int = 0            # texels per side; 0: 1024, or 256 per area sample
     shadow_filter: int = 1              # percentage-closer filter radius (1: 3x3 texels)
     shadow_bias: float = 1.0            # slope-scaled depth bias, in texels
+    profile: Optional[Path] = None      # point, spot: an IES LM-63 file (renderer/profile.py)
+    profile_up: Vec3 = (0.0, -1.0, 0.0)  # unit: the profile's vertical angle 0 (the nadir)
+    profile_front: Vec3 = (0.0, 0.0, 1.0)  # unit: horizontal angle 0 (made normal to up)
 
     @property
     def radiance(self) -> Vec3:

@@ -386,12 +386,15 @@ LIGHT_COMMON_KEYS = {
     "shadow_bias": _NONNEG,
 }
 
+#: a point or spot light's profile (an IES LM-63 file, read in _light) and its frame
+PROFILE_KEYS = {"profile": _string, "profile_up": _direction, "profile_front": _direction}
+
 LIGHT_TYPE_KEYS = {
     "directional": {"direction": _direction},
-    "point": {"position": _vec3(), "attenuation": _attenuation},
+    "point": {"position": _vec3(), "attenuation": _attenuation, **PROFILE_KEYS},
     "spot": {"position": _vec3(), "direction": _direction,
              "cutoff": _real("in (0, 90]", lambda x: 0 < x <= 90),
-             "exponent": _NONNEG, "attenuation": _attenuation},
+             "exponent": _NONNEG, "attenuation": _attenuation, **PROFILE_KEYS},
     "area": {"position": _vec3(), "edge1": _vec3(), "edge2": _vec3(),
              "samples": _SQUARE, "attenuation": _attenuation},
 }
@@ -546,7 +549,8 @@ def _validate(tables, path, problems):
     camera = _camera(_table(tables, "camera", problems), problems)
     ambient = _read_table(_table(tables, "ambient", problems), AMBIENT_KEYS, "ambient", problems)
     materials = _materials(tables, problems)
-    lights = [_light(i, t, problems) for i, t in _array_of_tables(tables, "lights", problems)]
+    lights = [_light(i, t, path, problems)
+              for i, t in _array_of_tables(tables, "lights", problems)]
     objects = [_object(i, t, path, materials, problems)
                for i, t in _array_of_tables(tables, "objects", problems)]
     return Scene(
@@ -611,7 +615,7 @@ def _materials(tables, problems):
     return materials
 
 
-def _light(i, table, problems):
+def _light(i, table, scene_path, problems):
     """The Light of [[lights]] entry i, or None when its type is missing or unknown."""
     where = f"lights[{i}]"
     if "type" not in table:
@@ -630,7 +634,13 @@ def _light(i, table, problems):
     for key in LIGHT_REQUIRED[kind]:
         if key not in table:
             problems.add(f"{where}.{key}", f"missing required key for a {kind} light")
+    if "profile" in values:
+        values["profile"] = _profile(values["profile"], scene_path, f"{where}.profile", problems)
     light = Light(key_path=where, **_fields(values))
+    if ("profile_front" in values or "profile_up" in values) and len(problems) == before \
+            and _parallel_or_zero(light.profile_up, light.profile_front):
+        problems.add(f"{where}.profile_front", "expected a direction not parallel to "
+                                               "profile_up")
     if kind == "area" and len(problems) == before and _parallel_or_zero(light.edge1, light.edge2):
         problems.add(f"{where}.edge2", "expected edge1 x edge2 nonzero (edges neither zero "
                                        "nor parallel)")
@@ -694,6 +704,22 @@ def _mesh_path(written, scene_path, where, problems):
             problems.add(where, f"cannot read file: {shown} (permission denied)")
     except (OSError, ValueError) as e:
         problems.add(where, f"cannot read file: {shown} ({e})")
+    return path
+
+
+def _profile(written, scene_path, where, problems):
+    """A light's profile file, relative to the scene's folder, read as LM-63 (renderer/
+    profile.py: cached, so packing reads it again for free); a problem naming the file's line
+    when it is not valid."""
+    before = len(problems)
+    path = _mesh_path(written, scene_path, where, problems)
+    if len(problems) > before:
+        return path
+    from .profile import ProfileError, load
+    try:
+        load(path)
+    except ProfileError as e:
+        problems.add(where, f"{written}: " + (f"line {e.line}: " if e.line else "") + e.message)
     return path
 
 

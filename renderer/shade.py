@@ -5,9 +5,10 @@
                                       + [N.L > 0] W(theta) specular_color_c max(R.V, 0)^n )
 
 with R = 2 (N.L) N - L, (N.H) for Blinn's variant, (N.H)^e for the anisotropic one (the
-Ashikhmin-Shirley exponent e from n_u, n_v and the tangent frame: `_anisotropic_cos`),
+Ashikhmin-Shirley exponent e from n_u, n_v and the tangent frame: `anisotropic_power`),
 W = k_s F(theta) (theta between N and L),
-A = 1 / (c + l d + q d^2), S the spot factor and V the shadow-map visibility; then fog. All
+A = 1 / (c + l d + q d^2), S the spot factor (times a light profile's candela table:
+`profile_factor`) and V the shadow-map visibility; then fog. All
 float32; powers and exponentials come from vmath.py, so the loops vectorize.
 
 The formula runs over a *chunk* of shading points held as columns (position, normal, vector
@@ -37,6 +38,9 @@ from renderer.pack import (
     NX, NY, NZ, POINT_COLUMNS, PX, PY, PZ, S_BIAS, S_CLIP_FROM_WORLD, S_COLUMNS, S_FAR,
     S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC, S_RESOLUTION, S_SCALE, TX, TY, TZ, VX, VY, VZ,
     WEIGHT)
+from renderer.pack import (
+    L_PROFILE_FRONT, L_PROFILE_HORIZONTAL, L_PROFILE_OFFSET, L_PROFILE_SIDE, L_PROFILE_UP,
+    L_PROFILE_VERTICAL)
 from renderer.vmath import exp_neg, normalize, power
 
 # --- effect flags (variants.py replaces this block) ---
@@ -48,6 +52,7 @@ ANISOTROPY = True
 ATTENUATION = True
 SPOT = True
 AREA = True
+PROFILE = True
 SHADOWS = True
 EMISSION = True
 FOG = True
@@ -185,6 +190,88 @@ def shadow_visibility(light, px, py, pz, n_dot_l, shadow_maps, shadow_info):
 
 
 # --------------------------------------------------------------------------------------------
+# Light profiles (renderer/profile.py)
+
+_DEGREES = np.float32(180.0 / math.pi)
+_F90 = np.float32(90.0)
+_F180 = np.float32(180.0)
+_F270 = np.float32(270.0)
+_F360 = np.float32(360.0)
+_F540 = np.float32(540.0)
+
+
+@inline_kernel
+def _profile_cell(texels, first, count, x):
+    """The cell [a_i, a_i+1] of the ascending angles texels[first:first + count] that holds
+    x (clamped into their range) and x's fraction across it: (i, t); (0, 0) for one angle."""
+    if count == 1:
+        return 0, _ZERO
+    lo = 0
+    hi = count - 1
+    x = min(max(x, texels[first]), texels[first + hi])
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if texels[first + mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    a = texels[first + lo]
+    t = (x - a) / (texels[first + lo + 1] - a)
+    return lo, min(max(t, _ZERO), _ONE)
+
+
+@inline_kernel
+def profile_factor(light, dx, dy, dz, texels):
+    """The light's candela table (normalized to a maximum of 1) in the unit direction d from
+    the light: vertical angle acos(d.up) (as atan2(|d x up|, d.up)), horizontal angle
+    atan2(d.side, d.front) folded by
+    the table's symmetry, bilinear in the angles (a + t (b - a): a constant table gives
+    exactly its value), 0 beyond the vertical angles."""
+    base = np.int64(light[L_PROFILE_OFFSET])
+    n_v = np.int64(light[L_PROFILE_VERTICAL])
+    n_h = np.int64(light[L_PROFILE_HORIZONTAL])
+    # The angles from d's coordinates in the frame (atan2: accurate at the poles too).
+    cos_gamma = dx * light[L_PROFILE_UP] + dy * light[L_PROFILE_UP + 1] \
+        + dz * light[L_PROFILE_UP + 2]
+    along = dx * light[L_PROFILE_FRONT] + dy * light[L_PROFILE_FRONT + 1] \
+        + dz * light[L_PROFILE_FRONT + 2]
+    across = dx * light[L_PROFILE_SIDE] + dy * light[L_PROFILE_SIDE + 1] \
+        + dz * light[L_PROFILE_SIDE + 2]
+    sin_gamma = np.float32(math.sqrt(along * along + across * across))
+    gamma = np.float32(math.atan2(sin_gamma, cos_gamma)) * _DEGREES
+    gamma = min(max(gamma, _ZERO), _F180)
+    if gamma < texels[base] or gamma > texels[base + n_v - 1]:
+        return _ZERO
+    h0 = base + n_v
+    phi = _ZERO
+    if n_h > 1:
+        phi = np.float32(math.atan2(across, along)) * _DEGREES
+        if phi < _ZERO:
+            phi += _F360
+        # Fold by the symmetry the horizontal angles' range gives.
+        first, last = texels[h0], texels[h0 + n_h - 1]
+        if last == _F90:
+            phi = _F360 - phi if phi > _F180 else phi
+            phi = _F180 - phi if phi > _F90 else phi
+        elif last == _F180:
+            phi = _F360 - phi if phi > _F180 else phi
+        elif first == _F90:
+            phi = _F180 - phi if phi < _F90 else (_F540 - phi if phi > _F270 else phi)
+    vi, vt = _profile_cell(texels, base, n_v, gamma)
+    hi, ht = _profile_cell(texels, h0, n_h, phi)
+    table = h0 + n_h
+    v1 = min(vi + 1, n_v - 1)
+    h1 = min(hi + 1, n_h - 1)
+    c00 = texels[table + hi * n_v + vi]
+    c01 = texels[table + hi * n_v + v1]
+    c10 = texels[table + h1 * n_v + vi]
+    c11 = texels[table + h1 * n_v + v1]
+    low = c00 + vt * (c01 - c00)
+    high = c10 + vt * (c11 - c10)
+    return low + ht * (high - low)
+
+
+# --------------------------------------------------------------------------------------------
 # The formula over a chunk of points
 
 @inline_kernel
@@ -206,12 +293,14 @@ def tangent_frame(nx, ny, nz, tx, ty, tz):
 
 
 @inline_kernel
-def anisotropic_power(nx, ny, nz, tx, ty, tz, hx, hy, hz, n_u, n_v):
+def anisotropic_power(nx, ny, nz, tx, ty, tz, sx, sy, sz, n_u, n_v):
     """(N.H)^e with the Ashikhmin-Shirley exponent e = (n_u (H.T)^2 + n_v (H.B)^2) /
-    (1 - (N.H)^2), B = N x T, for unit N, T (normal to N) and H; 0 where N.H <= 0. The
+    (1 - (N.H)^2), B = N x T, for unit N, T (normal to N) and H = normalize(s), s = L + V
+    (normalized as Blinn's H is); 0 where N.H <= 0. The
     denominator is taken as (H.T)^2 + (H.B)^2, which it equals for an orthonormal frame and
     a unit H, so that e is a weighted mean of n_u and n_v (exactly n for n_u = n_v: Blinn's
     highlight), with no cancellation where N.H nears 1; there, e = (n_u + n_v) / 2."""
+    hx, hy, hz = normalize(sx, sy, sz)
     nh = nx * hx + ny * hy + nz * hz
     bx = ny * tz - nz * ty
     by = nz * tx - nx * tz
@@ -318,6 +407,12 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
         for i in range(n):
             f[NDL + i] = f[NX + i] * f[LX + i] + f[NY + i] * f[LY + i] \
                 + f[NZ + i] * f[LZ + i]
+        # A light profile: its candela table in the direction from the light to the point.
+        if PROFILE and light[L_PROFILE_VERTICAL] > _ZERO:
+            for i in range(n):
+                if f[ATT + i] != _ZERO:
+                    f[ATT + i] *= profile_factor(light, -f[LX + i], -f[LY + i], -f[LZ + i],
+                                                 shadow_maps)
         # Shadows: looked up only where the light would add something.
         if SHADOWS and light[L_SHADOW_COUNT] > _ZERO:
             for i in range(n):
@@ -330,10 +425,10 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
             # anisotropic one the highlight's power itself, (N.H)^e.
             if anisotropic:
                 for i in range(n):
-                    hx, hy, hz = normalize(f[LX + i] + f[VX + i], f[LY + i] + f[VY + i],
-                                            f[LZ + i] + f[VZ + i])
                     f[COS + i] = anisotropic_power(f[NX + i], f[NY + i], f[NZ + i], f[TX + i],
-                                                   f[TY + i], f[TZ + i], hx, hy, hz, n_u, n_v)
+                                                   f[TY + i], f[TZ + i], f[LX + i] + f[VX + i],
+                                                   f[LY + i] + f[VY + i], f[LZ + i] + f[VZ + i],
+                                                   n_u, n_v)
             elif blinn:
                 for i in range(n):
                     hx, hy, hz = normalize(f[LX + i] + f[VX + i], f[LY + i] + f[VY + i],
@@ -358,9 +453,10 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
             a_s = f[ATT + i]
             diffuse = kd * ndl if DIFFUSE else _ZERO
             highlight = _ZERO
-            if specular:
-                highlight = f[WEIGHT + i] * (f[COS + i] if anisotropic else
-                                             power(max(f[COS + i], _ZERO), shininess))
+            if specular and anisotropic:
+                highlight = f[WEIGHT + i] * f[COS + i]
+            elif specular:
+                highlight = f[WEIGHT + i] * power(max(f[COS + i], _ZERO), shininess)
             # No light from behind the surface: [N.L > 0] gates the highlight too.
             lit = a_s != _ZERO and ndl > _ZERO
             dr = a_s * lr * (diffuse * cr + highlight * sr)

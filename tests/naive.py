@@ -235,3 +235,40 @@ def mesh_tangents(mode, normals, positions=None, faces=None, uv=None, out_faces=
         t = tuple(x - d * y for x, y in zip(s, n))
         out.append(_unit(t) if math.sqrt(_dot(t, t)) > 1e-6 else towards((0, 0, 1), n))
     return out
+
+
+# A light profile's candela table (shade.profile_factor, profile.Profile.factor) -----------
+def profile_factor(vertical, horizontal, candela, gamma, phi):
+    """The table candela[h][v] (normalized) at vertical angle gamma and horizontal angle phi
+    (degrees): phi folded by LM-63's type C symmetry of the horizontal range, then bilinear
+    (a + t (b - a)) between the neighbouring angles; 0 beyond the vertical angles."""
+    if gamma < vertical[0] or gamma > vertical[-1]:
+        return 0.0
+    phi = phi % 360.0
+    first, last = horizontal[0], horizontal[-1]
+    if len(horizontal) == 1:
+        phi = first
+    elif (first, last) == (0.0, 90.0):
+        phi = 360.0 - phi if phi > 180.0 else phi
+        phi = 180.0 - phi if phi > 90.0 else phi
+    elif (first, last) == (0.0, 180.0):
+        phi = 360.0 - phi if phi > 180.0 else phi
+    elif (first, last) == (90.0, 270.0):
+        phi = 180.0 - phi if phi < 90.0 else 540.0 - phi if phi > 270.0 else phi
+
+    def cell(angles, x):
+        x = min(max(x, angles[0]), angles[-1])
+        for i in range(len(angles) - 1):
+            if angles[i] <= x <= angles[i + 1]:
+                return i, i + 1, (x - angles[i]) / (angles[i + 1] - angles[i])
+        return 0, 0, 0.0
+
+    v0, v1, vt = cell(list(vertical), gamma)
+    h0, h1, ht = cell(list(horizontal), phi)
+
+    def along(h):
+        a, b = float(candela[h][v0]), float(candela[h][v1])
+        return a + vt * (b - a)
+
+    low, high = along(h0), along(h1)
+    return low + ht * (high - low)

@@ -1,5 +1,6 @@
 """`shadeline explain` and `shadeline cost`, through CliRunner, and `effects.without`."""
 import json
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -8,6 +9,7 @@ from cli.main import cli
 from renderer.effects import EFFECT_NAMES, analyse, scene_effects, without
 from renderer.scene_file import parse_scene
 
+PROFILE = Path(__file__).resolve().parent.parent / "scenes" / "profiles" / "wallwash.ies"
 SCENE = """
 [render]
 width = 32
@@ -33,6 +35,7 @@ direction = [-2.0, -2.0, -3.0]
 attenuation = [1.0, 0.1, 0.0]
 shadows = true
 shadow_map_size = 64
+profile = "PROFILE"
 [[lights]]
 type = "area"
 position = [-1.0, 2.0, 2.0]
@@ -51,7 +54,7 @@ primitive = "plane"
 size = 8.0
 translate = [0.0, -1.5, 0.0]
 material = "m"
-"""
+""".replace("PROFILE", str(PROFILE))
 
 
 @pytest.fixture
@@ -77,7 +80,7 @@ def test_explain_shows_only_the_terms_that_are_on(scene_file, tmp_path):
     r = CliRunner().invoke(cli, ["explain", str(scene_file)])
     assert r.exit_code == 0, r.output
     out = r.stdout
-    for text in ("emission_c", "k_a · Ia_c · color_c", "A · S · V · Il_c", "F(θ)",
+    for text in ("emission_c", "k_a · Ia_c · color_c", "A · S · P · V · Il_c", "F(θ)",
                  "then fog", "then transparency", "area lights", "max(N·H, 0)^e",
                  "e = (n_u (H·T)² + n_v (H·B)²)"):
         assert text in out, text
