@@ -1,5 +1,5 @@
-"""The end of `make bench`: issue 8's targets printed as one summary, and every table and
-figure of docs/BENCHMARKS.md rendered from the bench JSON.
+"""The end of `make bench`: issue 8's and issue 9's targets printed as one summary, and every
+table and figure of docs/BENCHMARKS.md rendered from the bench JSON.
 
     python bench/report.py            # print the summary; rewrite docs/BENCHMARKS.md's sections
     python bench/report.py --check    # exit 1 where docs/BENCHMARKS.md is not what the JSON gives
@@ -9,13 +9,14 @@ Sources: for each bench of common.BENCHES, the committed bench/NAME.json (a full
 bench/NAME-quick.json (a --quick run, labelled as such wherever it is shown), else nothing
 ("not measured"). The docs are generated text between markers, `<!-- bench:KEY -->` and
 `<!-- /bench:KEY -->`, one pair for each of SECTIONS; the prose around them is hand-written
-and states no measured figure (tests/test_docs_bench.py checks both). Standard library only:
-the docs test imports this module.
+and states no measured figure (tests/test_docs_bench.py checks both). The markers are
+bench/sections.py's, the mechanism every page of docs/ shares (it says how to add a
+section); `make docs` regenerates every page. Standard library only: the docs test imports
+this module.
 """
 import argparse
 import json
 import os
-import re
 import statistics
 import sys
 
@@ -23,12 +24,14 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 
+import sections as generated  # noqa: E402
 from common import BENCHES  # noqa: E402
+from sections import table  # noqa: E402,F401  (the tables of every section below)
 from targets import evaluate, limit_text, value_text, verdict  # noqa: E402
 
 DOC = os.path.join(ROOT, "docs", "BENCHMARKS.md")
-MARKER = re.compile(r"<!-- bench:(?P<key>[\w-]+) -->\n(?P<body>.*?)<!-- /bench:(?P=key) -->",
-                    re.S)
+PREFIX = "bench"
+MARKER = generated.marker(PREFIX)
 
 
 # -------------------------------------------------------------------------------------------
@@ -85,15 +88,6 @@ def s_spread(median, low, high):
     return f"{median:.2f} [{low:.2f}–{high:.2f}]"
 
 
-def table(header, rows, right_from=1, left=()):
-    """A markdown table; columns from `right_from` on are right-aligned, but those in
-    `left`."""
-    align = ["---" if i < right_from or i in left else "---:" for i in range(len(header))]
-    lines = ["| " + " | ".join(header) + " |", "| " + " | ".join(align) + " |"]
-    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
-    return "\n".join(lines)
-
-
 def not_measured(src, what, key):
     if src is None or key not in src["data"]:
         return source_line(None, what)
@@ -129,7 +123,7 @@ def section_summary(srcs):
     if quick:
         notes.append("From --quick runs: " + ", ".join(f"`{q}`" for q in quick)
                      + " (smaller rows, fewer runs, on whatever machine ran them: not the "
-                       "figures issue 8 is judged by).")
+                       "figures the issues are judged by).")
     if missing:
         notes.append("No file yet: " + ", ".join(missing) + ".")
     return body + "\n\n" + " ".join(notes)
@@ -137,7 +131,7 @@ def section_summary(srcs):
 
 def print_summary(srcs):
     rows = target_rows(srcs)
-    print("\nissue 8's targets (bench/report.py):")
+    print("\nissue 8's and issue 9's targets (bench/report.py):")
     width = max((len(r["target"]) for r in rows), default=10)
     for r in rows:
         print(f"  {r['target']:<{width}}  {limit_text(r):>8}  {value_text(r):>8}  "
@@ -482,10 +476,65 @@ def section_write(srcs):
             + "\n".join(notes[1:]))
 
 
+# -------------------------------------------------------------------------------------------
+# Many images
+
+def section_batch(srcs):
+    src = srcs.get("batch")
+    missing = not_measured(src, "Many images", "processes")
+    if missing:
+        return missing
+    d = src["data"]
+    p, q, w = d["processes"], d["sequence"], d["workers"]
+
+    def sec(x):
+        return s_spread(x["median_s"], x["min_s"], x["max_s"])
+
+    def msec(x):
+        return ms_spread(x["median_s"], x["min_s"], x["max_s"])
+
+    def fps(x):
+        return f"{x['frames_per_second']:.1f} [{x['min']:.1f}–{x['max']:.1f}]"
+    rows = [[f"{p['frames']} frames of {p['size'].replace('x', '×')} ({p['triangles']:,} "
+             "triangles), s", f"one process: {sec(p['one_process'])}",
+             f"{p['frames']} processes: {sec(p['separate_processes'])}", f"{p['ratio']:.2f}×"],
+            [f"a frame of {q['size'].replace('x', '×')}, ms", f"in a {q['frames']}-frame "
+             f"sequence: {msec(q['sequence'])}",
+             f"`renderer.render` + `write_image`: {msec(q['render_and_write'])}",
+             f"{q['ratio']:.2f}×"],
+            ["frames per second (81,920 triangles, 320×240)", f"--jobs 2: {fps(w['jobs_2'])}",
+             f"--jobs 1: {fps(w['jobs_1'])}", f"{w['jobs_speedup']:.2f}×"]]
+    if "dask" in w:
+        rows.append(["frames per second (the same)", f"--jobs 2: {fps(w['jobs_2'])}",
+                     f"Dask, 2 workers: {fps(w['dask'])}", f"{w['dask_over_jobs_2']:.2f}×"])
+    body = table(["what", "measured", "against", "ratio"], rows, right_from=1,
+                 left=(1, 2))
+    t = w["threads"]
+    speedup = t["1"]["median_s"] / t["2"]["median_s"]
+    bound = ("so a second thread does not speed it up: single-threaded-bound" if speedup < 1.2
+             else f"so a second thread speeds it up {speedup:.2f}×: not single-threaded-bound, "
+                  "and --jobs 2 has less to gain")
+    notes = [f"- The worker rows' scene: {w['scene']}; its frame takes "
+             f"{ms(t['1']['median_s'])} ms at 1 thread and {ms(t['2']['median_s'])} ms at 2 "
+             f"(medians), {bound}.",
+             f"- Frames per second as the images come out of a {w['frames']}-frame run, "
+             "from the image a quarter of the way in to the last (the workers' start left "
+             f"out), median [min–max] of {d['rounds']} rounds; whole commands: --jobs 1 "
+             f"{w['jobs_1']['whole_command_fps']:.1f}, --jobs 2 "
+             f"{w['jobs_2']['whole_command_fps']:.1f}"
+             + (f", Dask {w['dask']['whole_command_fps']:.1f}" if "dask" in w else "")
+             + " frames per second (the workers' start included)."]
+    if "dask" in w:
+        notes.append(f"- The cluster: {w['cluster']}, warmed by one run before the rounds.")
+    else:
+        notes.append(f"- The Dask row: {w.get('dask_skipped') or 'not measured'}.")
+    return (source_line(src, "Many images") + "\n\n" + body + "\n\n" + "\n".join(notes))
+
+
 SECTIONS = {"summary": section_summary, "machine": section_machine, "frames": section_frames,
             "stages": section_stages, "threads": section_threads, "process": section_process,
             "normals": section_normals, "compile": section_compile, "effects": section_effects,
-            "write": section_write}
+            "write": section_write, "batch": section_batch}
 
 
 # -------------------------------------------------------------------------------------------
@@ -498,19 +547,15 @@ def render_sections(srcs):
 def fill(text, sections):
     """`text` with the body between each pair of markers replaced by its section; a marker
     SECTIONS lacks, or a section without its markers, is an error."""
-    found = [m.group("key") for m in MARKER.finditer(text)]
-    unknown = sorted(set(found) - set(sections))
-    absent = sorted(set(sections) - set(found))
-    repeated = sorted({k for k in found if found.count(k) > 1})
-    if unknown or absent or repeated:
-        raise ValueError(f"docs/BENCHMARKS.md: markers unknown {unknown}, missing {absent}, "
-                         f"repeated {repeated}")
-    return MARKER.sub(lambda m: f"<!-- bench:{m['key']} -->\n{sections[m['key']]}"
-                                f"<!-- /bench:{m['key']} -->", text)
+    return generated.fill(text, sections, PREFIX, "docs/BENCHMARKS.md")
 
 
 def expected_doc(doc_text, folder=HERE):
     return fill(doc_text, render_sections(sources(folder)))
+
+
+#: the page, for bench/docs.py (`make docs`)
+PAGE = generated.Page("docs/BENCHMARKS.md", PREFIX, SECTIONS, sources)
 
 
 def main():
