@@ -570,6 +570,10 @@ class RenderMesh(tuple):
         mesh.tangents = tangents
         return mesh
 
+    def __reduce__(self):
+        # Pickled (a worker process, a Dask cluster) with its tangents, through __new__.
+        return (RenderMesh, (*self, self.tangents))
+
 
 # ---------------------------------------------------------------------------------------------
 # Objects

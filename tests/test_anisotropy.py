@@ -133,6 +133,18 @@ def test_uv_tangents_are_the_twins_and_respect_the_crease(tmp_path):
     assert np.abs(np.einsum("fkj,fj->fk", smooth.tangents[smooth[1]], face_axis)).min() < 0.99
 
 
+def test_a_render_mesh_pickles_with_its_tangents():
+    # Meshes travel to worker processes and Dask workers pickled.
+    import pickle
+    mesh = object_mesh(scene_of().objects[0], tangents=True)
+    again = pickle.loads(pickle.dumps(mesh))
+    assert len(again) == 3 and again.tangents is not None
+    for a, b in zip((*mesh, mesh.tangents), (*again, again.tangents)):
+        np.testing.assert_array_equal(a, b)
+    plain = pickle.loads(pickle.dumps(object_mesh(scene_of().objects[0])))
+    assert plain.tangents is None
+
+
 def test_world_tangents_stay_normal_to_the_normals():
     # A non-uniform scale and a rotation: tangents go by M, normals by its inverse transpose;
     # packed, they are unit and normal to each other again.
