@@ -3,9 +3,10 @@ VENV   ?= .venv
 PYTHON ?= python3
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.installed-stamp
+comma  := ,
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 
-.PHONY: demo test scenes animation bench bench-quick accuracy robustness docs docs-images clean
+.PHONY: demo test scenes animation bench bench-quick accuracy robustness docs docs-images mutants clean
 
 $(STAMP): pyproject.toml
 	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
@@ -53,6 +54,7 @@ bench: $(BENCH_STAMP)
 	$(PY) bench/bench_mesh.py
 	$(PY) bench/bench_write.py
 	$(PY) bench/bench_batch.py
+	$(PY) bench/bench_spectral.py
 	$(PY) bench/report.py
 
 bench-quick: $(BENCH_STAMP)
@@ -61,6 +63,7 @@ bench-quick: $(BENCH_STAMP)
 	$(PY) bench/bench_effects.py --quick
 	$(PY) bench/bench_write.py --quick
 	$(PY) bench/bench_batch.py --quick
+	$(PY) bench/bench_spectral.py --quick
 	$(PY) bench/report.py --quick
 
 # The studies of docs/ACCURACY.md (docs/accuracy/), then the page rendered from them.
@@ -87,6 +90,11 @@ docs-images: $(STAMP)
 	$(VENV)/bin/shadeline render scenes/effects.toml -o docs/images/effects.jpg -q
 	$(VENV)/bin/shadeline render scenes/brushed_disc.toml -o docs/images/anisotropy.jpg -q
 	$(VENV)/bin/shadeline render scenes/light_profiles.toml -o docs/images/light_profiles.jpg -q
+	$(VENV)/bin/shadeline render scenes/gold.toml -o docs/images/gold.jpg -q
+
+# The suite against each small wrong change of bench/mutants.toml (ONLY=id,id for a few).
+mutants: $(STAMP)
+	$(PY) bench/mutants.py $(subst $(comma), ,$(ONLY))
 
 clean:
 	rm -rf out demo.png .pytest_cache .hypothesis

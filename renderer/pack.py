@@ -33,7 +33,11 @@ M_FRESNEL = 17         # 0 none, 1 schlick, 2 dielectric, 3 conductor
 M_ANISOTROPIC = 18     # 1.0 for an anisotropic highlight with n_u != n_v
 M_SHININESS_U = 19     # its n_u, n_v (M_SHININESS: their mean, Blinn's n without the effect)
 M_SHININESS_V = 20
-M_COLUMNS = 21
+M_SPECTRUM = 21        # offset in the spectra table of its colour's and specular colour's
+#                        band values (B each), -1 with RGB
+M_BAND_IOR = 22        # offset in the spectra table of its n and k per band (B each), -1 when
+#                        ior is a number (F is then the same in every band)
+M_COLUMNS = 23
 FRESNEL_CODE = {"none": 0, "schlick": 1, "dielectric": 2, "conductor": 3}
 
 # Light table columns.
@@ -53,7 +57,8 @@ L_PROFILE_HORIZONTAL = 20  # its horizontal angles
 L_PROFILE_UP = 21      # 3 columns, unit: vertical angle 0
 L_PROFILE_FRONT = 24   # 3 columns, unit, normal to up: horizontal angle 0
 L_PROFILE_SIDE = 27    # 3 columns: front x up, horizontal angle 90
-L_COLUMNS = 30
+L_SPECTRUM = 30        # offset in the spectra table of its radiance's band values, -1 with RGB
+L_COLUMNS = 31
 # Area lights are packed as one row per sample: a point with the emitter's normal in
 # L_DIRECTION, carrying Il / samples, times max(cos theta_e, 0).
 LIGHT_DIRECTIONAL, LIGHT_POINT, LIGHT_SPOT, LIGHT_AREA_SAMPLE = 0, 1, 2, 3
@@ -81,6 +86,20 @@ FRAGMENT_BYTES = 16
 #: rows of pixels per band of the raster pass (times sqrt(samples) rows of samples)
 BAND_PIXEL_ROWS = 16
 
+# The spectra table (float32, one array): the band count B (3 with RGB), the 3 x B matrix
+# from band values to linear sRGB (its red row, then green, then blue: the identity with
+# RGB), the ambient light's band values (B), then the blocks the material and light rows
+# point to (M_SPECTRUM, M_BAND_IOR, L_SPECTRUM). With RGB and no tabulated ior, the header
+# alone.
+SP_BANDS = 0
+SP_TO_RGB = 1
+
+
+def sp_ambient(bands):
+    """Offset of the ambient light's band values in a spectra table of `bands` bands."""
+    return SP_TO_RGB + 3 * bands
+
+
 # Fog parameters (float32).
 FOG_MODE, FOG_START, FOG_END, FOG_DENSITY, FOG_COLOR = 0, 1, 2, 3, 4
 FOG_CODE = {"linear": 0, "exp": 1, "exp2": 2}
@@ -96,8 +115,10 @@ FOG_COLUMNS = 7
 Surfaces = namedtuple("Surfaces", "positions positions32 normals faces face_material face_mode "
                                   "vertex_colors face_colors tangents")
 #: what the illumination formula reads: the material and light tables, Ia (3,), the eye (3,)
-#: float64, the shadow maps (texels,) float32 with their table (n, S_COLUMNS) float64, fog
-Lighting = namedtuple("Lighting", "materials lights ambient eye shadow_maps shadow_info fog")
+#: float64, the shadow maps (texels,) float32 with their table (n, S_COLUMNS) float64, fog,
+#: the spectra table (float32)
+Lighting = namedtuple("Lighting", "materials lights ambient eye shadow_maps shadow_info fog "
+                                  "spectra")
 #: the image being made, rows first_row.. of the whole (all of it, or a part): rgba (h, W, 4),
 #: depth (h, W), normal (h, W, 3) float32 (1x1 without AOVs), fragments (H W,) int32 of the
 #: whole (counted during the raster pass when samples = 1, else 1 element), per band of rows
@@ -130,13 +151,14 @@ POINT_COLUMNS = 24
 #: (resolve.py), which are compiled once for every variant. Arguments: the chunk's float
 #: columns and material rows, how many points, then the tables (pointer, rows): materials,
 #: lights, ambient (3), eye (3, float64), texels (the lights' profiles, then the shadow maps:
-#: with_profiles), shadow-map table, fog; and `finish`:
-#: 1 to also keep the colours finite and fog them (samples), 0 not (vertices and faces).
+#: with_profiles), shadow-map table, fog, the spectra table; and `finish`: 1 to also keep
+#: the colours finite and fog them (samples), 0 not (vertices and faces).
 SHADE_ARGUMENTS = (("f", "pointer"), ("material", "pointer"), ("n", "count"),
                    ("materials", "pointer"), ("n_materials", "count"), ("lights", "pointer"),
                    ("n_lights", "count"), ("ambient", "pointer"), ("eye", "pointer"),
                    ("shadow_maps", "pointer"), ("n_texels", "count"), ("shadow_info", "pointer"),
-                   ("n_maps", "count"), ("fog", "pointer"), ("finish", "count"))
+                   ("n_maps", "count"), ("fog", "pointer"), ("spectra", "pointer"),
+                   ("n_spectra", "count"), ("finish", "count"))
 
 
 @dataclass
@@ -171,9 +193,18 @@ class PackedScene:
     clip_from_world: np.ndarray      # (4, 4) float64
     tangents_world: np.ndarray = None   # (V, 3) float32 unit, or (1, 3) zeros: none needed
     profile_texels: np.ndarray = None   # (k,) float32: the lights' profiles (pack_profiles)
+    spectra: np.ndarray = None       # the spectra table (float32)
 
 
 FLOAT32_MAX = float(np.finfo(np.float32).max)
+#: the smallest positive float32: a positive exponent below it would round to 0, and 0^0 = 1
+FLOAT32_SMALLEST = float(np.finfo(np.float32).smallest_subnormal)
+
+
+def positive_exponent(n):
+    """An exponent n >= 0 for float32: 0 stays 0 (0^0 = 1), a positive one stays positive
+    (0^n = 0) however small."""
+    return max(n, FLOAT32_SMALLEST) if n > 0 else 0.0
 
 
 def to_float32(values):
@@ -190,20 +221,23 @@ def pack_materials(materials):
         table[row, M_COLOR:M_COLOR + 3] = m.color
         table[row, M_KA], table[row, M_KD], table[row, M_KS] = m.ambient, m.diffuse, m.specular
         table[row, M_SPEC_COLOR:M_SPEC_COLOR + 3] = m.specular_color
-        table[row, M_SHININESS] = m.shininess
+        table[row, M_SHININESS] = positive_exponent(m.shininess)
         table[row, M_BLINN] = 1.0 if m.highlight == "blinn" else 0.0
         if m.highlight == "anisotropic":
             # Blinn's N.H; with n_u = n_v exactly Blinn's highlight of that n, and without the
             # anisotropy effect Blinn's of their mean (effects.without).
-            n_u, n_v = m.exponents
+            # Each stays positive when packed if positive (positive_exponent), their mean too.
+            n_u, n_v = (positive_exponent(e) for e in m.exponents)
             table[row, M_BLINN] = 1.0
-            table[row, M_SHININESS] = (n_u + n_v) / 2
+            table[row, M_SHININESS] = positive_exponent((n_u + n_v) / 2)
             table[row, M_ANISOTROPIC] = 1.0 if m.anisotropic else 0.0
             table[row, M_SHININESS_U], table[row, M_SHININESS_V] = n_u, n_v
         table[row, M_EMISSION:M_EMISSION + 3] = m.emission
         table[row, M_OPACITY] = m.opacity
-        table[row, M_IOR], table[row, M_K] = m.ior, m.k
+        # A tabulated ior: n and k per band, in the spectra table (pack_spectra).
+        table[row, M_IOR], table[row, M_K] = (1.0, 0.0) if m.tabulated else (m.ior, m.k)
         table[row, M_FRESNEL] = FRESNEL_CODE[m.fresnel]
+        table[row, M_SPECTRUM] = table[row, M_BAND_IOR] = -1.0
     return to_float32(table), names
 
 
@@ -216,6 +250,14 @@ def area_samples(light):
     return (corner + u[:, None, None] * e1 + u[None, :, None] * e2).reshape(-1, 3)
 
 
+def radiance(light):
+    """Il = intensity x color in linear sRGB (a temperature: its blackbody's colour)."""
+    if light.temperature is None:
+        return light.radiance
+    from .spectral import blackbody_rgb
+    return tuple(light.intensity * c for c in blackbody_rgb(light.temperature))
+
+
 def pack_lights(lights):
     """One row per light that shines (intensity and colour not 0: a dark light costs nothing),
     and per sample of an area light."""
@@ -225,14 +267,15 @@ def pack_lights(lights):
             continue
         row = np.zeros(L_COLUMNS, dtype=np.float64)
         row[L_TYPE] = LIGHT_CODE[light.type]
-        row[L_RADIANCE:L_RADIANCE + 3] = light.radiance
+        row[L_RADIANCE:L_RADIANCE + 3] = radiance(light)
+        row[L_SPECTRUM] = -1.0
         if light.position is not None:
             row[L_POSITION:L_POSITION + 3] = light.position
         if light.direction is not None:
             row[L_DIRECTION:L_DIRECTION + 3] = light.direction
         row[L_ATTENUATION:L_ATTENUATION + 3] = light.attenuation
         row[L_COS_CUTOFF] = math.cos(math.radians(light.cutoff_degrees))
-        row[L_EXPONENT] = light.exponent
+        row[L_EXPONENT] = positive_exponent(light.exponent)
         row[L_SOURCE] = index
         if light.type != "area":
             rows.append(row)
@@ -240,7 +283,7 @@ def pack_lights(lights):
         normal = np.cross(light.edge1, light.edge2)
         row[L_DIRECTION:L_DIRECTION + 3] = normal / np.linalg.norm(normal)
         points = area_samples(light)
-        row[L_RADIANCE:L_RADIANCE + 3] = np.asarray(light.radiance) / len(points)
+        row[L_RADIANCE:L_RADIANCE + 3] = np.asarray(radiance(light)) / len(points)
         for p in points:
             sample = row.copy()
             sample[L_POSITION:L_POSITION + 3] = p
@@ -288,6 +331,70 @@ def with_profiles(profile_texels, shadow_maps, shadow_info):
     info = np.array(shadow_info, dtype=np.float64)
     info[:, S_OFFSET] += len(profile_texels)
     return np.concatenate([profile_texels, shadow_maps]).astype(np.float32), info
+
+
+def needs_spectra(scene):
+    """Whether an RGB render of `scene` needs a spectra table: a tabulated ior weighting a
+    highlight (read per channel at the primaries' dominant wavelengths)."""
+    return any(m.tabulated and m.fresnel != "none" for m in scene.materials.values())
+
+
+def pack_spectra(scene, bands, materials, names, lights, full=None):
+    """The spectra table of `scene` rendered in `bands` bands (3: RGB), filling the
+    M_SPECTRUM, M_BAND_IOR and L_SPECTRUM columns of the packed `materials` (rows in the order
+    of `names`) and `lights` (pack_lights' rows) in place. Tabulated iors go in the table
+    (with RGB, read at the dominant wavelengths of the primaries); when `full` (default:
+    bands > 3, the `spectral` variant's tables) also every material's colour and specular
+    colour, every light's radiance and the ambient light, per band (with 3 bands, as RGB:
+    the spectral variant then computes what the RGB one does)."""
+    full = bands > 3 if full is None else full
+    header = sp_ambient(bands) + bands
+    wavelengths = None
+    if needs_spectra(scene) or full:
+        from . import spectral
+        wavelengths = spectral.band_wavelengths(bands) if needs_spectra(scene) else None
+    if bands == 3:
+        ambient = [scene.ambient.intensity * c for c in scene.ambient.color]
+        parts = [np.array([3.0]), np.eye(3).ravel(), np.asarray(ambient, dtype=np.float64)]
+        spectrum = np.asarray
+    else:
+        ambient = scene.ambient.intensity * spectral.spectrum(scene.ambient.color, bands)
+        parts = [np.array([float(bands)]), spectral.colorimetry(bands)["to_rgb"].ravel(),
+                 ambient]
+
+        def spectrum(rgb):
+            return spectral.spectrum(rgb, bands)
+    offset = header
+
+    def put(values):
+        nonlocal offset
+        parts.append(np.asarray(values, dtype=np.float64).ravel())
+        start, offset = offset, offset + parts[-1].size
+        return float(start)
+    for row, name in enumerate(names):
+        m = scene.materials[name]
+        if full:
+            materials[row, M_SPECTRUM] = put([spectrum(m.color), spectrum(m.specular_color)])
+        if m.tabulated and m.fresnel != "none":
+            materials[row, M_BAND_IOR] = put(spectral.ior_at(m.ior, wavelengths))
+    if full:
+        per_source = {}
+        for row in range(lights.shape[0]):
+            source = int(lights[row, L_SOURCE])
+            light = scene.lights[source]
+            if source not in per_source:
+                if bands == 3:
+                    per_source[source] = np.asarray(radiance(light), dtype=np.float64)
+                elif light.temperature is not None:
+                    per_source[source] = light.intensity * spectral.blackbody_bands(
+                        light.temperature, bands)
+                else:
+                    per_source[source] = light.intensity * spectrum(light.color)
+            share = 1.0 / light.samples if light.type == "area" else 1.0
+            lights[row, L_SPECTRUM] = put(per_source[source] * share)
+    if offset >= 2 ** 24:
+        raise ValueError(f"a spectra table of {offset} values: offsets past float32's integers")
+    return to_float32(np.concatenate(parts))
 
 
 def pack_fog(fog):
@@ -370,15 +477,17 @@ def clip_from_world(scene):
             @ camera_from_world)
 
 
-def pack_scene(scene, meshes, geometry=None):
+def pack_scene(scene, meshes, geometry=None, bands=3, full=None):
     """Every table the kernels read; `geometry` may pass the scene's PackedGeometry, already
-    packed."""
+    packed; `bands`: 3 for RGB, else the scene's wavelengths; `full`: whether the spectra
+    table is the `spectral` variant's (pack_spectra)."""
     if geometry is None:
         geometry = pack_geometry(scene, meshes)
     materials, names = pack_materials(scene.materials)
     assert names == geometry.material_names
     lights = pack_lights(scene.lights)
     profile_texels = pack_profiles(scene.lights, lights)
+    spectra = pack_spectra(scene, bands, materials, names, lights, full)
     return PackedScene(
         positions_world=geometry.positions_world,
         positions32=geometry.positions32,
@@ -396,4 +505,5 @@ def pack_scene(scene, meshes, geometry=None):
         tangents_world=(NO_TANGENTS if geometry.tangents_world is None
                         else geometry.tangents_world),
         profile_texels=profile_texels,
+        spectra=spectra,
     )

@@ -1,24 +1,26 @@
 """Anisotropic highlights: the tangent frame of the render mesh, the kernel against Blinn's
 highlight and the closed form of the highlight's shape, the scene's analysis, the analytic
 reference, and the errors of the `tangent` key."""
+import dataclasses
 import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 from renderer import pipeline
 from renderer.effects import analyse, scene_effects, without
 from renderer.errors import MeshError, SceneError
 from renderer.mesh import object_mesh, tangent_frame
 from renderer.mesh_file import object_shape
-from renderer.pack import pack_lights, pack_materials
+from renderer.pack import pack_lights, pack_materials, positive_exponent
 from renderer.reference import render_analytic
 from renderer.scene import Light, Material, SceneObject
 from renderer.scene_file import parse_scene
 from renderer.shade import illuminate, illuminate_tangent
 from renderer.shadows import NO_MAPS
 from tests import naive
+from tests.test_spectral import _shade_bands, _twin_bands, spectral_cases
 
 U = 2.0 ** -24
 
@@ -389,6 +391,56 @@ def test_reference_equal_exponents_are_blinn():
     a = render_analytic(scene_of(width=48, n_u=80.0, n_v=80.0))
     b = render_analytic(scene_of(width=48, highlight='"blinn"'))
     np.testing.assert_allclose(a, b, atol=1e-9)
+
+
+# --- in bands (spectral rendering) ----------------------------------------------------------
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(spectral_cases(), st.floats(0.0, 500.0), st.floats(0.0, 500.0), unit_vectors)
+def test_the_anisotropic_highlight_in_bands_is_the_twins(case, n_u, n_v, t):
+    # The spectral kernel's band loop (and, for a tabulated ior, the highlight added band by
+    # band, in 3 bands as in more) with (N.H)^e in place of max(cos, 0)^n, against the
+    # formula once per band (naive.illuminate_bands) with the same tangent.
+    n, p, v, material, lights, n_bands, ambient = case
+    # A tangent clear of N (the fallbacks' threshold is the kernel's business).
+    assume(np.linalg.norm(np.asarray(t) - np.dot(t, n) * np.asarray(n)) > 0.05)
+    material = dataclasses.replace(material, highlight="anisotropic", shininess_u=n_u,
+                                   shininess_v=n_v)
+    got, _ = _shade_bands(n, p, v, material, lights, n_bands, ambient, t)
+    # The twin sees the exponents as packed (a positive one stays positive).
+    packed = dataclasses.replace(material, shininess_u=positive_exponent(n_u),
+                                 shininess_v=positive_exponent(n_v))
+    want = _twin_bands(n, p, v, packed, lights, n_bands, ambient, t)
+    scale = 1.0 + np.abs(want).max()
+    assert np.all(np.abs(got - want) <= 2e-5 * scale), (got, want)
+
+
+def banded_scene(colour, width=48):
+    """scene_of's anisotropic sphere in 16 wavelengths, its material of `colour`."""
+    text = SCENE.format(width=width, highlight='"anisotropic"', n_u=10.0, n_v=300.0,
+                        tangent='"radial"', shape='primitive = "icosphere"\nsubdivisions = 3',
+                        shading="phong", extra="")
+    text = text.replace("[render]\n", "[render]\nwavelengths = 16\n")
+    return parse_scene(text.replace("color = [0.4, 0.4, 0.45]", f"color = {colour}"),
+                       path="aniso.toml")
+
+
+def test_a_grey_anisotropic_scene_through_the_bands_renders_as_with_rgb():
+    # The band loop takes the anisotropic highlight as the RGB loop does: a grey scene
+    # forced through the spectral variant gives the RGB image to float32 rounding, and the
+    # highlight there is the anisotropic one (not Blinn's of the mean exponent).
+    scene = banded_scene("[0.4, 0.4, 0.4]")
+    rgb = pipeline.render(scene, reuse=None)
+    assert "anisotropy" in rgb.stats["effects"] and "spectral" not in rgb.stats["effects"]
+    forced = pipeline.render(scene, effects=rgb.stats["effects"] + ["spectral"], reuse=None)
+    assert forced.stats["wavelengths"] == 16
+    assert np.allclose(forced.rgba, rgb.rgba, rtol=2e-6, atol=2e-7)
+    mean = pipeline.render(without(scene, "anisotropy"), reuse=None)
+    assert np.abs(forced.rgba - mean.rgba).max() > 0.05
+    # Coloured, the analysis turns both on, each for its own reason.
+    found = analyse(banded_scene("[0.8, 0.3, 0.1]"))
+    assert found["anisotropy"].on and found["spectral"].on
+    assert found["anisotropy"].sources == ("materials.m",)
 
 
 # --- the scene file ---------------------------------------------------------------------------

@@ -14,6 +14,7 @@ SCENE = """
 [render]
 width = 32
 height = 24
+wavelengths = 8
 [camera]
 position = [0.0, 0.0, 4.0]
 [ambient]
@@ -82,7 +83,8 @@ def test_explain_shows_only_the_terms_that_are_on(scene_file, tmp_path):
     out = r.stdout
     for text in ("emission_c", "k_a · Ia_c · color_c", "A · S · P · V · Il_c", "F(θ)",
                  "then fog", "then transparency", "area lights", "max(N·H, 0)^e",
-                 "e = (n_u (H·T)² + n_v (H·B)²)"):
+                 "e = (n_u (H·T)² + n_v (H·B)²)",
+                 "per band: c runs over 8 bands of 380–730 nm"):
         assert text in out, text
     assert "lights[0]: spot" in out and "materials.m:" in out
     plain = tmp_path / "plain.toml"

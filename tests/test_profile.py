@@ -377,6 +377,34 @@ def test_the_lit_footprint_on_a_plane_matches_the_table(tmp_path):
     assert abs(edge(rotated[centre:, centre]) - along_side) < 0.3 * pixel
 
 
+def test_a_profile_in_bands_weights_every_band_by_the_table(tmp_path):
+    # The spectral variant multiplies A S by the table as the RGB one does: with a coloured
+    # plane in 16 wavelengths (both effects on), each channel's light divided by the light
+    # without the profile is the table at the pixel's angles.
+    write_ies(tmp_path / "cone.ies", [0.0, 20.0, 30.0, 90.0], [0.0, 90.0],
+              [[500.0, 500.0, 0.0, 0.0], [500.0, 250.0, 100.0, 0.0]])
+    text = FOOTPRINT.format(width=41, eye=6.0, fov=90.0, height=2.0, kind="point",
+                            profile="cone.ies", extra="", objects="")
+    text = text.replace("[render]\n", "[render]\nwavelengths = 16\n")
+    scene = parse_scene(text.replace("color = [1.0, 1.0, 1.0]", "color = [0.9, 0.5, 0.2]"),
+                        path=str(tmp_path / "footprint.toml"))
+    assert {"profile", "spectral"} <= set(scene_effects(scene))
+    result = pipeline.render(scene, reuse=None)
+    assert result.stats["wavelengths"] == 16
+    lit = result.rgba[..., :3].astype(np.float64)
+    plain = pipeline.render(without(scene, "profile"), reuse=None).rgba[..., :3]
+    assert plain.min() > 0.01
+    x, z = pixel_points(scene)
+    d = np.stack([x, np.full_like(x, -2.0), z], -1)
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    gamma = np.degrees(np.arccos(-d[..., 1]))
+    phi = np.degrees(np.arctan2(d[..., 0], d[..., 2])) % 360.0
+    p = load(tmp_path / "cone.ies")
+    want = np.vectorize(lambda g, f: naive.profile_factor(p.vertical, p.horizontal, p.candela,
+                                                          g, f))(gamma, phi)
+    assert np.abs(lit / plain - want[..., None]).max() < 1e-3
+
+
 def test_a_profiled_light_still_casts_shadows(tmp_path):
     # A box between the light and the plane darkens the plane where the table lights it.
     write_ies(tmp_path / "wide.ies", [0.0, 60.0, 90.0], [0.0], [[100.0, 100.0, 0.0]])
