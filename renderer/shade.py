@@ -373,7 +373,9 @@ def anisotropic_power(nx, ny, nz, tx, ty, tz, sx, sy, sz, n_u, n_v):
     b = hb * hb
     total = a + b
     e = (n_u * a + n_v * b) / total if total > _TINY else _HALF * (n_u + n_v)
-    return power(max(nh, _ZERO), e)
+    # A weighted mean is at least the smaller weight: so it stays > 0 where both exponents
+    # are (their products with a, b can round to 0 for exponents near float32's smallest).
+    return power(max(nh, _ZERO), max(e, min(n_u, n_v)))
 
 
 @kernel

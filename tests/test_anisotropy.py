@@ -393,6 +393,30 @@ def test_reference_equal_exponents_are_blinn():
     np.testing.assert_allclose(a, b, atol=1e-9)
 
 
+def test_positive_exponents_stay_positive_when_packed():
+    # pack.positive_exponent on n_u, n_v and their mean: below float32's smallest number a
+    # positive exponent packs as that number, not 0 (0^0 = 1 would light N.H <= 0).
+    from renderer.pack import M_SHININESS, M_SHININESS_U, M_SHININESS_V
+    tiny = Material(specular=1.0, highlight="anisotropic", shininess_u=1e-50, shininess_v=3e-50)
+    row = rows(tiny, [])[0]
+    smallest = np.float32(np.finfo(np.float32).smallest_subnormal)
+    assert row[M_SHININESS_U] == row[M_SHININESS_V] == row[M_SHININESS] == smallest
+    zero = Material(specular=1.0, highlight="anisotropic", shininess_u=0.0, shininess_v=1e-50)
+    row = rows(zero, [])[0]
+    assert row[M_SHININESS_U] == 0.0 and row[M_SHININESS_V] == row[M_SHININESS] == smallest
+    # The kernel: N.L > 0 but the eye below the surface, N.H < 0: the highlight is
+    # 0^e = 0 for e > 0 (the weighted mean of two positive exponents stays positive).
+    n = (0.0, 1.0, 0.0)
+    to_light = (math.sin(math.radians(80)), math.cos(math.radians(80)), 0.0)
+    v = (-0.5, -math.sqrt(0.75), 0.0)
+    assert np.dot(unit(np.add(to_light, v)), n) < 0
+    light = Light(type="directional", key_path="l", direction=tuple(-np.asarray(to_light)))
+    black = dataclasses.replace(tiny, color=(0.0, 0.0, 0.0), ambient=0.0)
+    for t in ((1.0, 0.0, 0.0), (0.0, 0.0, 1.0), (1.0, 0.0, 1.0)):
+        got = illuminate_tangent(f32(n), f32(t), (0, 0, 0), f32(v), *rows(black, [light]))
+        assert got == (0.0, 0.0, 0.0), (t, got)
+
+
 # --- in bands (spectral rendering) ----------------------------------------------------------
 
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
