@@ -94,6 +94,8 @@ docs: $(STAMP)
 docs-images: $(STAMP)
 	$(VENV)/bin/shadeline render scenes/shading_modes.toml -o docs/images/shading_modes.jpg -q
 	$(VENV)/bin/shadeline render scenes/effects.toml -o docs/images/effects.jpg -q
+	$(VENV)/bin/shadeline render scenes/brushed_disc.toml -o docs/images/anisotropy.jpg -q
+	$(VENV)/bin/shadeline render scenes/light_profiles.toml -o docs/images/light_profiles.jpg -q
 	$(VENV)/bin/shadeline render scenes/gold.toml -o docs/images/gold.jpg -q
 
 # The suite against each small wrong change of bench/mutants.toml (ONLY=id,id for a few).

@@ -21,8 +21,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-EFFECT_NAMES = ("ambient", "diffuse", "specular", "fresnel", "attenuation", "spot", "area",
-                "shadows", "transparency", "emission", "fog", "spectral")
+from . import profile
+
+EFFECT_NAMES = ("ambient", "diffuse", "specular", "fresnel", "anisotropy", "attenuation",
+                "spot", "area", "profile", "shadows", "transparency", "emission", "fog",
+                "spectral")
 
 
 @dataclass(frozen=True)
@@ -91,6 +94,21 @@ def analyse(scene, meshes=None, reach=None):
                                               'fresnel = "none"')
     else:
         found["fresnel"] = Finding(True, fresnel_mats)
+    # Anisotropy shapes the highlight only, and only where n_u != n_v (else it is Blinn's).
+    anisotropic = material_paths(lambda m: m.anisotropic and m.specular > 0
+                                 and max(m.specular_color) > 0)
+    equal = material_paths(lambda m: m.highlight == "anisotropic" and not m.anisotropic
+                           and m.specular > 0)
+    if not found["specular"].on:
+        found["anisotropy"] = Finding(False, why="no highlight to shape (specular is off)")
+    elif anisotropic:
+        found["anisotropy"] = Finding(True, anisotropic)
+    elif equal:
+        found["anisotropy"] = Finding(False, why="every anisotropic material has shininess_u "
+                                                 "= shininess_v (the blinn highlight)")
+    else:
+        found["anisotropy"] = Finding(False, why='no material with a highlight has highlight '
+                                                 '= "anisotropic"')
     # Attenuation, spot cones and area sampling come from the lights.
     attenuated = tuple(light.key_path for light in lights if light.type != "directional"
                        and tuple(light.attenuation) != (1.0, 0.0, 0.0))
@@ -102,6 +120,13 @@ def analyse(scene, meshes=None, reach=None):
         found[name] = (Finding(True, paths) if paths else
                        Finding(False, why=reasons(gone)) if gone else
                        Finding(False, why=f"no {name} light of intensity > 0"))
+    # Light profiles: a point or spot light's candela table, unless it is 1 everywhere.
+    profiled = [light for light in lights if light.profile is not None]
+    shaped = tuple(light.key_path for light in profiled if not profile.load(light.profile).constant)
+    found["profile"] = (Finding(True, shaped) if shaped else
+                        Finding(False, why="every profile is constant over the whole sphere "
+                                           "(the same as none)") if profiled else
+                        Finding(False, why="no light of intensity > 0 has a profile"))
     # Shadows: only lights that do light something, and only where a shadow can fall.
     with_shadows = [(light, r) for light, r in shining if r.lights and light.shadows]
     casting = tuple(light.key_path for light, r in with_shadows if r.shadows)
@@ -179,7 +204,8 @@ def _fog_visible(fog, camera, render):
 def without(scene, effect):
     """`scene` with one effect removed (what `shadeline cost` compares against): its
     coefficients set to their no-op values, spot and area lights made point lights (an area
-    light becomes one point at its centre carrying all of its light)."""
+    light becomes one point at its centre carrying all of its light), anisotropic highlights
+    made Blinn's of the mean exponent, light profiles dropped."""
     replace = dataclasses.replace
 
     def materials(**changes):
@@ -190,6 +216,14 @@ def without(scene, effect):
 
     if effect == "ambient":
         return replace(scene, ambient=replace(scene.ambient, intensity=0.0))
+    if effect == "anisotropy":
+        # Blinn's highlight of the mean exponent: what the anisotropic one is at N.H = 1.
+        def blinn(m):
+            if m.highlight != "anisotropic":
+                return m
+            n = sum(m.exponents) / 2
+            return replace(m, highlight="blinn", shininess=n, shininess_u=n, shininess_v=n)
+        return replace(scene, materials={name: blinn(m) for name, m in scene.materials.items()})
     if effect in ("diffuse", "specular", "fresnel", "transparency", "emission"):
         change = {"diffuse": dict(diffuse=0.0), "specular": dict(specular=0.0),
                   "fresnel": dict(fresnel="none"), "transparency": dict(opacity=1.0),
@@ -209,6 +243,8 @@ def without(scene, effect):
                                                           light.edge2))
             return replace(light, type="point", position=c, edge1=None, edge2=None)
         return replace(scene, lights=lights(centre))
+    if effect == "profile":
+        return replace(scene, lights=lights(lambda light: replace(light, profile=None)))
     if effect == "shadows":
         return replace(scene, lights=lights(lambda light: replace(light, shadows=False)))
     if effect == "fog":

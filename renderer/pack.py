@@ -30,11 +30,14 @@ M_OPACITY = 14
 M_IOR = 15
 M_K = 16
 M_FRESNEL = 17         # 0 none, 1 schlick, 2 dielectric, 3 conductor
-M_SPECTRUM = 18        # offset in the spectra table of its colour's and specular colour's
+M_ANISOTROPIC = 18     # 1.0 for an anisotropic highlight with n_u != n_v
+M_SHININESS_U = 19     # its n_u, n_v (M_SHININESS: their mean, Blinn's n without the effect)
+M_SHININESS_V = 20
+M_SPECTRUM = 21        # offset in the spectra table of its colour's and specular colour's
 #                        band values (B each), -1 with RGB
-M_BAND_IOR = 19        # offset in the spectra table of its n and k per band (B each), -1 when
+M_BAND_IOR = 22        # offset in the spectra table of its n and k per band (B each), -1 when
 #                        ior is a number (F is then the same in every band)
-M_COLUMNS = 20
+M_COLUMNS = 23
 FRESNEL_CODE = {"none": 0, "schlick": 1, "dielectric": 2, "conductor": 3}
 
 # Light table columns.
@@ -48,8 +51,14 @@ L_EXPONENT = 14
 L_SHADOW_FIRST = 15    # first row of this light's shadow maps in the map table
 L_SHADOW_COUNT = 16    # how many (0: no shadows; 6 for a cube map)
 L_SOURCE = 17          # index of the scene light this row comes from
-L_SPECTRUM = 18        # offset in the spectra table of its radiance's band values, -1 with RGB
-L_COLUMNS = 19
+L_PROFILE_OFFSET = 18  # a profile's first texel (profile.texels, ahead of the shadow maps)
+L_PROFILE_VERTICAL = 19    # its vertical angles (0: no profile)
+L_PROFILE_HORIZONTAL = 20  # its horizontal angles
+L_PROFILE_UP = 21      # 3 columns, unit: vertical angle 0
+L_PROFILE_FRONT = 24   # 3 columns, unit, normal to up: horizontal angle 0
+L_PROFILE_SIDE = 27    # 3 columns: front x up, horizontal angle 90
+L_SPECTRUM = 30        # offset in the spectra table of its radiance's band values, -1 with RGB
+L_COLUMNS = 31
 # Area lights are packed as one row per sample: a point with the emitter's normal in
 # L_DIRECTION, carrying Il / samples, times max(cos theta_e, 0).
 LIGHT_DIRECTIONAL, LIGHT_POINT, LIGHT_SPOT, LIGHT_AREA_SAMPLE = 0, 1, 2, 3
@@ -101,9 +110,10 @@ FOG_COLUMNS = 7
 #: the surfaces: world positions (V, 3) float64 and their float32 copy, unit normals (V, 3)
 #: float32, faces (F, 3) int32, each face's material row (F,) int32 and shading mode (F,) int8,
 #: the Gouraud colours of the vertices (V, 2, 3) and the flat colours of the faces (F, 2, 3)
-#: float32, front and back (one row each where no face needs them)
+#: float32, front and back (one row each where no face needs them); unit tangents (V, 3)
+#: float32 for anisotropic highlights (one row of zeros when no object needs them)
 Surfaces = namedtuple("Surfaces", "positions positions32 normals faces face_material face_mode "
-                                  "vertex_colors face_colors")
+                                  "vertex_colors face_colors tangents")
 #: what the illumination formula reads: the material and light tables, Ia (3,), the eye (3,)
 #: float64, the shadow maps (texels,) float32 with their table (n, S_COLUMNS) float64, fog,
 #: the spectra table (float32)
@@ -132,16 +142,17 @@ CHUNK = 256                  # shading points at a time: their columns stay in t
  COS,                        # R.V (or N.H)
  WEIGHT,                     # k_s F(theta)
  CR, CG, CB,                 # the colour
- B1, B2) = (k * CHUNK for k in range(21))   # the sample's barycentrics
-POINT_COLUMNS = 21
+ B1, B2,                     # the sample's barycentrics
+ TX, TY, TZ) = (k * CHUNK for k in range(24))   # the tangent (anisotropy), unit, normal to N
+POINT_COLUMNS = 24
 
 #: The illumination formula's entry point, one per kernel variant (shade.shade_points): a C
 #: function over a chunk of points, called through a pointer by the image's kernels
 #: (resolve.py), which are compiled once for every variant. Arguments: the chunk's float
 #: columns and material rows, how many points, then the tables (pointer, rows): materials,
-#: lights, ambient (3), eye (3, float64), shadow maps, shadow-map table, fog, the spectra
-#: table; and `finish`: 1 to also keep the colours finite and fog them (samples), 0 not
-#: (vertices and faces).
+#: lights, ambient (3), eye (3, float64), texels (the lights' profiles, then the shadow maps:
+#: with_profiles), shadow-map table, fog, the spectra table; and `finish`: 1 to also keep
+#: the colours finite and fog them (samples), 0 not (vertices and faces).
 SHADE_ARGUMENTS = (("f", "pointer"), ("material", "pointer"), ("n", "count"),
                    ("materials", "pointer"), ("n_materials", "count"), ("lights", "pointer"),
                    ("n_lights", "count"), ("ambient", "pointer"), ("eye", "pointer"),
@@ -161,6 +172,7 @@ class PackedGeometry:
     face_material: np.ndarray        # (F,) int32, row of the material table
     face_mode: np.ndarray            # (F,) int8, FLAT / GOURAUD / PHONG
     material_names: tuple            # the material table's rows, by name
+    tangents_world: np.ndarray = None   # (V, 3) float32 unit, or (1, 3) zeros: none needed
 
 
 @dataclass
@@ -179,6 +191,8 @@ class PackedScene:
     ambient: np.ndarray              # (3,) float32: Ia = intensity x color
     eye: np.ndarray                  # (3,) float64
     clip_from_world: np.ndarray      # (4, 4) float64
+    tangents_world: np.ndarray = None   # (V, 3) float32 unit, or (1, 3) zeros: none needed
+    profile_texels: np.ndarray = None   # (k,) float32: the lights' profiles (pack_profiles)
     spectra: np.ndarray = None       # the spectra table (float32)
 
 
@@ -209,6 +223,15 @@ def pack_materials(materials):
         table[row, M_SPEC_COLOR:M_SPEC_COLOR + 3] = m.specular_color
         table[row, M_SHININESS] = positive_exponent(m.shininess)
         table[row, M_BLINN] = 1.0 if m.highlight == "blinn" else 0.0
+        if m.highlight == "anisotropic":
+            # Blinn's N.H; with n_u = n_v exactly Blinn's highlight of that n, and without the
+            # anisotropy effect Blinn's of their mean (effects.without).
+            # Each stays positive when packed if positive (positive_exponent), their mean too.
+            n_u, n_v = (positive_exponent(e) for e in m.exponents)
+            table[row, M_BLINN] = 1.0
+            table[row, M_SHININESS] = positive_exponent((n_u + n_v) / 2)
+            table[row, M_ANISOTROPIC] = 1.0 if m.anisotropic else 0.0
+            table[row, M_SHININESS_U], table[row, M_SHININESS_V] = n_u, n_v
         table[row, M_EMISSION:M_EMISSION + 3] = m.emission
         table[row, M_OPACITY] = m.opacity
         # A tabulated ior: n and k per band, in the spectra table (pack_spectra).
@@ -266,6 +289,48 @@ def pack_lights(lights):
             sample[L_POSITION:L_POSITION + 3] = p
             rows.append(sample)
     return to_float32(np.array(rows, dtype=np.float64).reshape(-1, L_COLUMNS))
+
+
+def pack_profiles(lights, table):
+    """The candela tables of the `lights` (the list pack_lights packed into `table`) that
+    have a profile, as the kernel reads them (profile.texels, one after another), each row
+    of such a light given its place and frame (the L_PROFILE columns; front made normal to
+    up); (0,) float32 when no light has one. They go ahead of the shadow maps in the
+    kernels' texel array (`with_profiles`)."""
+    from . import profile
+    parts, offset, placed = [], 0, {}
+    for row in table:
+        source = int(row[L_SOURCE])
+        light = lights[source]
+        if light.profile is None:
+            continue
+        if source not in placed:
+            table_of = profile.load(light.profile)
+            parts.append(profile.texels(table_of))
+            placed[source] = offset, table_of
+            offset += len(parts[-1])
+        first, table_of = placed[source]
+        up = np.asarray(light.profile_up, dtype=np.float64)
+        front = np.asarray(light.profile_front, dtype=np.float64)
+        front = front - np.dot(front, up) * up
+        front /= np.linalg.norm(front)
+        row[L_PROFILE_OFFSET] = first
+        row[L_PROFILE_VERTICAL] = len(table_of.vertical)
+        row[L_PROFILE_HORIZONTAL] = len(table_of.horizontal)
+        row[L_PROFILE_UP:L_PROFILE_UP + 3] = up
+        row[L_PROFILE_FRONT:L_PROFILE_FRONT + 3] = front
+        row[L_PROFILE_SIDE:L_PROFILE_SIDE + 3] = np.cross(front, up)
+    if offset >= 1 << 24:
+        raise ValueError("light profiles past 2^24 texels")
+    return np.concatenate(parts) if parts else np.zeros(0, np.float32)
+
+
+def with_profiles(profile_texels, shadow_maps, shadow_info):
+    """The kernels' texel array and map table with the profiles' texels ahead of the shadow
+    maps (each map's S_OFFSET moved past them): new arrays, the given ones untouched."""
+    info = np.array(shadow_info, dtype=np.float64)
+    info[:, S_OFFSET] += len(profile_texels)
+    return np.concatenate([profile_texels, shadow_maps]).astype(np.float32), info
 
 
 def needs_spectra(scene):
@@ -346,13 +411,30 @@ def _unit_rows(v):
     return np.divide(v, length, out=np.zeros_like(v), where=length > 0)
 
 
+NO_TANGENTS = np.zeros((1, 3), np.float32)
+
+
+def world_tangents(m, normals_world, tangents):
+    """Object-space unit tangents through the object transform m (tangent vectors go by its
+    linear part), made normal to the unit world normals again (Gram-Schmidt: a non-uniform
+    scale keeps them in the tangent plane, up to rounding) and unit."""
+    t = np.asarray(tangents, dtype=np.float64) @ m[:3, :3].T
+    n = np.asarray(normals_world, dtype=np.float64)
+    t -= np.einsum("ij,ij->i", t, n)[:, None] * n
+    return _unit_rows(t)
+
+
 def pack_geometry(scene, meshes):
-    """`meshes[i]` is (positions, faces, normals) in object space for scene.objects[i]."""
+    """`meshes[i]` is (positions, faces, normals) in object space for scene.objects[i] (a
+    mesh.RenderMesh whose `tangents`, where not None, are packed too)."""
     names = tuple(scene.materials)
     row_of = {name: i for i, name in enumerate(names)}
     positions, normals, faces, face_material, face_mode = [], [], [], [], []
+    tangents = []
+    any_tangents = any(getattr(mesh, "tangents", None) is not None for mesh in meshes)
     offset = 0
-    for obj, (p, f, n) in zip(scene.objects, meshes):
+    for obj, mesh in zip(scene.objects, meshes):
+        p, f, n = mesh
         # Object to world; a mirroring transform reverses the winding to keep outward faces front.
         m = transform.world_from_object(obj.translate, obj.rotate_degrees, obj.scale)
         f = np.asarray(f, dtype=np.int64)
@@ -361,6 +443,10 @@ def pack_geometry(scene, meshes):
         positions.append(transform.apply_points(m, p))
         normals.append(_unit_rows(np.asarray(n, dtype=np.float64)
                                   @ transform.normal_from_object(m).T))
+        if any_tangents:
+            t = getattr(mesh, "tangents", None)
+            tangents.append(np.zeros((len(p), 3)) if t is None else
+                            world_tangents(m, normals[-1], t))
         faces.append(f + offset)
         face_material.append(np.full(len(f), row_of[obj.material], dtype=np.int32))
         face_mode.append(np.full(len(f), MODE_CODE[scene.shading_of(obj)], dtype=np.int8))
@@ -377,7 +463,9 @@ def pack_geometry(scene, meshes):
         faces=np.ascontiguousarray(cat(faces, (0, 3), np.int32)),
         face_material=cat(face_material, (0,), np.int32),
         face_mode=cat(face_mode, (0,), np.int8),
-        material_names=names)
+        material_names=names,
+        tangents_world=(np.ascontiguousarray(cat(tangents, (0, 3), np.float32))
+                        if any_tangents else NO_TANGENTS))
 
 
 def clip_from_world(scene):
@@ -398,6 +486,7 @@ def pack_scene(scene, meshes, geometry=None, bands=3, full=None):
     materials, names = pack_materials(scene.materials)
     assert names == geometry.material_names
     lights = pack_lights(scene.lights)
+    profile_texels = pack_profiles(scene.lights, lights)
     spectra = pack_spectra(scene, bands, materials, names, lights, full)
     return PackedScene(
         positions_world=geometry.positions_world,
@@ -413,5 +502,8 @@ def pack_scene(scene, meshes, geometry=None, bands=3, full=None):
         ambient=to_float32([scene.ambient.intensity * c for c in scene.ambient.color]),
         eye=np.array(scene.camera.position, dtype=np.float64),
         clip_from_world=clip_from_world(scene),
+        tangents_world=(NO_TANGENTS if geometry.tangents_world is None
+                        else geometry.tangents_world),
+        profile_texels=profile_texels,
         spectra=spectra,
     )

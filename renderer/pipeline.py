@@ -218,6 +218,19 @@ class Reuse:
 REUSE = Reuse()
 
 
+def needs_tangents(scene, obj):
+    """Whether `obj`'s material has an anisotropic highlight (n_u != n_v) that shows: then
+    its render mesh carries tangents."""
+    m = scene.materials[obj.material]
+    return m.anisotropic and m.specular > 0 and max(m.specular_color) > 0
+
+
+def tangent_key(scene, obj):
+    """What an object's render mesh adds to its `mesh_key`: its tangent setting, when it
+    carries tangents (`needs_tangents`)."""
+    return ("tangent", obj.tangent) if needs_tangents(scene, obj) else ()
+
+
 def mesh_key(obj):
     """What an object's object-space mesh is made from: its primitive and parameters, or its
     mesh file (path, size, modification time), and its normals settings."""
@@ -243,11 +256,12 @@ def load_meshes(scene, reuse=None):
     def build(obj):
         if reuse is not None:
             reuse.builds["mesh"] += 1
-        return object_mesh(obj)
+        return object_mesh(obj, tangents=needs_tangents(scene, obj))
     try:
         if reuse is None:
             return [build(obj) for obj in scene.objects]
-        return [reuse.meshes.get(mesh_key(obj), lambda obj=obj: build(obj))
+        return [reuse.meshes.get(mesh_key(obj) + tangent_key(scene, obj),
+                                 lambda obj=obj: build(obj))
                 for obj in scene.objects]
     except MeshError as e:
         raise e.in_scene(scene.path) from None
@@ -276,6 +290,7 @@ def _geometry(scene, meshes, reuse, meshes_key=None):
     key = (tuple((k, o.translate, o.rotate_degrees, o.scale, o.material,
                   scene.shading_of(o)) for k, o in zip(keys, scene.objects)),
            tuple(scene.materials))
+    key += (tuple(tangent_key(scene, o) for o in scene.objects),)
 
     def build_reused():
         reuse.builds["geometry"] += 1
@@ -340,7 +355,7 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     from . import raster, resolve, shadows, variants
     from .jit import get_threads, run_workers
     from .pack import (FLAT, GOURAUD, M_OPACITY, Image, Lighting, Surfaces, pack_scene,
-                       to_float32)
+                       to_float32, with_profiles)
 
     def stage(name):
         if progress is not None:
@@ -404,6 +419,9 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
         if reuse is not None:
             reuse.builds["shadow map"] += len(geometry.shadow_maps) - before
             _trim_maps(geometry.shadow_maps)
+    if "profile" in effects and len(packed.profile_texels):
+        shadow_maps, shadow_info = with_profiles(packed.profile_texels, shadow_maps,
+                                                 shadow_info)
     lighting = Lighting(packed.materials, packed.lights, packed.ambient, packed.eye,
                         shadow_maps, shadow_info, packed.fog, packed.spectra)
     two_sided = not r.cull_backfaces
@@ -421,17 +439,17 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
         needed[packed.faces[gouraud_faces]] = True
         vertex_colors = np.zeros((n_vertices, 2, 3), np.float32)
         resolve.shade_vertices(shade.shade_points, packed.positions_world,
-                               packed.normals_world, vertex_material, needed, lighting,
-                               two_sided, vertex_colors)
+                               packed.normals_world, packed.tangents_world, vertex_material,
+                               needed, lighting, two_sided, vertex_colors)
     face_colors = np.zeros((1, 2, 3), np.float32)
     if (packed.face_mode == FLAT).any():
         face_colors = np.zeros((len(packed.faces), 2, 3), np.float32)
         resolve.shade_faces(shade.shade_points, packed.positions_world, packed.faces,
-                            packed.face_material, packed.face_mode, lighting, two_sided,
-                            face_colors)
+                            packed.tangents_world, packed.face_material, packed.face_mode,
+                            lighting, two_sided, face_colors)
     surfaces = Surfaces(packed.positions_world, packed.positions32, packed.normals_world,
                         packed.faces, packed.face_material, packed.face_mode, vertex_colors,
-                        face_colors)
+                        face_colors, packed.tangents_world)
     whole = (y0, y1, x0, x1) == (0, r.height, 0, r.width)
     count_inline = "fragments" in aovs and s == 1 and transparent is None and whole
     n_bands = len(setup.band_start) - 1

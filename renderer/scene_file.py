@@ -28,8 +28,8 @@ from types import MappingProxyType
 from .errors import SceneError
 from .scene import (FOG_MODES, FRESNEL_MODELS, HIGHLIGHTS, INTERPOLATIONS, IOR_TABLES,
                     LIGHT_TYPES, NORMAL_MODES, PRIMITIVE_PARAMS, PRIMITIVES, SHADING_MODES,
-                    Ambient, Animation, Camera, Fog, Light, Material, RenderSettings, Scene,
-                    SceneObject, Track)
+                    TANGENT_MODES, Ambient, Animation, Camera, Fog, Light, Material,
+                    RenderSettings, Scene, SceneObject, Track)
 
 # Below this sine of the angle between two vectors they count as parallel.
 PARALLEL_SINE = 1e-6
@@ -443,6 +443,16 @@ def _attenuation(value):
 _attenuation.holds = "vector"
 
 
+def _tangent(value):
+    """An object's tangent: "radial", "uv", or a nonzero vec3 axis (made unit length)."""
+    if isinstance(value, str):
+        return _choice(TANGENT_MODES)(value)
+    if not isinstance(value, list):
+        raise _Invalid(f"expected {_choices(TANGENT_MODES)} or 3 numbers (an axis), "
+                       f"got {_show(value)}")
+    return _direction(value)
+
+
 def _ior(value):
     """A refractive index: a number > 0, the name of a tabulated material, or rows
     [wavelength_nm, n, k] in increasing wavelength (a tuple of float triples)."""
@@ -532,6 +542,8 @@ MATERIAL_KEYS = {
     "k": _NONNEG,
     "emission": _COLOUR,
     "opacity": _COEFFICIENT,
+    "shininess_u": _NONNEG,
+    "shininess_v": _NONNEG,
 }
 
 LIGHT_COMMON_KEYS = {
@@ -546,12 +558,15 @@ LIGHT_COMMON_KEYS = {
     "shadow_bias": _NONNEG,
 }
 
+#: a point or spot light's profile (an IES LM-63 file, read in _light) and its frame
+PROFILE_KEYS = {"profile": _string, "profile_up": _direction, "profile_front": _direction}
+
 LIGHT_TYPE_KEYS = {
     "directional": {"direction": _direction},
-    "point": {"position": _vec3(), "attenuation": _attenuation},
+    "point": {"position": _vec3(), "attenuation": _attenuation, **PROFILE_KEYS},
     "spot": {"position": _vec3(), "direction": _direction,
              "cutoff": _real("in (0, 90]", lambda x: 0 < x <= 90),
-             "exponent": _NONNEG, "attenuation": _attenuation},
+             "exponent": _NONNEG, "attenuation": _attenuation, **PROFILE_KEYS},
     "area": {"position": _vec3(), "edge1": _vec3(), "edge2": _vec3(),
              "samples": _SQUARE, "attenuation": _attenuation},
 }
@@ -574,6 +589,7 @@ OBJECT_KEYS = {
     "shading": _choice(SHADING_MODES),
     "normals": _choice(NORMAL_MODES),
     "crease_angle": _real("in [0, 180]", lambda x: 0 <= x <= 180),
+    "tangent": _tangent,
 }
 
 PARAM_KEYS = {
@@ -708,7 +724,8 @@ def _validate(tables, path, problems):
     camera = _camera(_table(tables, "camera", problems), problems)
     ambient = _read_table(_table(tables, "ambient", problems), AMBIENT_KEYS, "ambient", problems)
     materials = _materials(tables, problems)
-    lights = [_light(i, t, problems) for i, t in _array_of_tables(tables, "lights", problems)]
+    lights = [_light(i, t, path, problems)
+              for i, t in _array_of_tables(tables, "lights", problems)]
     objects = [_object(i, t, path, materials, problems)
                for i, t in _array_of_tables(tables, "objects", problems)]
     return Scene(
@@ -765,14 +782,18 @@ def _materials(tables, problems):
         if not isinstance(table, dict):
             problems.add(where, f"expected a table ([{where}]), got {_show(table)}")
             table = {}
-        materials[name] = Material(name=name, **_read_table(table, MATERIAL_KEYS, where, problems))
+        values = _read_table(table, MATERIAL_KEYS, where, problems)
+        # The anisotropic exponents default to shininess (filled in, for the settings).
+        for key in ("shininess_u", "shininess_v"):
+            values.setdefault(key, values.get("shininess", Material.shininess))
+        materials[name] = Material(name=name, **values)
         if materials[name].tabulated and "k" in table:
             problems.add(f"{where}.k", "a tabulated ior gives k too: remove k, or give ior as a "
                                        "number")
     return materials
 
 
-def _light(i, table, problems):
+def _light(i, table, scene_path, problems):
     """The Light of [[lights]] entry i, or None when its type is missing or unknown."""
     where = f"lights[{i}]"
     if "type" not in table:
@@ -791,10 +812,16 @@ def _light(i, table, problems):
     for key in LIGHT_REQUIRED[kind]:
         if key not in table:
             problems.add(f"{where}.{key}", f"missing required key for a {kind} light")
+    if "profile" in values:
+        values["profile"] = _profile(values["profile"], scene_path, f"{where}.profile", problems)
     if "temperature" in table and "color" in table:
         problems.add(f"{where}.temperature", "give color or temperature, not both (a "
                                              "temperature is the light's colour)")
     light = Light(key_path=where, **_fields(values))
+    if ("profile_front" in values or "profile_up" in values) and len(problems) == before \
+            and _parallel_or_zero(light.profile_up, light.profile_front):
+        problems.add(f"{where}.profile_front", "expected a direction not parallel to "
+                                               "profile_up")
     if kind == "area" and len(problems) == before and _parallel_or_zero(light.edge1, light.edge2):
         problems.add(f"{where}.edge2", "expected edge1 x edge2 nonzero (edges neither zero "
                                        "nor parallel)")
@@ -833,6 +860,9 @@ def _object(i, table, scene_path, materials, problems):
         name = values["material"]
         hint = _did_you_mean(name, materials) or "the scene has " + _choices(materials)
         problems.add(f"{where}.material", f"unknown material {_show(name)} ({hint})")
+    if values.get("tangent") == "uv" and "primitive" in table:
+        problems.add(f"{where}.tangent", 'tangent = "uv" needs a mesh file with texture '
+                     'coordinates; a primitive has none (use "radial" or an axis)')
     params = {**PRIMITIVE_PARAMS[primitive], **params} if primitive else {}
     values.setdefault("name", f"object {i}")
     return SceneObject(index=i, key_path=where, params=MappingProxyType(params), **_fields(values))
@@ -855,6 +885,22 @@ def _mesh_path(written, scene_path, where, problems):
             problems.add(where, f"cannot read file: {shown} (permission denied)")
     except (OSError, ValueError) as e:
         problems.add(where, f"cannot read file: {shown} ({e})")
+    return path
+
+
+def _profile(written, scene_path, where, problems):
+    """A light's profile file, relative to the scene's folder, read as LM-63 (renderer/
+    profile.py: cached, so packing reads it again for free); a problem naming the file's line
+    when it is not valid."""
+    before = len(problems)
+    path = _mesh_path(written, scene_path, where, problems)
+    if len(problems) > before:
+        return path
+    from .profile import ProfileError, load
+    try:
+        load(path)
+    except ProfileError as e:
+        problems.add(where, f"{written}: " + (f"line {e.line}: " if e.line else "") + e.message)
     return path
 
 

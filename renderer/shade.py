@@ -4,8 +4,11 @@
         + sum over lights  A S V Il_c ( k_d color_c max(N.L, 0)
                                       + [N.L > 0] W(theta) specular_color_c max(R.V, 0)^n )
 
-with R = 2 (N.L) N - L, (N.H) for Blinn's variant, W = k_s F(theta) (theta between N and L),
-A = 1 / (c + l d + q d^2), S the spot factor and V the shadow-map visibility; then fog. All
+with R = 2 (N.L) N - L, (N.H) for Blinn's variant, (N.H)^e for the anisotropic one (the
+Ashikhmin-Shirley exponent e from n_u, n_v and the tangent frame: `anisotropic_power`),
+W = k_s F(theta) (theta between N and L),
+A = 1 / (c + l d + q d^2), S the spot factor (times a light profile's candela table:
+`profile_factor`) and V the shadow-map visibility; then fog. All
 float32; powers and exponentials come from vmath.py, so the loops vectorize.
 
 Spectral rendering (the SPECTRAL flag, `[render] wavelengths` > 3: spectral.py): the formula
@@ -16,7 +19,9 @@ S = to_rgb (Il(l) specular_color(l)) — and the point loop is the RGB one with 
 place of Il_c color_c and Il_c specular_color_c. Emission, fog and background need no bands:
 a colour's spectrum integrates back to exactly that colour. A tabulated ior makes F differ
 per band: the highlight is then added band by band (with RGB, per channel at the primaries'
-dominant wavelengths), k_s F(l) times the band's coefficients.
+dominant wavelengths), k_s F(l) times the band's coefficients. The anisotropic highlight's
+(N.H)^e and a light profile's factor (in A S) are the same in every band: each path takes
+them as the RGB one does.
 
 The formula runs over a *chunk* of shading points held as columns (position, normal, vector
 to the eye, ...: pack.Points), the lights in the outer loop and the points in the inner one,
@@ -40,11 +45,14 @@ from renderer.pack import (
     ATT, CB, CG, CHUNK, COS, CR, FOG_COLOR, FOG_COLUMNS, FOG_DENSITY, FOG_END, FOG_MODE,
     FOG_START, L_ATTENUATION, L_COLUMNS, L_COS_CUTOFF, L_DIRECTION, L_EXPONENT, L_POSITION,
     L_RADIANCE, L_SHADOW_COUNT, L_SHADOW_FIRST, L_SPECTRUM, L_TYPE, LIGHT_AREA_SAMPLE,
-    LIGHT_DIRECTIONAL, LIGHT_SPOT, LX, LY, LZ, M_BAND_IOR, M_BLINN, M_COLOR, M_COLUMNS,
-    M_EMISSION, M_FRESNEL, M_IOR, M_K, M_KA, M_KD, M_KS, M_SHININESS, M_SPEC_COLOR,
-    M_SPECTRUM, NDL, NX, NY, NZ, POINT_COLUMNS, PX, PY, PZ, S_BIAS, S_CLIP_FROM_WORLD,
-    S_COLUMNS, S_FAR, S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC, S_RESOLUTION, S_SCALE,
-    SP_BANDS, SP_TO_RGB, VX, VY, VZ, WEIGHT)
+    LIGHT_DIRECTIONAL, LIGHT_SPOT, LX, LY, LZ, M_ANISOTROPIC, M_BAND_IOR, M_BLINN, M_COLOR,
+    M_COLUMNS, M_EMISSION, M_FRESNEL, M_IOR, M_K, M_KA, M_KD, M_KS, M_SHININESS,
+    M_SHININESS_U, M_SHININESS_V, M_SPEC_COLOR, M_SPECTRUM, NDL, NX, NY, NZ, POINT_COLUMNS,
+    PX, PY, PZ, S_BIAS, S_CLIP_FROM_WORLD, S_COLUMNS, S_FAR, S_FILTER, S_NEAR, S_OFFSET,
+    S_ORTHOGRAPHIC, S_RESOLUTION, S_SCALE, SP_BANDS, SP_TO_RGB, TX, TY, TZ, VX, VY, VZ, WEIGHT)
+from renderer.pack import (
+    L_PROFILE_FRONT, L_PROFILE_HORIZONTAL, L_PROFILE_OFFSET, L_PROFILE_SIDE, L_PROFILE_UP,
+    L_PROFILE_VERTICAL)
 from renderer.vmath import exp_neg, normalize, power
 
 # --- effect flags (variants.py replaces this block) ---
@@ -52,9 +60,11 @@ AMBIENT = True
 DIFFUSE = True
 SPECULAR = True
 FRESNEL = True
+ANISOTROPY = True
 ATTENUATION = True
 SPOT = True
 AREA = True
+PROFILE = True
 SHADOWS = True
 EMISSION = True
 FOG = True
@@ -67,6 +77,8 @@ _TWO = np.float32(2.0)
 _HALF = np.float32(0.5)
 _TINY = np.float32(1e-30)
 _MAX = np.float32(np.finfo(np.float32).max)
+#: below this length relative to its own, a tangent's part normal to N has no direction
+_TANGENT_PARALLEL = np.float32(1e-4)
 
 
 @inline_kernel
@@ -191,6 +203,88 @@ def shadow_visibility(light, px, py, pz, n_dot_l, shadow_maps, shadow_info):
 
 
 # --------------------------------------------------------------------------------------------
+# Light profiles (renderer/profile.py)
+
+_DEGREES = np.float32(180.0 / math.pi)
+_F90 = np.float32(90.0)
+_F180 = np.float32(180.0)
+_F270 = np.float32(270.0)
+_F360 = np.float32(360.0)
+_F540 = np.float32(540.0)
+
+
+@inline_kernel
+def _profile_cell(texels, first, count, x):
+    """The cell [a_i, a_i+1] of the ascending angles texels[first:first + count] that holds
+    x (clamped into their range) and x's fraction across it: (i, t); (0, 0) for one angle."""
+    if count == 1:
+        return 0, _ZERO
+    lo = 0
+    hi = count - 1
+    x = min(max(x, texels[first]), texels[first + hi])
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if texels[first + mid] <= x:
+            lo = mid
+        else:
+            hi = mid
+    a = texels[first + lo]
+    t = (x - a) / (texels[first + lo + 1] - a)
+    return lo, min(max(t, _ZERO), _ONE)
+
+
+@inline_kernel
+def profile_factor(light, dx, dy, dz, texels):
+    """The light's candela table (normalized to a maximum of 1) in the unit direction d from
+    the light: vertical angle acos(d.up) (as atan2(|d x up|, d.up)), horizontal angle
+    atan2(d.side, d.front) folded by
+    the table's symmetry, bilinear in the angles (a + t (b - a): a constant table gives
+    exactly its value), 0 beyond the vertical angles."""
+    base = np.int64(light[L_PROFILE_OFFSET])
+    n_v = np.int64(light[L_PROFILE_VERTICAL])
+    n_h = np.int64(light[L_PROFILE_HORIZONTAL])
+    # The angles from d's coordinates in the frame (atan2: accurate at the poles too).
+    cos_gamma = dx * light[L_PROFILE_UP] + dy * light[L_PROFILE_UP + 1] \
+        + dz * light[L_PROFILE_UP + 2]
+    along = dx * light[L_PROFILE_FRONT] + dy * light[L_PROFILE_FRONT + 1] \
+        + dz * light[L_PROFILE_FRONT + 2]
+    across = dx * light[L_PROFILE_SIDE] + dy * light[L_PROFILE_SIDE + 1] \
+        + dz * light[L_PROFILE_SIDE + 2]
+    sin_gamma = np.float32(math.sqrt(along * along + across * across))
+    gamma = np.float32(math.atan2(sin_gamma, cos_gamma)) * _DEGREES
+    gamma = min(max(gamma, _ZERO), _F180)
+    if gamma < texels[base] or gamma > texels[base + n_v - 1]:
+        return _ZERO
+    h0 = base + n_v
+    phi = _ZERO
+    if n_h > 1:
+        phi = np.float32(math.atan2(across, along)) * _DEGREES
+        if phi < _ZERO:
+            phi += _F360
+        # Fold by the symmetry the horizontal angles' range gives.
+        first, last = texels[h0], texels[h0 + n_h - 1]
+        if last == _F90:
+            phi = _F360 - phi if phi > _F180 else phi
+            phi = _F180 - phi if phi > _F90 else phi
+        elif last == _F180:
+            phi = _F360 - phi if phi > _F180 else phi
+        elif first == _F90:
+            phi = _F180 - phi if phi < _F90 else (_F540 - phi if phi > _F270 else phi)
+    vi, vt = _profile_cell(texels, base, n_v, gamma)
+    hi, ht = _profile_cell(texels, h0, n_h, phi)
+    table = h0 + n_h
+    v1 = min(vi + 1, n_v - 1)
+    h1 = min(hi + 1, n_h - 1)
+    c00 = texels[table + hi * n_v + vi]
+    c01 = texels[table + hi * n_v + v1]
+    c10 = texels[table + h1 * n_v + vi]
+    c11 = texels[table + h1 * n_v + v1]
+    low = c00 + vt * (c01 - c00)
+    high = c10 + vt * (c11 - c10)
+    return low + ht * (high - low)
+
+
+# --------------------------------------------------------------------------------------------
 # Bands
 
 @inline_kernel
@@ -241,6 +335,48 @@ def _band_highlights(f, n, material, light, spectra, model, spectral):
 
 # --------------------------------------------------------------------------------------------
 # The formula over a chunk of points
+
+@inline_kernel
+def tangent_frame(nx, ny, nz, tx, ty, tz):
+    """The unit tangent T normal to the unit N from an interpolated tangent t:
+    normalize(t - (t.N) N); where t is (nearly) parallel to N or zero, Z's projection
+    instead, then X's (the contract's fallbacks)."""
+    for attempt in range(3):
+        if attempt == 1:
+            tx, ty, tz = _ZERO, _ZERO, _ONE
+        elif attempt == 2:
+            tx, ty, tz = _ONE, _ZERO, _ZERO
+        d = tx * nx + ty * ny + tz * nz
+        px, py, pz = tx - d * nx, ty - d * ny, tz - d * nz
+        length2 = px * px + py * py + pz * pz
+        if length2 > _TANGENT_PARALLEL * _TANGENT_PARALLEL * (tx * tx + ty * ty + tz * tz):
+            return normalize(px, py, pz)
+    return _ONE, _ZERO, _ZERO
+
+
+@inline_kernel
+def anisotropic_power(nx, ny, nz, tx, ty, tz, sx, sy, sz, n_u, n_v):
+    """(N.H)^e with the Ashikhmin-Shirley exponent e = (n_u (H.T)^2 + n_v (H.B)^2) /
+    (1 - (N.H)^2), B = N x T, for unit N, T (normal to N) and H = normalize(s), s = L + V
+    (normalized as Blinn's H is); 0 where N.H <= 0. The
+    denominator is taken as (H.T)^2 + (H.B)^2, which it equals for an orthonormal frame and
+    a unit H, so that e is a weighted mean of n_u and n_v (exactly n for n_u = n_v: Blinn's
+    highlight), with no cancellation where N.H nears 1; there, e = (n_u + n_v) / 2."""
+    hx, hy, hz = normalize(sx, sy, sz)
+    nh = nx * hx + ny * hy + nz * hz
+    bx = ny * tz - nz * ty
+    by = nz * tx - nx * tz
+    bz = nx * ty - ny * tx
+    ht = hx * tx + hy * ty + hz * tz
+    hb = hx * bx + hy * by + hz * bz
+    a = ht * ht
+    b = hb * hb
+    total = a + b
+    e = (n_u * a + n_v * b) / total if total > _TINY else _HALF * (n_u + n_v)
+    # A weighted mean is at least the smaller weight: so it stays > 0 where both exponents
+    # are (their products with a, b can round to 0 for exponents near float32's smallest).
+    return power(max(nh, _ZERO), max(e, min(n_u, n_v)))
+
 
 @kernel
 def _light_directions(f, n, light):
@@ -330,6 +466,14 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
     ior = material[M_IOR]
     k_ext = material[M_K]
     specular = SPECULAR and ks > _ZERO
+    anisotropic = ANISOTROPY and specular and material[M_ANISOTROPIC] > _ZERO
+    n_u = material[M_SHININESS_U]
+    n_v = material[M_SHININESS_V]
+    if anisotropic:
+        # The tangent frame: T unit and normal to N at every point (B = N x T follows).
+        for i in range(n):
+            f[TX + i], f[TY + i], f[TZ + i] = tangent_frame(f[NX + i], f[NY + i], f[NZ + i],
+                                                           f[TX + i], f[TY + i], f[TZ + i])
     # A tabulated ior: F per band, the highlight added band by band after the point loop.
     by_band = FRESNEL and specular and model > _ZERO and material[M_BAND_IOR] >= _ZERO
     joint = specular and not by_band
@@ -343,6 +487,12 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
         for i in range(n):
             f[NDL + i] = f[NX + i] * f[LX + i] + f[NY + i] * f[LY + i] \
                 + f[NZ + i] * f[LZ + i]
+        # A light profile: its candela table in the direction from the light to the point.
+        if PROFILE and light[L_PROFILE_VERTICAL] > _ZERO:
+            for i in range(n):
+                if f[ATT + i] != _ZERO:
+                    f[ATT + i] *= profile_factor(light, -f[LX + i], -f[LY + i], -f[LZ + i],
+                                                 shadow_maps)
         # Shadows: looked up only where the light would add something.
         if SHADOWS and light[L_SHADOW_COUNT] > _ZERO:
             for i in range(n):
@@ -351,8 +501,15 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
                                                        f[PZ + i], f[NDL + i], shadow_maps,
                                                        shadow_info)
         if specular:
-            # cos of the highlight's angle: R.V, or N.H for Blinn's variant.
-            if blinn:
+            # cos of the highlight's angle: R.V, or N.H for Blinn's variant; for the
+            # anisotropic one the highlight's power itself, (N.H)^e.
+            if anisotropic:
+                for i in range(n):
+                    f[COS + i] = anisotropic_power(f[NX + i], f[NY + i], f[NZ + i], f[TX + i],
+                                                   f[TY + i], f[TZ + i], f[LX + i] + f[VX + i],
+                                                   f[LY + i] + f[VY + i], f[LZ + i] + f[VZ + i],
+                                                   n_u, n_v)
+            elif blinn:
                 for i in range(n):
                     hx, hy, hz = normalize(f[LX + i] + f[VX + i], f[LY + i] + f[VY + i],
                                             f[LZ + i] + f[VZ + i])
@@ -380,7 +537,9 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
                 a_s = f[ATT + i]
                 diffuse = kd * ndl if DIFFUSE else _ZERO
                 highlight = _ZERO
-                if joint:
+                if joint and anisotropic:
+                    highlight = f[WEIGHT + i] * f[COS + i]
+                elif joint:
                     highlight = f[WEIGHT + i] * power(max(f[COS + i], _ZERO), shininess)
                 lit = a_s != _ZERO and ndl > _ZERO
                 dr = a_s * (diffuse * lr + highlight * qr)
@@ -396,7 +555,9 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
                 a_s = f[ATT + i]
                 diffuse = kd * ndl if DIFFUSE else _ZERO
                 highlight = _ZERO
-                if joint:
+                if joint and anisotropic:
+                    highlight = f[WEIGHT + i] * f[COS + i]
+                elif joint:
                     highlight = f[WEIGHT + i] * power(max(f[COS + i], _ZERO), shininess)
                 # No light from behind the surface: [N.L > 0] gates the highlight too.
                 lit = a_s != _ZERO and ndl > _ZERO
@@ -411,7 +572,10 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
             for i in range(n):
                 a_s = f[ATT + i]
                 lit = a_s != _ZERO and f[NDL + i] > _ZERO
-                h = a_s * ks * power(max(f[COS + i], _ZERO), shininess)
+                if anisotropic:
+                    h = a_s * ks * f[COS + i]
+                else:
+                    h = a_s * ks * power(max(f[COS + i], _ZERO), shininess)
                 f[WEIGHT + i] = h if lit else _ZERO
             _band_highlights(f, n, material, light, spectra, model, spectral)
 
@@ -481,11 +645,47 @@ def illuminate_with(n, p, v, material, lights, ambient, shadow_maps, shadow_info
 
 
 @kernel
-def illuminate(n, p, v, material, lights, ambient, shadow_maps, shadow_info):
-    """`illuminate_with` for RGB rows without a spectra table (no tabulated ior)."""
+def illuminate_tangent_with(n, t, p, v, material, lights, ambient, shadow_maps, shadow_info,
+                            spectra):
+    """The illumination formula at one point: unit normal n, tangent t (for an anisotropic
+    highlight), position p, unit vector v to the eye (tuples of float32); material is a row
+    of the material table, `spectra` the spectra table its offsets point into. Returns
+    (r, g, b). (The same chunk kernel as the image's, on a chunk of one point.)"""
+    f = np.zeros(POINT_COLUMNS * CHUNK, dtype=np.float32)
+    f[PX], f[PY], f[PZ] = p[0], p[1], p[2]
+    f[NX], f[NY], f[NZ] = n[0], n[1], n[2]
+    f[VX], f[VY], f[VZ] = v[0], v[1], v[2]
+    f[TX], f[TY], f[TZ] = t[0], t[1], t[2]
+    _illuminate_points(f, 1, material, lights, ambient, shadow_maps, shadow_info, spectra)
+    return f[CR], f[CG], f[CB]
+
+
+@kernel
+def illuminate_with(n, p, v, material, lights, ambient, shadow_maps, shadow_info, spectra):
+    """`illuminate_tangent_with` without a tangent (zero: the contract's fallbacks)."""
+    return illuminate_tangent_with(n, (_ZERO, _ZERO, _ZERO), p, v, material, lights, ambient,
+                                   shadow_maps, shadow_info, spectra)
+
+
+@kernel
+def _rgb_spectra():
+    """The spectra table of RGB rows without a tabulated ior: its header alone."""
     spectra = np.zeros(SP_TO_RGB + 12, dtype=np.float32)
     spectra[SP_BANDS] = 3.0
     for c in range(3):
         spectra[SP_TO_RGB + 4 * c] = _ONE
+    return spectra
+
+
+@kernel
+def illuminate_tangent(n, t, p, v, material, lights, ambient, shadow_maps, shadow_info):
+    """`illuminate_tangent_with` for RGB rows without a spectra table (no tabulated ior)."""
+    return illuminate_tangent_with(n, t, p, v, material, lights, ambient, shadow_maps,
+                                   shadow_info, _rgb_spectra())
+
+
+@kernel
+def illuminate(n, p, v, material, lights, ambient, shadow_maps, shadow_info):
+    """`illuminate_with` for RGB rows without a spectra table (no tabulated ior)."""
     return illuminate_with(n, p, v, material, lights, ambient, shadow_maps, shadow_info,
-                           spectra)
+                           _rgb_spectra())

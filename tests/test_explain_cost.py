@@ -1,5 +1,6 @@
 """`shadeline explain` and `shadeline cost`, through CliRunner, and `effects.without`."""
 import json
+from pathlib import Path
 
 import pytest
 from click.testing import CliRunner
@@ -8,6 +9,7 @@ from cli.main import cli
 from renderer.effects import EFFECT_NAMES, analyse, scene_effects, without
 from renderer.scene_file import parse_scene
 
+PROFILE = Path(__file__).resolve().parent.parent / "scenes" / "profiles" / "wallwash.ies"
 SCENE = """
 [render]
 width = 32
@@ -21,6 +23,9 @@ intensity = 0.1
 color = [0.8, 0.5, 0.2]
 specular = 0.5
 shininess = 20.0
+highlight = "anisotropic"
+shininess_u = 10.0
+shininess_v = 40.0
 fresnel = "schlick"
 emission = [0.05, 0.0, 0.0]
 opacity = 0.8
@@ -31,6 +36,7 @@ direction = [-2.0, -2.0, -3.0]
 attenuation = [1.0, 0.1, 0.0]
 shadows = true
 shadow_map_size = 64
+profile = "PROFILE"
 [[lights]]
 type = "area"
 position = [-1.0, 2.0, 2.0]
@@ -49,7 +55,7 @@ primitive = "plane"
 size = 8.0
 translate = [0.0, -1.5, 0.0]
 material = "m"
-"""
+""".replace("PROFILE", str(PROFILE))
 
 
 @pytest.fixture
@@ -65,17 +71,19 @@ def test_every_effect_can_be_turned_on_and_removed():
     for effect in EFFECT_NAMES:
         reduced = without(scene, effect)
         assert effect not in scene_effects(reduced), effect
-        # Only that effect goes (fresnel rides on specular, shadows on the lit terms).
+        # Only that effect goes (fresnel and anisotropy ride on specular).
         gone = set(EFFECT_NAMES) - set(scene_effects(reduced))
-        assert gone == {effect} | ({"fresnel"} if effect == "specular" else set()), effect
+        riders = {"fresnel", "anisotropy"} if effect == "specular" else set()
+        assert gone == {effect} | riders, effect
 
 
 def test_explain_shows_only_the_terms_that_are_on(scene_file, tmp_path):
     r = CliRunner().invoke(cli, ["explain", str(scene_file)])
     assert r.exit_code == 0, r.output
     out = r.stdout
-    for text in ("emission_c", "k_a · Ia_c · color_c", "A · S · V · Il_c", "F(θ)",
-                 "then fog", "then transparency", "area lights",
+    for text in ("emission_c", "k_a · Ia_c · color_c", "A · S · P · V · Il_c", "F(θ)",
+                 "then fog", "then transparency", "area lights", "max(N·H, 0)^e",
+                 "e = (n_u (H·T)² + n_v (H·B)²)",
                  "per band: c runs over 8 bands of 380–730 nm"):
         assert text in out, text
     assert "lights[0]: spot" in out and "materials.m:" in out

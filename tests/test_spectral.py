@@ -14,7 +14,7 @@ from renderer import pipeline, spectral
 from renderer.pack import pack_lights, pack_materials, pack_spectra
 from renderer.scene import Ambient, Light, Material, RenderSettings, Scene
 from renderer.scene_file import parse_scene
-from renderer.shade import fresnel, illuminate_with
+from renderer.shade import fresnel, illuminate_tangent_with
 from renderer.shadows import NO_MAPS
 from tests import naive
 
@@ -142,21 +142,22 @@ def _scene(material, lights, n_bands, ambient=(0.0, (1.0, 1.0, 1.0))):
                  materials={"m": material}, lights=tuple(lights))
 
 
-def _shade_bands(n, p, v, material, lights, n_bands, ambient):
+def _shade_bands(n, p, v, material, lights, n_bands, ambient, t=(0.0, 0.0, 0.0)):
     """The spectral kernel (the template: every flag on) at one point, with the tables
-    pack.py makes for `n_bands` bands."""
+    pack.py makes for `n_bands` bands; `t` the tangent of an anisotropic highlight."""
     scene = _scene(material, lights, n_bands, ambient)
     mats, names = pack_materials(scene.materials)
     rows = pack_lights(scene.lights)
     spectra = pack_spectra(scene, n_bands, mats, names, rows, full=True)
     ia = np.array([ambient[0] * c for c in ambient[1]], F32)
-    return np.array(illuminate_with(tuple(F32(x) for x in n), tuple(F32(x) for x in p),
-                                    tuple(F32(x) for x in v), mats[0], rows, ia, *NO_MAPS,
-                                    spectra)), spectra
+    return np.array(illuminate_tangent_with(
+        tuple(F32(x) for x in n), tuple(F32(x) for x in t), tuple(F32(x) for x in p),
+        tuple(F32(x) for x in v), mats[0], rows, ia, *NO_MAPS, spectra)), spectra
 
 
-def _twin_bands(n, p, v, material, lights, n_bands, ambient):
-    """The tables of naive.illuminate_bands: spectral.py's band values, float32 as packed."""
+def _twin_bands(n, p, v, material, lights, n_bands, ambient, t=None):
+    """The tables of naive.illuminate_bands: spectral.py's band values, float32 as packed;
+    `t` the tangent of an anisotropic highlight."""
     def f32(x):
         return np.asarray(x, F32).astype(np.float64)
     if n_bands == 3:
@@ -187,7 +188,7 @@ def _twin_bands(n, p, v, material, lights, n_bands, ambient):
                  ambient=f32(ambient[0] * shape(ambient[1])), radiance=radiance,
                  n=None if nk[0] is None else f32(nk[0]), k=None if nk[1] is None else f32(nk[1]))
     twin_material = material if material.tabulated else material
-    return np.array(naive.illuminate_bands(n, p, v, twin_material, lights, bands))
+    return np.array(naive.illuminate_bands(n, p, v, twin_material, lights, bands, t))
 
 
 colour = st.lists(st.floats(0.0, 1.0), min_size=3, max_size=3).map(tuple)
