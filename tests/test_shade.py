@@ -533,6 +533,7 @@ def anisotropic_cases(draw):
     return n, p, v, material, light_list, ambient, t
 
 
+@pytest.mark.slow
 @settings(max_examples=300, deadline=None,
           phases=[Phase.explicit, Phase.reuse, Phase.generate, Phase.target])
 @given(anisotropic_cases())
