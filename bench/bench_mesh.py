@@ -9,7 +9,7 @@ For icospheres of subdivisions 6, 7 and 8 (81,920 to 1,310,720 triangles), CPU s
 - smooth and faceted: `mesh.vertex_normals` whole; object_mesh: the primitive, its smooth
   normals and the float32 cast, as a render builds an object.
 Each is the median of --repeat warm runs with its min-max. `--naive` adds the same steps
-of tests/naive_normals.py, the vectorized numpy the kernels replaced (bit-identical output),
+of tests/reference/naive_normals.py, the vectorized numpy the kernels replaced (bit-identical output),
 and `--cold` the one-off costs: compiling the mesh kernels into an empty Numba cache, and
 making an icosphere on a cache miss (trimesh imported, the mesh built and written).
 
@@ -56,8 +56,8 @@ def smooth_steps(positions, faces):
 
 
 def naive_steps(positions, faces):
-    """The steps of tests/naive_normals.py's _smooth, the numpy the kernels replaced."""
-    from tests import naive_normals as naive
+    """The steps of tests/reference/naive_normals.py's _smooth, the numpy the kernels replaced."""
+    from tests.reference import naive_normals as naive
     positions = np.asarray(positions, dtype=np.float64)
     faces = np.asarray(faces, dtype=np.int64)
 
@@ -147,7 +147,7 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--subdivisions", type=int, nargs="+", default=[6, 7, 8])
     ap.add_argument("--repeat", type=int, default=7, help="warm runs per step")
-    ap.add_argument("--naive", action="store_true", help="also time tests/naive_normals.py (slow)")
+    ap.add_argument("--naive", action="store_true", help="also time tests/reference/naive_normals.py (slow)")
     ap.add_argument("--cold", action="store_true", help="also time compiling and an icosphere cache miss")
     args = ap.parse_args()
 

@@ -188,7 +188,7 @@ def _exact_inside(corners, width, height):
     """The sample centres strictly inside the exact (unsnapped, near/far-clipped) triangle,
     and its exact raster polygon."""
     from fractions import Fraction
-    from tests import exact_raster
+    from tests.reference import exact_raster
     poly = exact_raster.clip_exact(corners)
     if not poly:
         return set(), []
@@ -199,7 +199,7 @@ def _exact_inside(corners, width, height):
 def _measure_exact(corners, width, height, tally):
     """Clip and rasterize one triangle as the tests do; add to `tally` what it decided."""
     from renderer.clip import GUARD_BAND_SAMPLES
-    from tests import exact_raster
+    from tests.reference import exact_raster
     from tests.test_robustness import as_set, clip_and_raster, pieces_reference, raster_xy
     pieces, frag = clip_and_raster([corners] if np.ndim(corners) == 2 else corners,
                                    width, height)
@@ -313,8 +313,8 @@ def guard_band_headroom():
 
 def part_sweeps(args):
     started = time.perf_counter()
-    from tests import exact_raster
-    # The snap band's widest point, sqrt(2)/512 sample and the 2 % slack (tests/exact_raster).
+    from tests.reference import exact_raster
+    # The snap band's widest point, sqrt(2)/512 sample and the 2 % slack (tests/reference/exact_raster).
     out = {"examples": args.sweep,
            "snap_band_max": math.sqrt(2) * float(exact_raster.SNAP * exact_raster.SLACK),
            "huge": sweep_huge(args.sweep),
@@ -330,7 +330,7 @@ def part_sweeps(args):
 
 def part_interpolation(args):
     from renderer.raster import SUBPIXEL
-    from tests import naive
+    from tests.reference import naive
     from tests import test_robustness as tr
     from tests.test_raster import (MIN_AREA2, W, H, clip_corners, raster_many, well_formed)
     out = {"bound": tr.SPAN_BOUND}
@@ -507,7 +507,7 @@ def kernel_twin(ts):
     """Around test_shade.test_kernel_matches_twin (module `ts`) as the suite runs it: each
     example's |got - want| over its bound. (Hypothesis draws some values from the constants
     of the modules loaded, so the examples are those of this run of the test.)"""
-    from tests import naive
+    from tests.reference import naive
     figures, ratios, left_out, last = {}, [], [0], {}
     real_bound, real_shade = ts.kernel_error_bound, ts.shade
 

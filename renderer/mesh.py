@@ -9,7 +9,7 @@
 Smooth normals are four serial kernels (a hash table merges equal positions, a counting sort
 lists each vertex's corners, a small union-find per vertex joins them across smooth edges, the
 clusters' normals are summed), bit-identical to the vectorized numpy they replaced
-(tests/naive_normals.py): 1.3M triangles in about a quarter of a second of CPU, not 2-3 s.
+(tests/reference/naive_normals.py): 1.3M triangles in about a quarter of a second of CPU, not 2-3 s.
 """
 from typing import NamedTuple
 
@@ -198,7 +198,7 @@ def _first_face_normals(vertex_count, faces, normals, valid):
 
 # ---------------------------------------------------------------------------------------------
 # Normal kernels. Their arithmetic is numpy's, operation for operation, so that they give the
-# vectorized versions' results bit for bit (tests/naive_normals.py): sums of three squares as
+# vectorized versions' results bit for bit (tests/reference/naive_normals.py): sums of three squares as
 # (x0 + x1) + x2 (np.linalg.norm's reduction), dot products as (x0 + x2) + x1 (np.einsum's
 # two-lane reduction on this build), sums of normals corner by corner from 0.0 (np.bincount).
 

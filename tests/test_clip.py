@@ -8,7 +8,7 @@ from hypothesis import given, settings, strategies as st
 
 from renderer.clip import clip_triangles, guard_band
 from renderer.transform import clip_from_camera
-from tests import naive
+from tests.reference import naive
 from tests.exercised import exercised, mostly_exercised
 
 WS, HS = 64, 48

@@ -1,6 +1,6 @@
 """SCENE_FORMAT.md's geometric conventions, pinned against values derived by hand.
 
-The renderer (transform.py, pack.py, the kernels) and both twins (tests/reference_renderer.py,
+The renderer (transform.py, pack.py, the kernels) and both twins (tests/reference/reference_renderer.py,
 renderer/reference.py) each implement the object transform and the camera on their own; if
 all three made the same mistake, comparing them would not show it. So here an asymmetric
 object under a three-axis rotation, a mirroring scale and an off-axis, rolled camera is
@@ -90,7 +90,7 @@ from renderer import pipeline, transform
 from renderer.pack import pack_scene
 from renderer.reference import render_analytic
 from renderer.scene_file import parse_scene
-from tests import reference_renderer as ref_renderer
+from tests.reference import reference_renderer as ref_renderer
 
 
 # ---------------------------------------------------------------------------------------

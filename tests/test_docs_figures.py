@@ -48,7 +48,7 @@ SPECIFICATIONS = [
     ("docs/ROBUSTNESS.md", "marked \"(≥ {} % asserted)\"",
      lambda: f"{importlib.import_module('tests.exercised').FRACTION * 100:.0f}"),
     ("docs/ROBUSTNESS.md", "`exact_raster` widens it by {} % for the float error",
-     lambda: f"{float(importlib.import_module('tests.exact_raster').SLACK - 1) * 100:.0f}"),
+     lambda: f"{float(importlib.import_module('tests.reference.exact_raster').SLACK - 1) * 100:.0f}"),
 ]
 
 

@@ -1,4 +1,4 @@
-"""The normal kernels of renderer/mesh.py against their twin, tests/naive_normals.py (the
+"""The normal kernels of renderer/mesh.py against their twin, tests/reference/naive_normals.py (the
 vectorized numpy they replaced): the same vertices in the same order, the same faces and the
 same normals, bit for bit, for every mode, on random meshes and on every primitive."""
 import os
@@ -14,7 +14,7 @@ from hypothesis.extra import numpy as hnp
 from renderer import mesh
 from renderer.primitives import primitive
 from renderer.scene import SceneObject
-from tests import naive_normals
+from tests.reference import naive_normals
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -264,7 +264,7 @@ PLAIN_PYTHON_CHECK = """
 import numpy as np
 from renderer import mesh
 from renderer.primitives import primitive
-from tests import naive_normals
+from tests.reference import naive_normals
 from tests.test_normal_kernels import assert_identical
 rng = np.random.default_rng(2)
 cases = [primitive("cube", {}), primitive("icosphere", {"subdivisions": 1}), primitive("cylinder", {"segments": 40})]

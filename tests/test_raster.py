@@ -1,4 +1,4 @@
-"""The rasterizer against its twin in tests/naive.py: exact coverage, the top-left rule, no
+"""The rasterizer against its twin in tests/reference/naive.py: exact coverage, the top-left rule, no
 cracks and no double hits, and the seed's interpolation along edges and spans."""
 import math
 
@@ -7,7 +7,7 @@ import pytest
 from hypothesis import assume, given, settings, strategies as st
 
 from renderer.raster import rasterize
-from tests import naive
+from tests.reference import naive
 from tests.exercised import exercised, mostly_exercised
 
 

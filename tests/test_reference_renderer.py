@@ -1,4 +1,4 @@
-"""shadeline's images against an independent renderer (tests/reference_renderer.py) given the
+"""shadeline's images against an independent renderer (tests/reference/reference_renderer.py) given the
 same mesh, camera, light and formula.
 
 The reference samples at exact pixel centres (or the regular sub-pixel grid) with unsnapped
@@ -26,7 +26,7 @@ import pytest
 from renderer import pipeline
 from renderer.scene_file import parse_scene
 
-from tests import reference_renderer as ref_renderer
+from tests.reference import reference_renderer as ref_renderer
 
 COVERAGE_MARGIN = 1.0 / 128.0   # px: snapping moves an edge by < 1/256 px
 COLOUR_MARGIN = 0.01            # px

@@ -1,8 +1,8 @@
 """Issue 3: the hard cases stay numerically stable, each promise proved by its own test.
 
 docs/ROBUSTNESS.md lists every promise, the test here (or in test_raster.py / test_clip.py)
-that proves it, and the figure measured. The references are tests/naive.py (exact integer
-coverage of snapped corners, the plain-Python clipper) and tests/exact_raster.py (exact
+that proves it, and the figure measured. The references are tests/reference/naive.py (exact integer
+coverage of snapped corners, the plain-Python clipper) and tests/reference/exact_raster.py (exact
 rational coverage of the unsnapped, unclipped triangle, with its snap band).
 
 1. coverage: integer decisions, top-left rule, no gaps or double hits, invariant under vertex
@@ -31,7 +31,7 @@ from renderer.raster import SUBPIXEL, rasterize
 from renderer.scene_file import parse_scene
 from renderer.selftest import SCALE_BOUND, scaled_scene   # the selftest's own scene and bound
 from renderer.transform import clip_from_camera
-from tests import exact_raster, naive
+from tests.reference import exact_raster, naive
 from tests.exercised import exercised, mostly_exercised
 from tests.test_clip import outside_a_plane
 from tests.test_raster import H, W, clip_corners, kernel_cover, naive_cover, raster_many, triangles

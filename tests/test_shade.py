@@ -10,7 +10,7 @@ from renderer.pack import pack_lights, pack_materials, positive_exponent
 from renderer.scene import Light, Material
 from renderer.shade import illuminate
 from renderer.shadows import NO_MAPS
-from tests import naive
+from tests.reference import naive
 
 
 def f32(v):
@@ -104,7 +104,7 @@ def test_attenuation_spot_and_ambient_emission():
 # The kernel against its twin, within a bound derived from float32 rounding
 # ---------------------------------------------------------------------------------------
 #
-# The twin (tests/naive.py) evaluates the formula in float64 from exactly the float32 values
+# The twin (tests/reference/naive.py) evaluates the formula in float64 from exactly the float32 values
 # the kernel is given (every input rounded as pack.py rounds it), so the two differ only by
 # the kernel's own float32 arithmetic. That difference is bounded per example by a running
 # error analysis that follows the kernel's operations in their order:

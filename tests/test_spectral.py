@@ -16,7 +16,7 @@ from renderer.scene import Ambient, Light, Material, RenderSettings, Scene
 from renderer.scene_file import parse_scene
 from renderer.shade import fresnel, illuminate_with
 from renderer.shadows import NO_MAPS
-from tests import naive
+from tests.reference import naive
 
 F32 = np.float32
 #: one variant for every spectral render here (k_d, k_s or k_a 0 where a test needs a term

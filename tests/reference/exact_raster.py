@@ -1,4 +1,4 @@
-"""Exact rational coverage of the *unsnapped* geometry, for comparisons that tests/naive.py
+"""Exact rational coverage of the *unsnapped* geometry, for comparisons that tests/reference/naive.py
 cannot make: naive.covered_samples decides coverage of already snapped integer corners,
 this decides it for the triangle the float inputs describe, clipped against the near and far
 planes only (no guard band), in fractions.
