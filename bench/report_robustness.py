@@ -131,12 +131,12 @@ COVERAGE = [
      "crosses the screen: all three far, one edge through a point on screen; one or two "
      "corners on screen; a corner on a centre or 1/256 off; slivers up to 2e9 long, "
      "0.025–0.07 wide across a centre) through the full `clip_triangles` + `rasterize` path",
-     "`test_robustness.py::test_huge_triangles_through_clip_and_raster_match_the_exact_"
+     "`test_robustness_coverage.py::test_huge_triangles_through_clip_and_raster_match_the_exact_"
      "reference`",
      "(a) fragments = integer reference of the clipped pieces, exactly; (b) no sample hit "
      "twice; (c) = exact rational coverage of the unclipped triangle on every sample outside "
      "the snap band; (d) every corner within the guard band + 1 sample",
-     lambda d: (suite_cell(d, "tests/test_robustness.py::test_huge_triangles_through_clip_and_"
+     lambda d: (suite_cell(d, "tests/test_robustness_coverage.py::test_huge_triangles_through_clip_and_"
                               "raster_match_the_exact_reference", "covering the screen partly")
                 + ". " + sweep_cell(d, "huge", "covering the screen partly") + "; "
                 + _e12(d))),
@@ -144,18 +144,18 @@ COVERAGE = [
      "`test_vertex_order_and_winding_do_not_change_coverage`",
      "all six orders hit exactly the reference's samples; with culling exactly one winding "
      "draws",
-     lambda d: suite_cell(d, "tests/test_robustness.py::test_vertex_order_and_winding_do_not_"
+     lambda d: suite_cell(d, "tests/test_robustness_coverage.py::test_vertex_order_and_winding_do_not_"
                              "change_coverage", "covering a sample")),
     ("shared edges at any sub-pixel offset, rotation, start corner, diagonal and winding",
      "`test_shared_edge_once_for_any_offset_rotation_order_and_winding` (+ the fixed "
      "rotations of `test_raster.py`)",
      "no double hit; union = the two references",
-     lambda d: suite_cell(d, "tests/test_robustness.py::test_shared_edge_once_for_any_offset_"
+     lambda d: suite_cell(d, "tests/test_robustness_coverage.py::test_shared_edge_once_for_any_offset_"
                              "rotation_order_and_winding")),
     ("a mesh of jittered cells (many edge directions) over the screen",
      "`test_jittered_mesh_covers_each_sample_exactly_once`",
      "every sample exactly once",
-     lambda d: suite_cell(d, "tests/test_robustness.py::test_jittered_mesh_covers_each_sample_"
+     lambda d: suite_cell(d, "tests/test_robustness_coverage.py::test_jittered_mesh_covers_each_sample_"
                              "exactly_once")),
     ("the same positive w on every corner",
      "`test_raster.py::test_coverage_is_invariant_under_scaling_w`",
@@ -166,24 +166,24 @@ COVERAGE = [
      "`test_coverage_is_invariant_under_a_positive_w_per_vertex`",
      "equal for powers of two always; for any w in [1e-3, 1e6] unless a corner lies within "
      "1e-6 of a rounding tie of the 1/256 grid",
-     lambda d: suite_cell(d, "tests/test_robustness.py::test_coverage_is_invariant_under_a_"
+     lambda d: suite_cell(d, "tests/test_robustness_coverage.py::test_coverage_is_invariant_under_a_"
                              "positive_w_per_vertex", "covering a sample")),
     ("corners exactly on sample centres and moved 1/256 in x, y or both, all vertex orders",
      "`test_corners_on_sample_centres_and_a_step_off`",
      "= integer reference",
-     lambda d: suite_cell(d, "tests/test_robustness.py::test_corners_on_sample_centres_and_a_"
+     lambda d: suite_cell(d, "tests/test_robustness_coverage.py::test_corners_on_sample_centres_and_a_"
                              "step_off")),
     ("flat top / flat bottom exactly on a centre row, and 1/256 above / below",
      "`test_flat_top_exactly_on_and_a_step_off_a_centre_row`, `test_flat_bottom_…`",
      "top row in at 0 and -1/256, out at +1/256; bottom row out at 0 and -1/256, in at +1/256",
-     lambda d: (suite_cell(d, "tests/test_robustness.py::test_flat_top_exactly_on_and_a_step_"
+     lambda d: (suite_cell(d, "tests/test_robustness_coverage.py::test_flat_top_exactly_on_and_a_step_"
                               "off_a_centre_row") + "; "
-                + suite_cell(d, "tests/test_robustness.py::test_flat_bottom_exactly_on_and_a_"
+                + suite_cell(d, "tests/test_robustness_coverage.py::test_flat_bottom_exactly_on_and_a_"
                                 "step_off_a_centre_row"))),
     ("vertical edges exactly on a centre column, and 1/256 left / right",
      "`test_vertical_edges_exactly_on_and_a_step_off_a_centre_column`",
      "left column in at 0 and -1/256, out at +1/256; right the opposite; halves disjoint",
-     lambda d: suite_cell(d, "tests/test_robustness.py::test_vertical_edges_exactly_on_and_a_"
+     lambda d: suite_cell(d, "tests/test_robustness_coverage.py::test_vertical_edges_exactly_on_and_a_"
                              "step_off_a_centre_column")),
 ]
 
@@ -209,14 +209,14 @@ OVERDRAW = [
     ("fan of 3–40 triangles around a random visible point, in a plane facing the eye or tilted",
      "`test_fan_around_a_random_point_gives_one_fragment_per_pixel`",
      "fragments = 1 at every pixel",
-     lambda d: suite_cell(d, "tests/test_robustness.py::test_fan_around_a_random_point_gives_"
+     lambda d: suite_cell(d, "tests/test_robustness_coverage.py::test_fan_around_a_random_point_gives_"
                              "one_fragment_per_pixel")),
     ("fan centred off screen: 1e4–1e9 away in the plane z = −5 (guard band); behind the eye "
      "in the plane y + z = −5 (near plane); and both (centre ~1e6 behind and aside); one "
      "spoke forced through the screen",
      "`test_fan_centred_off_screen_is_clipped_and_gives_one_fragment_per_pixel`",
      "fragments = 1 at every pixel",
-     lambda d: suite_cell(d, "tests/test_robustness.py::test_fan_centred_off_screen_is_"
+     lambda d: suite_cell(d, "tests/test_robustness_coverage.py::test_fan_centred_off_screen_is_"
                              "clipped_and_gives_one_fragment_per_pixel")),
 ]
 
@@ -235,7 +235,7 @@ def _headroom(d):
             f"1e12-sample triangle: {g['e12_triangle_pieces']} pieces, "
             + ("every sample once" if once else f"fragments {g['e12_triangle_fragments']}")
             + f", corners {sci(g['e12_corner_past_guard_band'])} past 2^21; "
-            + suite_cell(d, "tests/test_robustness.py::test_guard_band_limits_and_int64_"
+            + suite_cell(d, "tests/test_robustness_clip.py::test_guard_band_limits_and_int64_"
                             "headroom"))
 
 
@@ -243,13 +243,13 @@ CLIPPING = [
     ("nothing behind the eye: corners with w < 0 whose x/w, y/w land on screen",
      "`test_nothing_behind_the_eye_is_drawn` (+ `test_clip.py::test_behind_the_eye_is_dropped`)",
      "no piece, no fragment",
-     lambda d: (suite_cell(d, "tests/test_robustness.py::test_nothing_behind_the_eye_is_drawn")
+     lambda d: (suite_cell(d, "tests/test_robustness_clip.py::test_nothing_behind_the_eye_is_drawn")
                 + "; " + suite_cell(d, "tests/test_clip.py::test_behind_the_eye_is_dropped"))),
     ("nothing behind the eye, pipeline: a fan behind the camera seen from both sides; a "
      "triangle straddling the eye's plane",
      "`test_nothing_behind_the_eye_is_drawn_through_the_pipeline`",
      "0 fragments; the straddling plane only above its horizon, once",
-     lambda d: suite_cell(d, "tests/test_robustness.py::test_nothing_behind_the_eye_is_drawn_"
+     lambda d: suite_cell(d, "tests/test_robustness_clip.py::test_nothing_behind_the_eye_is_drawn_"
                              "through_the_pipeline")),
     ("**near, far and guard band**: one corner in view, the edges from it at 0.2 to π − 0.2 "
      "to each other on screen, one more corner in view and one outside or two outside: "
@@ -258,7 +258,7 @@ CLIPPING = [
      "`test_near_far_and_guard_band_clipping_match_the_exact_reference`",
      "as for huge triangles: pieces = integer reference, no double hit, = exact rational "
      "reference (exact near/far clipping, no guard band) outside the snap band",
-     lambda d: (suite_cell(d, "tests/test_robustness.py::test_near_far_and_guard_band_"
+     lambda d: (suite_cell(d, "tests/test_robustness_clip.py::test_near_far_and_guard_band_"
                               "clipping_match_the_exact_reference",
                            "cut by a plane and still covering a sample")
                 + ". " + sweep_cell(d, "clipping", "cut by a plane and still covering a sample"))),
@@ -281,7 +281,7 @@ def section_clipping(d):
 
 def section_near_plane(d):
     sweeps = d.get("sweeps", {}).get("near_plane_magnitudes")
-    test = suite_cell(d, "tests/test_robustness.py::test_near_plane_clipping_stays_exact_for_"
+    test = suite_cell(d, "tests/test_robustness_clip.py::test_near_plane_clipping_stays_exact_for_"
                          "corners_1e15_away")
     if sweeps is None:
         return f"`test_near_plane_clipping_stays_exact_for_corners_1e15_away`: {test}."
@@ -498,10 +498,10 @@ def section_shading(d):
 
 def section_large_values(d):
     return ("`test_a_large_finite_exposure_gives_a_finite_image`: "
-            + suite_cell(d, "tests/test_robustness.py::test_a_large_finite_exposure_gives_a_"
+            + suite_cell(d, "tests/test_robustness_shading.py::test_a_large_finite_exposure_gives_a_"
                             "finite_image")
             + "; `test_finite_values_beyond_float32_give_a_finite_image_or_a_scene_error`: "
-            + suite_cell(d, "tests/test_robustness.py::test_finite_values_beyond_float32_give_a_"
+            + suite_cell(d, "tests/test_robustness_shading.py::test_finite_values_beyond_float32_give_a_"
                             "finite_image_or_a_scene_error") + ".")
 
 
@@ -517,7 +517,7 @@ DETERMINISM = [
      "`test_identical_pixel_bytes_for_any_thread_count_and_across_processes`",
      "the pixel data read back (9 float channels) identical bytes; `--stats` reports the "
      "thread count asked for",
-     lambda d: suite_cell(d, "tests/test_robustness.py::test_identical_pixel_bytes_for_any_"
+     lambda d: suite_cell(d, "tests/test_robustness_determinism.py::test_identical_pixel_bytes_for_any_"
                              "thread_count_and_across_processes")),
 ]
 
@@ -540,7 +540,7 @@ def section_plain_python(d):
     return (f"Measured: {arrays}; the subset, {p['subset_functions']} test functions, "
             f"{p['subset_passed']} tests: `{p['subset_summary']}` "
             f"({generated.load_note(run.get('load_average_at_start'))}). The suite's own "
-            "run: " + suite_cell(d, "tests/test_robustness.py::test_kernels_agree_with_their_"
+            "run: " + suite_cell(d, "tests/test_robustness_determinism.py::test_kernels_agree_with_their_"
                                     "plain_python_execution") + ".")
 
 

@@ -87,33 +87,33 @@ SUITE = [
     "tests/test_raster.py::test_coverage_is_invariant_under_scaling_w",
     "tests/test_raster.py::test_long_span_does_not_drift",
     "tests/test_raster.py::test_perspective_correct_interpolation",
-    "tests/test_robustness.py::test_huge_triangles_through_clip_and_raster_match_the_exact_reference",
-    "tests/test_robustness.py::test_vertex_order_and_winding_do_not_change_coverage",
-    "tests/test_robustness.py::test_shared_edge_once_for_any_offset_rotation_order_and_winding",
-    "tests/test_robustness.py::test_jittered_mesh_covers_each_sample_exactly_once",
-    "tests/test_robustness.py::test_coverage_is_invariant_under_a_positive_w_per_vertex",
-    "tests/test_robustness.py::test_corners_on_sample_centres_and_a_step_off",
-    "tests/test_robustness.py::test_flat_top_exactly_on_and_a_step_off_a_centre_row",
-    "tests/test_robustness.py::test_flat_bottom_exactly_on_and_a_step_off_a_centre_row",
-    "tests/test_robustness.py::test_vertical_edges_exactly_on_and_a_step_off_a_centre_column",
-    "tests/test_robustness.py::test_fan_around_a_random_point_gives_one_fragment_per_pixel",
-    "tests/test_robustness.py::test_fan_centred_off_screen_is_clipped_and_gives_one_fragment_per_pixel",
-    "tests/test_robustness.py::test_nothing_behind_the_eye_is_drawn",
-    "tests/test_robustness.py::test_nothing_behind_the_eye_is_drawn_through_the_pipeline",
-    "tests/test_robustness.py::test_near_far_and_guard_band_clipping_match_the_exact_reference",
-    "tests/test_robustness.py::test_guard_band_limits_and_int64_headroom",
-    "tests/test_robustness.py::test_near_plane_clipping_stays_exact_for_corners_1e15_away",
-    "tests/test_robustness.py::test_perspective_correct_span_of_16384_samples_does_not_drift",
-    "tests/test_robustness.py::test_affine_16384_sample_span_and_column_do_not_drift",
-    "tests/test_robustness.py::test_surfaces_1e4_of_the_depth_range_apart_keep_their_order",
-    "tests/test_robustness.py::test_shading_of_the_hard_cases_stays_finite",
-    "tests/test_robustness.py::test_zero_and_cancelling_vertex_normals_stay_finite",
-    "tests/test_robustness.py::test_the_same_scene_scaled_gives_the_same_image",
-    "tests/test_robustness.py::test_a_large_finite_exposure_gives_a_finite_image",
-    "tests/test_robustness.py::test_finite_values_beyond_float32_give_a_finite_image_or_a_scene_error",
-    "tests/test_robustness.py::test_identical_pixel_bytes_for_any_thread_count_and_across_processes",
-    "tests/test_robustness.py::test_kernels_agree_with_their_plain_python_execution",
-    "tests/test_robustness.py::test_selftest_command_passes_and_prints_the_table",
+    "tests/test_robustness_coverage.py::test_huge_triangles_through_clip_and_raster_match_the_exact_reference",
+    "tests/test_robustness_coverage.py::test_vertex_order_and_winding_do_not_change_coverage",
+    "tests/test_robustness_coverage.py::test_shared_edge_once_for_any_offset_rotation_order_and_winding",
+    "tests/test_robustness_coverage.py::test_jittered_mesh_covers_each_sample_exactly_once",
+    "tests/test_robustness_coverage.py::test_coverage_is_invariant_under_a_positive_w_per_vertex",
+    "tests/test_robustness_coverage.py::test_corners_on_sample_centres_and_a_step_off",
+    "tests/test_robustness_coverage.py::test_flat_top_exactly_on_and_a_step_off_a_centre_row",
+    "tests/test_robustness_coverage.py::test_flat_bottom_exactly_on_and_a_step_off_a_centre_row",
+    "tests/test_robustness_coverage.py::test_vertical_edges_exactly_on_and_a_step_off_a_centre_column",
+    "tests/test_robustness_coverage.py::test_fan_around_a_random_point_gives_one_fragment_per_pixel",
+    "tests/test_robustness_coverage.py::test_fan_centred_off_screen_is_clipped_and_gives_one_fragment_per_pixel",
+    "tests/test_robustness_clip.py::test_nothing_behind_the_eye_is_drawn",
+    "tests/test_robustness_clip.py::test_nothing_behind_the_eye_is_drawn_through_the_pipeline",
+    "tests/test_robustness_clip.py::test_near_far_and_guard_band_clipping_match_the_exact_reference",
+    "tests/test_robustness_clip.py::test_guard_band_limits_and_int64_headroom",
+    "tests/test_robustness_clip.py::test_near_plane_clipping_stays_exact_for_corners_1e15_away",
+    "tests/test_robustness_interpolation.py::test_perspective_correct_span_of_16384_samples_does_not_drift",
+    "tests/test_robustness_interpolation.py::test_affine_16384_sample_span_and_column_do_not_drift",
+    "tests/test_robustness_interpolation.py::test_surfaces_1e4_of_the_depth_range_apart_keep_their_order",
+    "tests/test_robustness_shading.py::test_shading_of_the_hard_cases_stays_finite",
+    "tests/test_robustness_shading.py::test_zero_and_cancelling_vertex_normals_stay_finite",
+    "tests/test_robustness_shading.py::test_the_same_scene_scaled_gives_the_same_image",
+    "tests/test_robustness_shading.py::test_a_large_finite_exposure_gives_a_finite_image",
+    "tests/test_robustness_shading.py::test_finite_values_beyond_float32_give_a_finite_image_or_a_scene_error",
+    "tests/test_robustness_determinism.py::test_identical_pixel_bytes_for_any_thread_count_and_across_processes",
+    "tests/test_robustness_determinism.py::test_kernels_agree_with_their_plain_python_execution",
+    "tests/test_robustness_determinism.py::test_selftest_command_passes_and_prints_the_table",
     "tests/test_pipeline.py::test_image_is_identical_for_any_thread_count",
     "tests/test_clip.py::test_behind_the_eye_is_dropped",
     "tests/test_clip.py::test_clipping_matches_the_twin",
@@ -200,7 +200,7 @@ def _measure_exact(corners, width, height, tally):
     """Clip and rasterize one triangle as the tests do; add to `tally` what it decided."""
     from renderer.clip import GUARD_BAND_SAMPLES
     from tests.reference import exact_raster
-    from tests.test_robustness import as_set, clip_and_raster, pieces_reference, raster_xy
+    from tests.test_robustness_coverage import as_set, clip_and_raster, pieces_reference, raster_xy
     pieces, frag = clip_and_raster([corners] if np.ndim(corners) == 2 else corners,
                                    width, height)
     corners = np.asarray(corners).reshape(3, 4)
@@ -235,31 +235,32 @@ def _new_tally():
 
 
 def sweep_huge(n):
-    from tests import test_robustness as tr
+    from tests import test_robustness_coverage as tr_coverage
     from tests.test_raster import clip_corners
     tally = _new_tally()
 
     @sweep_settings(n)
-    @given(tr.huge_triangles())
+    @given(tr_coverage.huge_triangles())
     def run(tri):
-        frag = _measure_exact(clip_corners(tri, tr.HW, tr.HH), tr.HW, tr.HH, tally)
+        frag = _measure_exact(clip_corners(tri, tr_coverage.HW, tr_coverage.HH), tr_coverage.HW, tr_coverage.HH, tally)
         # Exercised as the test counts it: an edge crosses the screen.
-        tally["exercised"] += bool(0 < frag.sum() < tr.HW * tr.HH)
+        tally["exercised"] += bool(0 < frag.sum() < tr_coverage.HW * tr_coverage.HH)
     run()
     return tally
 
 
 def sweep_clipping(n):
-    from tests import test_robustness as tr
+    from tests import test_robustness_clip as tr_clip
+    from tests import test_robustness_coverage as tr_coverage
     from tests.test_clip import outside_a_plane
     tally = _new_tally()
 
     @sweep_settings(n)
-    @given(tr.crossing_triangles())
+    @given(tr_clip.crossing_triangles())
     def run(corners):
-        frag = _measure_exact(np.asarray(corners), tr.HW, tr.HH, tally)
+        frag = _measure_exact(np.asarray(corners), tr_coverage.HW, tr_coverage.HH, tally)
         # Exercised as the test counts it: cut by a plane, and still covering a sample.
-        tally["exercised"] += bool(frag.any() and outside_a_plane(corners, tr.HW, tr.HH))
+        tally["exercised"] += bool(frag.any() and outside_a_plane(corners, tr_coverage.HW, tr_coverage.HH))
     run()
     return tally
 
@@ -268,7 +269,8 @@ def near_plane_magnitudes(per, exponents=range(10, 16)):
     """Triangles with one corner in view and two 10^e to 10^(e+1) camera-space units away
     (test_near_plane_clipping_stays_exact_for_corners_1e15_away's, at every magnitude):
     how many are drawn off the exact reference outside the snap band."""
-    from tests import test_robustness as tr
+    from tests import test_robustness_clip as tr_clip
+    from tests import test_robustness_coverage as tr_coverage
     out = []
     rng = np.random.default_rng(5)
     for e in exponents:
@@ -277,10 +279,10 @@ def near_plane_magnitudes(per, exponents=range(10, 16)):
             m = 10 ** rng.uniform(e, e + 1)
             pts = [(rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-30, -1))]
             pts += [tuple(rng.uniform(-m, m, 3)) for _ in range(2)]
-            corners = [tuple(tr.CAMERA_CLIP @ (*p, 1.0)) for p in pts]
-            _, frag = tr.clip_and_raster([corners], tr.HW, tr.HH)
+            corners = [tuple(tr_clip.CAMERA_CLIP @ (*p, 1.0)) for p in pts]
+            _, frag = tr_coverage.clip_and_raster([corners], tr_coverage.HW, tr_coverage.HH)
             try:
-                tr.assert_exact_outside_the_snap_band(corners, frag, tr.HW, tr.HH)
+                tr_coverage.assert_exact_outside_the_snap_band(corners, frag, tr_coverage.HW, tr_coverage.HH)
             except AssertionError:
                 wrong += 1
             except ZeroDivisionError:        # the float64 corner itself lost the near term
@@ -295,14 +297,14 @@ def guard_band_headroom():
     against int64, and how far the pieces of a 1e12-sample triangle reach past the band."""
     from renderer.clip import GUARD_BAND_SAMPLES
     from renderer.raster import SUBPIXEL
-    from tests import test_robustness as tr
+    from tests import test_robustness_coverage as tr_coverage
     from tests.test_raster import clip_corners
     coord = int(GUARD_BAND_SAMPLES) * SUBPIXEL + SUBPIXEL
     span = 2 * coord
     worst = span * span + span * coord
-    corners = clip_corners([(-1e12, -1e12), (1e12, 5.0), (10.0, 1e12)], tr.HW, tr.HH)
-    pieces, frag = tr.clip_and_raster(corners, tr.HW, tr.HH)
-    xy = np.array([tr.raster_xy(c, tr.HW, tr.HH) for c in pieces.reshape(-1, 4)])
+    corners = clip_corners([(-1e12, -1e12), (1e12, 5.0), (10.0, 1e12)], tr_coverage.HW, tr_coverage.HH)
+    pieces, frag = tr_coverage.clip_and_raster(corners, tr_coverage.HW, tr_coverage.HH)
+    xy = np.array([tr_coverage.raster_xy(c, tr_coverage.HW, tr_coverage.HH) for c in pieces.reshape(-1, 4)])
     return {"guard_band_samples": GUARD_BAND_SAMPLES, "subpixel": SUBPIXEL,
             "largest_edge_term": worst, "largest_edge_term_over_2_60": worst / 2 ** 60,
             "int64_max_over_largest_edge_term": (2 ** 63 - 1) / worst,
@@ -331,9 +333,9 @@ def part_sweeps(args):
 def part_interpolation(args):
     from renderer.raster import SUBPIXEL
     from tests.reference import naive
-    from tests import test_robustness as tr
+    from tests import test_robustness_interpolation as tr_interpolation
     from tests.test_raster import (MIN_AREA2, W, H, clip_corners, raster_many, well_formed)
-    out = {"bound": tr.SPAN_BOUND}
+    out = {"bound": tr_interpolation.SPAN_BOUND}
     # The dyadic span of test_raster.test_long_span_does_not_drift.
     buf, frag = raster_many([[(0.0, 0.0), (16384.0, 0.0), (0.0, 1e6)]], 16384, 2,
                             cull=False, perspective=False)
@@ -394,19 +396,20 @@ def part_interpolation(args):
 def depth_order():
     import itertools
     from renderer.scene_file import parse_scene  # noqa: F401  (the helpers use it)
-    from tests import test_robustness as tr
+    from tests import test_robustness_coverage as tr_coverage
+    from tests import test_robustness_interpolation as tr_interpolation
     checked = wrong = cases = 0
     for (near, far), where, tilt in itertools.product([(0.1, 1000.0), (1e-3, 1e6), (1.0, 2.0)],
                                                       [0.0, 0.5, 0.9999], [0.0, 1.0]):
         delta = 1e-4 * (far - near)
         shift = delta * (1.0 + tilt * 0.6)
         d0 = min(max(near + where * (far - near), near * 1.001), far - 2 * shift)
-        nearer, farther = tr.depth_plane(d0, tilt), tr.depth_plane(d0 + shift, tilt)
+        nearer, farther = tr_interpolation.depth_plane(d0, tilt), tr_interpolation.depth_plane(d0 + shift, tilt)
         cases += 1
         for order in ((nearer, farther, "red", "green"), (farther, nearer, "green", "red")):
-            text = tr.mesh_scene(2, cull=False, near=near, far=far,
-                                 materials=order[2:]) + tr.COLOURS
-            res = tr.render_meshes(text, order[:2])
+            text = tr_coverage.mesh_scene(2, cull=False, near=near, far=far,
+                                 materials=order[2:]) + tr_interpolation.COLOURS
+            res = tr_coverage.render_meshes(text, order[:2])
             both = res.aovs["fragments"][..., 0] == 2
             checked += int(both.sum())
             ok = (np.abs(res.rgba[..., 0][both] - 1.0) <= 1e-6) & (
@@ -423,12 +426,12 @@ def hard_cases():
     import itertools
     from renderer import pipeline
     from renderer.scene_file import parse_scene
-    from tests import test_robustness as tr
+    from tests import test_robustness_shading as tr_shading
     out = {"renders": 0, "non_finite": 0, "pixels_checked": [], "depth_error": 0.0,
            "error": {}, "error_over_tolerance": {}, "gouraud_infinite_attenuation_min": math.inf}
     with tempfile.TemporaryDirectory() as folder:
         with open(os.path.join(folder, "hard.obj"), "w") as f:
-            f.write(tr.HARD_OBJ)
+            f.write(tr_shading.HARD_OBJ)
         scene_path = os.path.join(folder, "hard.toml")
         for shading, highlight in itertools.product(["flat", "gouraud", "phong"],
                                                     ["phong", "blinn"]):
@@ -437,7 +440,7 @@ def hard_cases():
                                      ["[1.0, 0.0, 0.0]", "[0.0, 0.0, 1.0]"],
                                      [("true", 1, "smooth"), ("false", 4, "faceted")])
             for shininess, attenuation, (cull, samples, normals) in runs:
-                text = tr.HARD_SCENE.format(samples=samples, shading=shading, cull=cull,
+                text = tr_shading.HARD_SCENE.format(samples=samples, shading=shading, cull=cull,
                                             shininess=shininess, highlight=highlight,
                                             attenuation=attenuation, normals=normals)
                 scene = parse_scene(text, scene_path)
@@ -448,7 +451,7 @@ def hard_cases():
                 out["renders"] += 1
                 out["non_finite"] += int((~np.isfinite(res.rgba)).sum()) + sum(
                     int((~np.isfinite(a)).sum()) for a in res.aovs.values())
-                inside, _, colour, tolerance = tr.hard_expectations(
+                inside, _, colour, tolerance = tr_shading.hard_expectations(
                     samples, shading, highlight, float(shininess), 1.0)
                 out["pixels_checked"].append(int(inside.sum()))
                 out["depth_error"] = max(out["depth_error"], float(
@@ -471,16 +474,17 @@ def zero_normals():
     them: the largest colour error per shading mode and kind of normal."""
     from renderer import pipeline
     from renderer.scene_file import parse_scene
-    from tests import test_robustness as tr
+    from tests import test_robustness_coverage as tr_coverage
+    from tests import test_robustness_shading as tr_shading
     positions = np.array([[-2.0, -2.0, -5.0], [2.0, -2.0, -5.0], [-2.0, 2.0, -5.0],
                           [2.0, 2.0, -5.0]])
     faces = np.array([[0, 1, 2], [1, 3, 2]], dtype=np.int32)
-    x, y, inside, _, (per_x, per_y) = tr._quad_view()
+    x, y, inside, _, (per_x, per_y) = tr_shading._quad_view()
     s = np.abs(x + y)
     knife = np.abs(s - 2) / math.hypot(1 / per_x, 1 / per_y) < 0.01
     out = {"renders": 0, "pixels_checked": [], "non_finite": 0, "error": {}}
     for shading in ("flat", "gouraud", "phong"):
-        text = tr.mesh_scene(cull=False).replace("[render]", f'[render]\nshading = "{shading}"')
+        text = tr_coverage.mesh_scene(cull=False).replace("[render]", f'[render]\nshading = "{shading}"')
         for kind, normals in (("zero", [[0, 0, 0]] * 4), ("nan", [[np.nan, 0, 0]] * 4),
                               ("cancelling", [[0, 0, 1], [0, 0, -1], [0, 0, -1], [0, 0, 1]])):
             res = pipeline.render(parse_scene(text), aovs=("depth", "normal"),
@@ -570,13 +574,13 @@ def scale(scales=(1e-4, 1e5), extra=(1e-15, 1e-8, 1e8, 1e15)):
     more."""
     from renderer import pipeline
     from renderer.scene_file import parse_scene
-    from tests import test_robustness as tr
+    from tests import test_robustness_shading as tr_shading
     aovs = ("depth", "fragments")
-    base = pipeline.render(parse_scene(tr.scaled_scene(1.0)), aovs=aovs)
-    out = {"bound": tr.SCALE_BOUND, "pixels": int(base.rgba.shape[0] * base.rgba.shape[1]),
+    base = pipeline.render(parse_scene(tr_shading.scaled_scene(1.0)), aovs=aovs)
+    out = {"bound": tr_shading.SCALE_BOUND, "pixels": int(base.rgba.shape[0] * base.rgba.shape[1]),
            "scales": []}
     for s in (*scales, *extra):
-        res = pipeline.render(parse_scene(tr.scaled_scene(s)), aovs=aovs)
+        res = pipeline.render(parse_scene(tr_shading.scaled_scene(s)), aovs=aovs)
         diff = np.abs(res.rgba - base.rgba)
         per_pixel = diff.max(axis=-1)
         depth, depth_s = base.aovs["depth"], res.aovs["depth"] / s
@@ -601,7 +605,7 @@ def part_shading(args):
 _NO_JIT = """
 import json, sys
 import numpy as np
-from tests.test_robustness import agreement_results
+from tests.test_robustness_determinism import agreement_results
 jit = np.load(sys.argv[1])
 here = agreement_results()
 print(json.dumps({k: float(np.abs(v.astype(np.float64) - jit[k]).max()) if v.size else 0.0
@@ -610,10 +614,10 @@ print(json.dumps({k: float(np.abs(v.astype(np.float64) - jit[k]).max()) if v.siz
 
 
 def part_plain_python(args):
-    from tests import test_robustness as tr
+    from tests import test_robustness_determinism as tr_determinism
     with tempfile.TemporaryDirectory() as folder:
         path = os.path.join(folder, "jit.npz")
-        np.savez(path, **tr.agreement_results())
+        np.savez(path, **tr_determinism.agreement_results())
         env = dict(os.environ, NUMBA_DISABLE_JIT="1")
         r = subprocess.run([sys.executable, "-c", _NO_JIT, path], capture_output=True,
                            text=True, env=env, cwd=ROOT, timeout=900)
@@ -624,13 +628,13 @@ def part_plain_python(args):
         env["SHADELINE_JIT_RESULTS"] = path
         started = time.perf_counter()
         r = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider",
-                            "-W", "ignore::DeprecationWarning", *tr.PLAIN_PYTHON_SUBSET],
+                            "-W", "ignore::DeprecationWarning", *tr_determinism.PLAIN_PYTHON_SUBSET],
                            capture_output=True, text=True, env=env, cwd=ROOT, timeout=900)
         took = seconds(started)
     summary = r.stdout.strip().splitlines()[-1] if r.stdout.strip() else r.stderr
     passed = int(summary.split(" passed")[0].split()[-1]) if " passed" in summary else 0
-    return {"largest_difference": diffs, "exact_keys": list(tr.EXACT_KEYS),
-            "tolerance": tr.AGREEMENT_TOLERANCE, "subset_functions": len(tr.PLAIN_PYTHON_SUBSET),
+    return {"largest_difference": diffs, "exact_keys": list(tr_determinism.EXACT_KEYS),
+            "tolerance": tr_determinism.AGREEMENT_TOLERANCE, "subset_functions": len(tr_determinism.PLAIN_PYTHON_SUBSET),
             "subset_passed": passed, "subset_summary": summary, "subset_seconds": took,
             "subset_exit_status": r.returncode}
 

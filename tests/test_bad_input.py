@@ -16,7 +16,7 @@ from click.testing import CliRunner
 from hypothesis import HealthCheck, event, given, settings, strategies as st
 
 from cli.main import cli
-from tests.test_scene_file import emit_document
+from tests.test_scene_file_fuzz import emit_document
 
 GOOD_OBJ = "v -1 -1 0\nv 1 -1 0\nv 0 1 0\nf 1 2 3\n"
 PRECIOUS = b"precious bytes of an earlier render"

@@ -170,10 +170,11 @@ def test_the_examples_and_bounds_the_page_shows_are_the_tests_settings_now():
         if now != t["max_examples"]:
             changed.append((name, t["max_examples"], now))
     assert not changed, f"max_examples changed since make robustness: {changed}"
-    from tests import exercised, test_bad_input, test_robustness
+    from tests import exercised, test_bad_input
+    from tests import test_robustness_interpolation, test_robustness_shading
     assert data["suite"]["exercised_fraction"] == exercised.FRACTION
-    assert data["interpolation"]["bound"] == test_robustness.SPAN_BOUND
-    assert data["shading"]["scale"]["bound"] == test_robustness.SCALE_BOUND
+    assert data["interpolation"]["bound"] == test_robustness_interpolation.SPAN_BOUND
+    assert data["shading"]["scale"]["bound"] == test_robustness_shading.SCALE_BOUND
     assert data["bad_input"]["cases"] == len(test_bad_input.CASES)
     assert data["bad_input"]["fuzz"]["limit"] == test_bad_input.LIMIT
 
