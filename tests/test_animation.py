@@ -15,6 +15,7 @@ from renderer import animation
 from renderer.errors import SceneError
 from renderer.scene import Track
 from renderer.scene_file import check_scene, load_scene, parse_scene
+from tests.images import read_spec
 
 BASE = """
 [render]
@@ -333,7 +334,7 @@ def test_each_frame_records_its_frame_time_and_rate(tmp_path):
     path.write_text(ANIMATED)
     r = invoke("render", path, "-o", tmp_path / "f_#.exr", "--frames", "4", "-q")
     assert r.exit_code == 0, r.output
-    spec = oiio.ImageInput.open(str(tmp_path / "f_4.exr")).spec()
+    spec = read_spec(tmp_path / "f_4.exr")
     assert spec.getattribute("shadeline:frame") == 4
     assert spec.getattribute("shadeline:time") == pytest.approx(0.25)   # (4 - 1) / 12
     assert spec.getattribute("shadeline:fps") == 12.0

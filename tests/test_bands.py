@@ -10,6 +10,7 @@ from hypothesis import given, settings, strategies as st
 from renderer import bands, output, pipeline, raster, render_file
 from renderer.errors import OutputError, ResourceError
 from renderer.scene_file import parse_scene
+from tests.images import read_image as read
 
 oiio = pytest.importorskip("OpenImageIO")
 
@@ -49,15 +50,6 @@ AOVS = ("depth", "normal", "fragments")
 
 def scene(width=48, height=90, samples=1):
     return parse_scene(SCENE.format(width=width, height=height, samples=samples))
-
-
-def read(path):
-    inp = oiio.ImageInput.open(str(path))
-    assert inp is not None, oiio.geterror()
-    spec = inp.spec()
-    pixels = np.asarray(inp.read_image(oiio.FLOAT))
-    inp.close()
-    return pixels, spec
 
 
 # ---- sizes and regions ----

@@ -11,7 +11,6 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 from click.testing import CliRunner
 
@@ -19,6 +18,7 @@ from cli.main import cli
 from renderer import animation, pipeline, render_file
 from renderer.errors import RenderError
 from renderer.scene_file import load_scene
+from tests.images import pixel_bytes, read_image as read
 
 oiio = pytest.importorskip("OpenImageIO")
 
@@ -75,21 +75,6 @@ def scene(tmp_path):
 
 def invoke(*args):
     return CliRunner().invoke(cli, [str(a) for a in args])
-
-
-def read(path):
-    inp = oiio.ImageInput.open(str(path))
-    assert inp is not None, oiio.geterror()
-    pixels = np.asarray(inp.read_image(format="float"))
-    spec = inp.spec()
-    inp.close()
-    return pixels, spec
-
-
-def pixel_bytes(path):
-    buf = oiio.ImageBuf(str(path))
-    assert not buf.has_error, buf.geterror()
-    return buf.get_pixels(buf.spec().format).tobytes()
 
 
 def header(path):

@@ -8,6 +8,7 @@ from click.testing import CliRunner
 
 from cli.main import cli
 from cli.render import default_output
+from tests.images import read_image
 
 oiio = pytest.importorskip("OpenImageIO")
 
@@ -47,11 +48,7 @@ def invoke(*args):
 
 
 def read(path):
-    inp = oiio.ImageInput.open(str(path))
-    assert inp is not None, oiio.geterror()
-    spec = inp.spec()
-    pixels = np.asarray(inp.read_image(format="float"))
-    inp.close()
+    pixels, spec = read_image(path)
     return pixels, list(spec.channelnames), spec
 
 

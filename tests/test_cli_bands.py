@@ -19,6 +19,7 @@ from click.testing import CliRunner
 from cli.main import cli
 from renderer import bands, output
 from renderer.scene_file import load_scene
+from tests.images import read_image
 
 oiio = pytest.importorskip("OpenImageIO")
 
@@ -98,20 +99,12 @@ def invoke(*args):
 
 def read(path):
     """Every channel as float32 (H, W, C), by name, and the spec."""
-    inp = oiio.ImageInput.open(str(path))
-    assert inp is not None, oiio.geterror()
-    spec = inp.spec()
-    pixels = np.asarray(inp.read_image(oiio.FLOAT))
-    inp.close()
+    pixels, spec = read_image(path)
     return {n: pixels[..., i] for i, n in enumerate(spec.channelnames)}, spec
 
 
 def read_native(path):
-    inp = oiio.ImageInput.open(str(path))
-    spec = inp.spec()
-    pixels = np.asarray(inp.read_image(spec.format))
-    inp.close()
-    return pixels
+    return read_image(path, "native")[0]
 
 
 def forcing_bands(scene_path, aovs=(), region=None):

@@ -22,6 +22,7 @@ from cli.main import cli  # noqa: E402
 from renderer import batch, pipeline  # noqa: E402
 from renderer.render_file import ImageOptions, render_image  # noqa: E402
 from renderer.scene_file import load_scene  # noqa: E402
+from tests.images import pixel_bytes as pixels, read_image, read_spec  # noqa: E402
 
 # A real scheduler and workers per test: seconds each.
 pytestmark = pytest.mark.slow
@@ -87,14 +88,8 @@ def shadeline(*args, cwd):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def pixels(path):
-    buf = oiio.ImageBuf(str(path))
-    assert not buf.has_error, buf.geterror()
-    return buf.get_pixels(buf.spec().format).tobytes()
-
-
 def header(path):
-    spec = oiio.ImageInput.open(str(path)).spec()
+    spec = read_spec(path)
     return {a.name: a.value for a in spec.extra_attribs
             if a.name not in ("shadeline:render_seconds", "DateTime")}
 
@@ -156,10 +151,10 @@ def test_a_frame_too_large_for_the_budget_has_its_bands_rendered_on_the_cluster(
     p = shadeline("anim.toml", "-q", "--frames", "2", "-o", "part_#.exr", "--region",
                   "7,5,40,30", "--scheduler", c.scheduler_address, cwd=tmp_path)
     assert p.communicate(timeout=300)[1] == "" and p.returncode == 0
-    spec = oiio.ImageInput.open(str(tmp_path / "part_2.exr")).spec()
+    spec = read_spec(tmp_path / "part_2.exr")
     assert (spec.x, spec.y, spec.width, spec.height, spec.full_width) == (7, 5, 33, 25, 48)
-    whole = oiio.ImageBuf(str(tmp_path / "local_2.exr")).get_pixels(oiio.FLOAT)
-    part = oiio.ImageBuf(str(tmp_path / "part_2.exr")).get_pixels(oiio.FLOAT)
+    whole = read_image(tmp_path / "local_2.exr")[0]
+    part = read_image(tmp_path / "part_2.exr")[0]
     assert part[..., :4].tobytes() == whole[5:30, 7:40, :4].tobytes()
 
 

@@ -12,6 +12,7 @@ from click.testing import CliRunner
 
 from cli.main import cli
 from renderer import clip
+from tests.images import read_image
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()
@@ -113,10 +114,7 @@ def test_each_readme_caption_names_the_scene_its_picture_is_rendered_from():
 
 
 def read_pixels(path):
-    import OpenImageIO as oiio
-    buf = oiio.ImageBuf(str(path))
-    assert not buf.has_error, buf.geterror()
-    return buf.get_pixels(oiio.UINT8).astype(np.int16)
+    return read_image(path, "uint8")[0].astype(np.int16)
 
 
 @pytest.mark.parametrize("image", sorted(docs_image_commands()))

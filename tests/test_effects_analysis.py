@@ -16,6 +16,7 @@ from renderer.pack import pack_lights
 from renderer.scene import Light
 from renderer.scene_file import parse_scene
 from tests.test_effects import panes
+from tests.images import read_image
 
 
 # Effect analysis and variants ----------------------------------------------------------------
@@ -139,7 +140,7 @@ def test_concurrent_processes_compile_one_variant(tmp_path):
     for p in procs:
         assert p.wait(timeout=600) == 0, p.stderr.read()
     import OpenImageIO as oiio
-    images = [oiio.ImageBuf(str(tmp_path / f"{i}.exr")).get_pixels() for i in range(3)]
+    images = [read_image(tmp_path / f"{i}.exr")[0] for i in range(3)]
     assert all(np.array_equal(images[0], im) for im in images[1:])
     assert len(list((tmp_path / "cache" / "variants").glob("shade_*.py"))) == 1
 

@@ -11,6 +11,7 @@ oiio = pytest.importorskip("OpenImageIO")
 from renderer import output  # noqa: E402
 from renderer.errors import OutputError  # noqa: E402
 from renderer.output import AOV_CHANNELS, check_output_path, srgb_encode, write_image  # noqa: E402
+from tests.images import read_image
 
 H, W = 7, 11
 
@@ -24,14 +25,7 @@ def srgb_ref(x):
 def read(path, raw=True):
     """Pixels in the file's own type, channel names and spec; raw: as stored, colour not
     multiplied by alpha (OpenImageIO's PNG/TGA reader otherwise premultiplies on read)."""
-    config = oiio.ImageSpec()
-    if raw:
-        config.attribute("oiio:UnassociatedAlpha", 1)
-    inp = oiio.ImageInput.open(str(path), config)
-    assert inp is not None, oiio.geterror()
-    spec = inp.spec()
-    native = np.asarray(inp.read_image(spec.format))
-    inp.close()
+    native, spec = read_image(path, "native", raw=raw)
     return native, list(spec.channelnames), spec
 
 

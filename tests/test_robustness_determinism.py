@@ -19,6 +19,7 @@ from renderer.raster import rasterize
 from renderer.scene_file import parse_scene
 from tests.test_robustness_clip import CAMERA_CLIP
 from tests.test_robustness_coverage import HH, HW, REPO
+from tests.images import read_image
 
 
 # ---------------------------------------------------------------------------------------
@@ -63,13 +64,8 @@ shading = "flat"
 
 
 def read_pixels(path):
-    import OpenImageIO as oiio
-    inp = oiio.ImageInput.open(str(path))
-    assert inp is not None, oiio.geterror()
-    names = list(inp.spec().channelnames)
-    pixels = np.asarray(inp.read_image(format="float"))
-    inp.close()
-    return names, pixels
+    pixels, spec = read_image(path)
+    return list(spec.channelnames), pixels
 
 
 def test_identical_pixel_bytes_for_any_thread_count_and_across_processes(tmp_path):
