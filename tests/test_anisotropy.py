@@ -19,7 +19,7 @@ from renderer.scene import Light, Material, SceneObject
 from renderer.scene_file import parse_scene
 from renderer.shade import illuminate, illuminate_tangent
 from renderer.shadows import NO_MAPS
-from tests import naive
+from tests.reference import naive
 from tests.test_spectral import _shade_bands, _twin_bands, spectral_cases
 
 U = 2.0 ** -24

@@ -20,7 +20,7 @@ from renderer.scene import Light, Material
 from renderer.scene_file import parse_scene
 from renderer.shade import illuminate
 from renderer.shadows import NO_MAPS
-from tests import naive
+from tests.reference import naive
 
 
 @pytest.fixture(autouse=True)
