@@ -189,6 +189,11 @@ def console():
         status = 0
     except SystemExit as e:
         status = e.code
+    # The kernels' idle worker threads end here; any other thread still running gets the
+    # ordinary exit.
+    jit = sys.modules.get("renderer.jit")
+    if jit is not None:
+        jit.stop_workers()
     if threading.active_count() > 1:
         sys.exit(status)
     atexit._run_exitfuncs()

@@ -100,6 +100,14 @@ def run_workers(kernel, *args):
         f.result()
 
 
+def stop_workers():
+    """End run_workers' idle threads (a later call starts new ones)."""
+    global _pool
+    if _pool is not None:
+        _pool.shutdown(wait=True)
+        _pool = None
+
+
 # A corrupt on-disk cache entry (a truncated or emptied file) makes Numba raise while loading
 # it, and so does a stale one that names a class a newer shadeline no longer has (its index is
 # unpickled before its time stamp is compared); the remedy is to drop the unreadable files and

@@ -157,6 +157,25 @@ def test_console_runs_exit_handlers_and_skips_the_teardown(entry, teardown, tmp_
     assert ("teardown ran" in lines) == teardown     # main: the control, torn down as usual
 
 
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="needs two cores for two threads")
+def test_console_skips_the_teardown_after_a_render_on_two_threads(tmp_path):
+    # The kernels' worker threads stay idle after a render; they must not send the process
+    # through the interpreter's teardown (0.3 s of a warm render's 1 s).
+    scene = tmp_path / "s.toml"
+    scene.write_text("[render]\nwidth = 32\nheight = 24\n[[lights]]\ntype = \"directional\"\n"
+                     "direction = [0.0, -1.0, -1.0]\n[[objects]]\nprimitive = \"sphere\"\n")
+    code = TEARDOWN_PROBE.replace("ENTRY", repr("console")).replace(
+        'sys.argv = ["shadeline", "--version"]',
+        f'sys.argv = ["shadeline", "render", {str(scene)!r}, "-o", '
+        f'{str(tmp_path / "s.png")!r}, "-q", "--threads", "2"]')
+    r = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "s.png").is_file()
+    assert "exit handler ran" in r.stdout.splitlines()
+    assert "teardown ran" not in r.stdout.splitlines()
+
+
 def python_m_cli(*args, cwd):
     return subprocess.run([sys.executable, "-m", "cli", *map(str, args)], cwd=cwd,
                           capture_output=True, text=True, timeout=600)
