@@ -8,15 +8,18 @@ bench/spectral.json (--quick: bench/spectral-quick.json, 960x540, fewer rounds).
    `render.wavelengths` = 3 and = 16, timed as `renderer.render(scene)` again on its loaded
    scene in this process, interleaved 3 16 16 3 3 16 ... (each order as often: the
    machine's drift and whatever the first of a pair leaves behind hit both alike).
-2. RGB before and now: scenes/default.toml and scenes/effects.toml (every RGB effect) in two
-   worker processes, one importing this tree's renderer and one the tree of BASELINE (the
-   commit before renderer/spectral.py was added, `git archive`d into the cache folder once),
-   each told in turn to render one frame, before now now before before now ...; the same
-   scene, the same settings, the same interpreter and libraries. Each worker also hashes
-   the rgba of its warm-up render: the two images must be the same bytes.
+2. RGB before and now: scenes/default.toml and scenes/effects.toml (every RGB effect) in
+   worker processes, PROCESSES importing this tree's renderer and as many the tree of
+   BASELINE (main just before spectral rendering landed: the first parent of the commit that
+   brought renderer/spectral.py onto main's first-parent line, `git archive`d into the cache
+   folder once), each pair told in turn to render one frame, before now now before before
+   now ...; the same scene, the same settings, the same interpreter and libraries. Several
+   processes a side, because one process's frames share its accidents (where its arrays and
+   threads landed): two single processes of the same tree differ by up to 10 % here. Each
+   worker also hashes the rgba of its warm-up render: all the images must be the same bytes.
 
-    python bench/bench_spectral.py                 # 1920x1080, 16 rounds
-    python bench/bench_spectral.py --quick         # 960x540, 6 rounds
+    python bench/bench_spectral.py                 # 1920x1080, 12 rounds, 3 processes a side
+    python bench/bench_spectral.py --quick         # 960x540, 6 rounds, 2 processes a side
     python bench/bench_spectral.py --baseline REF  # another commit to compare RGB against
 """
 import argparse
@@ -88,14 +91,16 @@ def git(*args):
 
 
 def baseline_commit(ref=None):
-    """The commit to compare RGB frames against: `ref`, else the parent of the commit that
-    added FEATURE_FILE."""
+    """The commit to compare RGB frames against: `ref`, else main just before FEATURE_FILE
+    landed: the first parent of the commit that added it on the first-parent line (the
+    feature's merge; the feature branch's own base lacks what main gained meanwhile)."""
     if ref:
         return git("rev-parse", "--verify", f"{ref}^{{commit}}")
-    added = git("log", "--diff-filter=A", "--format=%H", "--", FEATURE_FILE).splitlines()
+    added = git("log", "--first-parent", "--diff-filter=A", "--format=%H", "--",
+                FEATURE_FILE).splitlines()
     if not added:
         raise RuntimeError(f"no commit adds {FEATURE_FILE}")
-    return git("rev-parse", f"{added[-1]}^")
+    return git("rev-parse", f"{added[-1]}^1")
 
 
 def baseline_tree(commit):
@@ -174,38 +179,50 @@ def bench_bands(args):
 
 def bench_rgb(args, tree):
     """Part 2: per RGB scene, frames rendered by the baseline's renderer and by this tree's,
-    interleaved, and their warm-up images' digests."""
-    workers = {"before": Worker(tree), "now": Worker(ROOT)}
-    assert tuple(workers) == ORDER
+    in args.processes workers a side, interleaved, and their warm-up images' digests."""
+    pairs = [{"before": Worker(tree), "now": Worker(ROOT)} for _ in range(args.processes)]
+    assert all(tuple(p) == ORDER for p in pairs)
     out = []
     try:
         for path in RGB_SCENES:
-            loaded = {k: w.ask(op="load", path=os.path.join(ROOT, path), overrides=args.size)
-                      for k, w in workers.items()}
-            for k, w in workers.items():
-                if not os.path.realpath(loaded[k]["renderer"]).startswith(
-                        os.path.realpath(w.tree)):
-                    raise RuntimeError(f"the {k} worker imported {loaded[k]['renderer']}, "
-                                       f"not the renderer of {w.tree}")
-            frames = {k: [] for k in workers}
+            full = os.path.join(ROOT, path)
+            loaded = [{k: w.ask(op="load", path=full, overrides=args.size)
+                       for k, w in p.items()} for p in pairs]
+            for p, answers in zip(pairs, loaded):
+                for k, w in p.items():
+                    if not os.path.realpath(answers[k]["renderer"]).startswith(
+                            os.path.realpath(w.tree)):
+                        raise RuntimeError(f"the {k} worker imported {answers[k]['renderer']}, "
+                                           f"not the renderer of {w.tree}")
+            # Each round: every pair in turn, its two sides in alternating order.
+            frames = {k: [] for k in ORDER}
+            per_process = [{k: [] for k in ORDER} for _ in pairs]
             for i in range(args.repeat):
-                for k in (ORDER if i % 2 == 0 else ORDER[::-1]):
-                    frames[k].append(workers[k].ask(op="frame",
-                                                    path=os.path.join(ROOT, path))["seconds"])
+                for p, mine in zip(pairs, per_process):
+                    for k in (ORDER if i % 2 == 0 else ORDER[::-1]):
+                        t = p[k].ask(op="frame", path=full)["seconds"]
+                        frames[k].append(t)
+                        mine[k].append(t)
             medians = {k: statistics.median(ts) for k, ts in frames.items()}
-            same = loaded["before"]["digest"] == loaded["now"]["digest"]
+            digests = {k: sorted({a[k]["digest"] for a in loaded}) for k in ORDER}
+            same = len(digests["before"]) == 1 and digests["before"] == digests["now"]
+            process_medians = {k: [statistics.median(m[k]) for m in per_process] for k in ORDER}
             print(f"  {path}: before {medians['before'] * 1e3:.1f} ms, now "
                   f"{medians['now'] * 1e3:.1f} ms; now / before = "
-                  f"{medians['now'] / medians['before']:.3f}; images "
-                  f"{'the same bytes' if same else 'DIFFER'}", flush=True)
+                  f"{medians['now'] / medians['before']:.3f} (per process: before "
+                  + ", ".join(f"{t * 1e3:.1f}" for t in process_medians["before"])
+                  + "; now " + ", ".join(f"{t * 1e3:.1f}" for t in process_medians["now"])
+                  + f" ms); images {'the same bytes' if same else 'DIFFER'}", flush=True)
             out.append(dict(scene=path, frames=frames, medians=medians,
-                            effects={k: v["effects"] for k, v in loaded.items()},
-                            variants={k: v["variant"] for k, v in loaded.items()},
-                            digests={k: v["digest"] for k, v in loaded.items()},
+                            processes=len(pairs), process_medians=process_medians,
+                            effects={k: v["effects"] for k, v in loaded[0].items()},
+                            variants={k: v["variant"] for k, v in loaded[0].items()},
+                            digests={k: v[0] for k, v in digests.items()},
                             identical=same))
     finally:
-        for w in workers.values():
-            w.close()
+        for p in pairs:
+            for w in p.values():
+                w.close()
     return out
 
 
@@ -213,16 +230,19 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--quick", action="store_true", help="960x540, 6 rounds")
-    ap.add_argument("--repeat", type=int, default=None, help="rounds (default 16, quick 6; even: both orders as often)")
+    ap.add_argument("--repeat", type=int, default=None, help="rounds (default 12, quick 6; even: both orders as often)")
     ap.add_argument("--width", type=int, default=None)
     ap.add_argument("--height", type=int, default=None)
     ap.add_argument("--baseline", default=None, metavar="REF",
                     help=f"the commit to compare RGB frames against (default: the parent of "
                          f"the commit that added {FEATURE_FILE})")
     ap.add_argument("--no-baseline", action="store_true", help="skip part 2")
+    ap.add_argument("--processes", type=int, default=None,
+                    help="worker processes a side in part 2 (default 3, quick 2)")
     ap.add_argument("--json", help="default bench/spectral.json (--quick: spectral-quick.json)")
     args = ap.parse_args()
-    args.repeat = args.repeat or (6 if args.quick else 16)
+    args.repeat = args.repeat or (6 if args.quick else 12)
+    args.processes = args.processes or (2 if args.quick else 3)
     args.width = args.width or (960 if args.quick else 1920)
     args.height = args.height or (540 if args.quick else 1080)
     args.size = [f"render.width={args.width}", f"render.height={args.height}"]
@@ -240,7 +260,8 @@ def main():
         try:
             baseline["commit"] = baseline_commit(args.baseline)
             baseline["chosen"] = (f"`--baseline {args.baseline}`" if args.baseline else
-                                  f"the parent of the commit that added `{FEATURE_FILE}`")
+                                  f"main just before `{FEATURE_FILE}` landed (the first "
+                                  f"parent of its merge)")
             baseline["subject"] = git("log", "-1", "--format=%s", baseline["commit"])
             tree = baseline_tree(baseline["commit"])
         except (RuntimeError, OSError, subprocess.SubprocessError) as e:

@@ -587,7 +587,8 @@ def section_spectral(srcs):
             + rgb + "\n\n"
             f"Before: `{base['commit'][:12]}`, "
             f"{base.get('chosen', 'the commit before spectral rendering')}; ms, median "
-            f"[min–max] of {d['repeat']} frames rendered by each worker in turn. " + noise)
+            f"[min–max] of {d['repeat']} frames rendered by each of "
+            f"{d['rgb'][0].get('processes', 1)} worker processes a side in turn. " + noise)
 
 
 # -------------------------------------------------------------------------------------------
