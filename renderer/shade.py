@@ -315,7 +315,7 @@ def _band_highlights(f, n, material, light, spectra, model, spectral):
     for band in range(bands):
         ior = spectra[ior_at + band]
         k_ext = spectra[ior_at + bands + band]
-        if spectral:
+        if SPECTRAL and spectral:
             c = spectra[np.int64(light[L_SPECTRUM]) + band] \
                 * spectra[np.int64(material[M_SPECTRUM]) + bands + band]
             qr = spectra[SP_TO_RGB + band] * c
@@ -409,11 +409,11 @@ def _light_directions(f, n, light):
         a_s = _ONE
         if ATTENUATION:
             a_s = _ONE / max(c0 + c1 * d + c2 * d * d, _TINY)
-        if spot:
+        if SPOT and spot:
             cos_axis = -(lx * ax + ly * ay + lz * az)
             a_s = a_s * power(max(cos_axis, _ZERO), exponent) if cos_axis >= cos_cutoff \
                 else _ZERO
-        if area:
+        if AREA and area:
             # The emitter's cosine towards the surface (one-sided).
             cos_e = -(lx * ax + ly * ay + lz * az)
             a_s *= max(cos_e, _ZERO)
@@ -440,7 +440,7 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
         g0 += material[M_EMISSION + 1]
         b0 += material[M_EMISSION + 2]
     if AMBIENT:
-        if spectral:
+        if SPECTRAL and spectral:
             # pack.sp_ambient: the ambient light's band values follow to_rgb.
             ar, ag, ab = _band_product(spectra, SP_TO_RGB + 3 * np.int64(spectra[SP_BANDS]),
                                        np.int64(material[M_SPECTRUM]),
@@ -469,7 +469,7 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
     anisotropic = ANISOTROPY and specular and material[M_ANISOTROPIC] > _ZERO
     n_u = material[M_SHININESS_U]
     n_v = material[M_SHININESS_V]
-    if anisotropic:
+    if ANISOTROPY and anisotropic:
         # The tangent frame: T unit and normal to N at every point (B = N x T follows).
         for i in range(n):
             f[TX + i], f[TY + i], f[TZ + i] = tangent_frame(f[NX + i], f[NY + i], f[NZ + i],
@@ -500,10 +500,10 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
                     f[ATT + i] *= shadow_visibility(light, f[PX + i], f[PY + i],
                                                        f[PZ + i], f[NDL + i], shadow_maps,
                                                        shadow_info)
-        if specular:
+        if SPECULAR and specular:
             # cos of the highlight's angle: R.V, or N.H for Blinn's variant; for the
             # anisotropic one the highlight's power itself, (N.H)^e.
-            if anisotropic:
+            if ANISOTROPY and anisotropic:
                 for i in range(n):
                     f[COS + i] = anisotropic_power(f[NX + i], f[NY + i], f[NZ + i], f[TX + i],
                                                    f[TY + i], f[TZ + i], f[LX + i] + f[VX + i],
@@ -527,7 +527,7 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
             else:
                 for i in range(n):
                     f[WEIGHT + i] = ks
-        if spectral:
+        if SPECTRAL and spectral:
             # The products of the light's and the material's spectra, integrated.
             light_at = np.int64(light[L_SPECTRUM])
             lr, lg, lb = _band_product(spectra, light_at, spectrum_at, 1.0)
@@ -537,7 +537,7 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
                 a_s = f[ATT + i]
                 diffuse = kd * ndl if DIFFUSE else _ZERO
                 highlight = _ZERO
-                if joint and anisotropic:
+                if ANISOTROPY and joint and anisotropic:
                     highlight = f[WEIGHT + i] * f[COS + i]
                 elif joint:
                     highlight = f[WEIGHT + i] * power(max(f[COS + i], _ZERO), shininess)
@@ -555,7 +555,7 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
                 a_s = f[ATT + i]
                 diffuse = kd * ndl if DIFFUSE else _ZERO
                 highlight = _ZERO
-                if joint and anisotropic:
+                if ANISOTROPY and joint and anisotropic:
                     highlight = f[WEIGHT + i] * f[COS + i]
                 elif joint:
                     highlight = f[WEIGHT + i] * power(max(f[COS + i], _ZERO), shininess)
@@ -567,12 +567,12 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
                 f[CR + i] += dr if lit else _ZERO
                 f[CG + i] += dg if lit else _ZERO
                 f[CB + i] += db if lit else _ZERO
-        if by_band:
+        if FRESNEL and by_band:
             # A S V k_s max(cos, 0)^n where the light adds to the point, then F band by band.
             for i in range(n):
                 a_s = f[ATT + i]
                 lit = a_s != _ZERO and f[NDL + i] > _ZERO
-                if anisotropic:
+                if ANISOTROPY and anisotropic:
                     h = a_s * ks * f[COS + i]
                 else:
                     h = a_s * ks * power(max(f[COS + i], _ZERO), shininess)

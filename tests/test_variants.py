@@ -72,3 +72,59 @@ def test_effects_the_formula_does_not_read_share_its_variant():
             == variants.variant_name(["diffuse"]) != variants.variant_name(["diffuse", "fog"]))
     with pytest.raises(ValueError, match="unknown effects"):
         variants.variant_name(["diffuse", "glitter"])
+
+
+# A variant's compile time goes mostly into Numba's own passes, and inlining a helper
+# (inline="always") runs that helper's IR through them again at every call site. So code
+# behind a flag the variant turns off must be cut before the inlining, which only a branch on
+# the flag itself does (`if FLAG and x:`): a branch on a value derived from it (`spectral =
+# SPECTRAL and ...; if spectral:`) is cut only later, after every helper in it was inlined
+# (about a second of the plain variant's compile).
+_INLINED = r"""
+import collections, importlib.util, json, sys
+from numba.core import inline_closurecall
+from renderer import variants
+inlined = collections.Counter()
+original = inline_closurecall.InlineWorker.inline_function
+def counting(self, caller_ir, block, i, function, arg_typs=None):
+    inlined[function.__name__] += 1
+    return original(self, caller_ir, block, i, function, arg_typs)
+inline_closurecall.InlineWorker.inline_function = counting
+path = sys.argv[1]
+open(path, "w").write(variants.variant_source(sys.argv[2].split(",")))
+spec = importlib.util.spec_from_file_location("variant_under_test", path)
+module = importlib.util.module_from_spec(spec)
+sys.modules[spec.name] = module
+spec.loader.exec_module(module)       # compiles shade_points (a C entry point) and its callees
+print(json.dumps(inlined))
+"""
+
+
+def _inlined(tmp_path, effects):
+    """How often each helper was inlined while a fresh variant for `effects` compiled."""
+    import json
+    import os
+    import subprocess
+    import sys
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    done = subprocess.run([sys.executable, "-c", _INLINED, str(tmp_path / "variant.py"),
+                           ",".join(effects)], env=env, capture_output=True, text=True,
+                          cwd=PACKAGE.parent, timeout=600)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+#: helpers of one effect each (shade.py), inlined only where that effect's code is
+_HELPERS = {"spectral": "_band_product", "anisotropy": "anisotropic_power",
+            "fresnel": "fresnel", "fog": "fog_factor", "profile": "profile_factor"}
+
+
+def test_the_helpers_of_effects_a_variant_lacks_are_never_inlined(tmp_path):
+    plain = _inlined(tmp_path, ["ambient", "diffuse", "specular"])
+    assert not set(_HELPERS.values()) & set(plain), plain
+    # power: the highlight's two sites (Phong's R.V and Blinn's N.H share one), nothing of
+    # the spot cone, the tabulated-ior highlight or the anisotropic exponent.
+    assert plain.get("power") == 1, plain
+    # The same helpers are inlined when their effects are on (the count can see them).
+    full = _inlined(tmp_path, ["ambient", "diffuse", "specular", *_HELPERS])
+    assert set(_HELPERS.values()) <= set(full), full
