@@ -82,12 +82,22 @@ def share(n, worker, workers):
     return min(n, worker * per), min(n, (worker + 1) * per)
 
 
-def run_workers(kernel, *args):
+#: `items` below which one more worker costs more than it saves: handing a kernel to a pool
+#: thread takes about 0.1-0.2 ms here, what a serial kernel spends on some 20,000 vertices or
+#: faces (measured with raster.project and _setup_faces at 1 and 2 threads)
+MIN_ITEMS_PER_WORKER = 20_000
+
+
+def run_workers(kernel, *args, items=None):
     """kernel(worker, workers, *args) for worker = 0 .. workers - 1, at once on threads of
-    their own (kernels release the GIL); `workers` is get_threads(). Returns when all are
-    done; the first exception any of them raised is raised here."""
+    their own (kernels release the GIL); `workers` is get_threads(), or fewer for a kernel of
+    only `items` items (one worker per MIN_ITEMS_PER_WORKER). Returns when all are done; the
+    first exception any of them raised is raised here. The kernels' results do not depend on
+    `workers`."""
     global _pool
     workers = get_threads()
+    if items is not None:
+        workers = max(1, min(workers, items // MIN_ITEMS_PER_WORKER))
     if workers == 1:
         kernel(0, 1, *args)
         return

@@ -460,7 +460,8 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     fragments = np.zeros(r.width * r.height if count_inline else 1, np.int32)
     covered = np.zeros(n_bands, np.int64)
     image = Image(rgba, depth, normal, fragments, covered, y0, x0)
-    layers_fit = layer_capacity(threads)
+    # (Read from /proc/meminfo only where there are transparent fragments to list.)
+    layers_fit = layer_capacity(threads) if transparent is not None else 0
     band_status = np.zeros(n_bands, np.int64)
     run_workers(resolve.render_bands, shade.shade_points, setup, glass, surfaces, lighting,
                 image, scratch, s,

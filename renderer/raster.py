@@ -136,7 +136,8 @@ def project(clip_from_world, positions_world, width_samples, height_samples, dep
     if n:
         gx, gy = clip.guard_band(width_samples, height_samples)
         run_workers(_project, np.ascontiguousarray(clip_from_world, dtype=np.float64),
-                    positions_world, width_samples, height_samples, gx, gy, depth_from_z, *out)
+                    positions_world, width_samples, height_samples, gx, gy, depth_from_z, *out,
+                    items=n)
     return out
 
 
@@ -499,7 +500,8 @@ def prepare(positions_world, faces, clip_from_world, width_samples, height_sampl
     rows = np.empty((len(faces), 2), np.int32)
     if len(faces):
         run_workers(_setup_faces, faces, vertices.x, vertices.y, vertices.code, select,
-                    width_samples, height_samples, cull_backfaces, status, rows)
+                    width_samples, height_samples, cull_backfaces, status, rows,
+                    items=len(faces))
     to_clip = np.flatnonzero(status == CLIP).astype(np.int32)
     corners, bary, source = clip.clip_faces(positions_world, faces, to_clip, clip_from_world,
                                             width_samples, height_samples)

@@ -78,6 +78,12 @@ def _fingerprint():
 def template_flags():
     """The effects whose flags the template's flag block sets (those the formula's code
     depends on; transparency, say, is compositing, made by resolve.py for every variant)."""
+    # Read once per set of sources (every render asks; the template is 30 kB of text).
+    return _template_flags(_fingerprint(), str(TEMPLATE))
+
+
+@functools.lru_cache(maxsize=4)
+def _template_flags(_sources, _template_path):
     block = _FLAGS.search(_template())
     if block is None:
         raise RuntimeError(f"{TEMPLATE}: the effect-flag block is missing")

@@ -42,8 +42,10 @@ def sphere(shading="phong", samples=1):
 
 
 @pytest.mark.parametrize("shading", ["flat", "gouraud", "phong"])
-def test_image_is_identical_for_any_thread_count(shading):
+def test_image_is_identical_for_any_thread_count(shading, monkeypatch):
     text = sphere(shading, samples=4)
+    # Every kernel split between the workers, however few its vertices and faces.
+    monkeypatch.setattr(jit, "MIN_ITEMS_PER_WORKER", 1)
     before = jit.get_threads()
     try:
         images = []
