@@ -49,20 +49,31 @@ def measure(scene, repeat=3, progress=None, render=None, clock=time.perf_counter
     median without it), verdict, cost_seconds and cost_fraction (None unless the verdict
     is COSTS), rmse and max_diff. `render(config)` (default: `pipeline.render` with the
     scene's meshes built once) and `clock` are parameters for the tests."""
+    configs = [("(all)", scene)] + [(e, without(scene, e)) for e in scene_effects(scene)]
+    precompiling = None
     if render is None:
-        from . import pipeline
+        from . import pipeline, variants
         meshes = pipeline.load_meshes(scene)
 
         def render(config):
             return pipeline.render(config, meshes=meshes)
 
-    configs = [("(all)", scene)] + [(e, without(scene, e)) for e in scene_effects(scene)]
-    # Render each configuration once untimed (compiling or loading its variant).
-    results, times = {}, {name: [] for name, _ in configs}
-    for name, config in configs:
-        if progress:
-            progress("all effects" if name == "(all)" else f"without {name}")
-        results[name] = render(config)
+        # The other configurations' variants compile in processes of their own on the other
+        # cores while this one compiles the kernels and variant of the first.
+        precompiling = variants.Precompiling([scene_effects(c) for _, c in configs[1:]],
+                                             _spare_cores())
+    try:
+        # Render each configuration once untimed (compiling or loading its variant).
+        results, times = {}, {name: [] for name, _ in configs}
+        for name, config in configs:
+            if progress:
+                progress("all effects" if name == "(all)" else f"without {name}")
+            if precompiling is not None:
+                precompiling.load(scene_effects(config))
+            results[name] = render(config)
+    finally:
+        if precompiling is not None:
+            precompiling.close()
     # Time the rounds, each starting one configuration further on.
     for round_index in range(repeat):
         start = round_index % len(configs)
@@ -90,6 +101,16 @@ def measure(scene, repeat=3, progress=None, render=None, clock=time.perf_counter
                        max_diff=float(np.abs(diff).max()))
         rows.append(row)
     return rows
+
+
+def _spare_cores():
+    """The cores this process may use, less the one it runs on."""
+    import os
+    try:
+        usable = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        usable = os.cpu_count() or 1
+    return max(0, usable - 1)
 
 
 def _ms_spread(row):

@@ -181,3 +181,85 @@ def purge(module):
                 cached.unlink()
             except OSError:
                 pass
+
+
+# --------------------------------------------------------------------------------------------
+# Compiling several variants at once
+
+def is_cached(effects):
+    """Whether Numba's on-disk cache holds the variant of `effects` already (its entry
+    point's index file exists; a stale one is recompiled on load all the same)."""
+    from .jit import cache_folders
+    name = variant_name(effects)
+    return any(any(folder.rglob(f"{name}.*.nbi")) for folder in cache_folders()
+               if folder.is_dir())
+
+
+def _compile_in_worker(effects):
+    load(effects)
+    return variant_name(effects)
+
+
+def _ignore_interrupts():
+    # Ctrl-C reaches the whole process group: the caller stops its workers itself.
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+class Precompiling:
+    """The variants of `effect_sets` that are not cached yet, compiled by `workers` processes
+    of their own (each writes Numba's cache) while the caller goes on. `load(effects)` then
+    loads a variant: from the cache once its worker is done (waiting for one at work), or
+    compiling it here if no worker has begun it. A failed worker only means the caller
+    compiles that variant itself. Use as a context manager; leaving it stops the workers."""
+
+    def __init__(self, effect_sets, workers):
+        self._futures = {}
+        self._pool = None
+        wanted = []
+        for effects in effect_sets:
+            name = variant_name(effects)
+            if name not in _loaded and name not in {variant_name(w) for w in wanted} \
+                    and not is_cached(effects):
+                wanted.append(list(effects))
+        if not wanted or workers < 1:
+            return
+        import multiprocessing
+        from concurrent.futures import ProcessPoolExecutor
+        self._pool = ProcessPoolExecutor(max_workers=min(workers, len(wanted)),
+                                         mp_context=multiprocessing.get_context("spawn"),
+                                         initializer=_ignore_interrupts)
+        for effects in wanted:
+            self._futures[variant_name(effects)] = self._pool.submit(_compile_in_worker,
+                                                                     effects)
+
+    @property
+    def submitted(self):
+        """The names of the variants handed to the workers."""
+        return sorted(self._futures)
+
+    def load(self, effects):
+        future = self._futures.pop(variant_name(effects), None)
+        if future is not None and not future.cancel():
+            try:
+                future.result()
+            except Exception:
+                pass              # compiled here instead
+        return load(effects)
+
+    def close(self):
+        if self._pool is not None:
+            for future in self._futures.values():
+                future.cancel()
+            # Workers still compiling are stopped: what they leave half-written is a
+            # temporary file of Numba's, never a cache entry.
+            for process in list(getattr(self._pool, "_processes", {}).values()):
+                process.terminate()
+            self._pool.shutdown(wait=True, cancel_futures=True)
+            self._pool = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()

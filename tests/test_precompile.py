@@ -1,0 +1,69 @@
+"""Variants compiled in processes of their own (variants.Precompiling, used by `cost`): the
+caller then loads them from Numba's cache without compiling, and what no worker began it
+compiles itself."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+
+# In a process of its own: Numba reads its cache folder once, at import.
+SCRIPT = r"""
+import json, sys
+from renderer import jit, variants
+sets = [["ambient", "diffuse"], ["diffuse", "fog"], ["diffuse", "emission"]]
+before = [variants.is_cached(s) for s in sets]
+compiles = []
+with variants.Precompiling(sets[:2], workers=int(sys.argv[1])) as pre:
+    submitted = pre.submitted
+    # (Only once a worker holds a variant does the caller wait for it rather than compile
+    # it itself: wait for that here, so the counts below do not depend on the race.)
+    import time
+    while not all(f.running() or f.done() for f in pre._futures.values()):
+        time.sleep(0.02)
+    loaded = {}
+    for s in sets:
+        count = []
+        with jit.watching_compiles(lambda: count.append(1), lambda: None):
+            module = pre.load(s)
+        loaded[module.VARIANT] = len(count)
+print(json.dumps(dict(before=before, after=[variants.is_cached(s) for s in sets],
+                      submitted=submitted, compiles=loaded,
+                      names=[variants.variant_name(s) for s in sets])))
+"""
+
+
+def _run(tmp_path, workers):
+    env = dict(os.environ, SHADELINE_CACHE_DIR=str(tmp_path / "cache"),
+               NUMBA_CACHE_DIR=str(tmp_path / "cache" / "numba"))
+    done = subprocess.run([sys.executable, "-c", SCRIPT, str(workers)], env=env, cwd=REPO,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    return json.loads(done.stdout.splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_variants_compiled_by_workers_load_without_compiling(tmp_path):
+    out = _run(tmp_path, workers=1)
+    a, b, c = out["names"]
+    assert out["before"] == [False, False, False]
+    assert out["submitted"] == sorted([a, b])
+    # Both workers' variants came from the cache; the third, given to no worker, compiled
+    # here; all three are cached afterwards.
+    assert out["compiles"][a] == 0 and out["compiles"][b] == 0, out
+    assert out["compiles"][c] > 0, out
+    assert out["after"] == [True, True, True]
+    # Asked again, nothing is left to hand out.
+    again = _run(tmp_path, workers=1)
+    assert again["submitted"] == [] and again["before"] == [True, True, True]
+    assert set(again["compiles"].values()) == {0}
+
+
+def test_no_workers_compiles_everything_here(tmp_path):
+    out = _run(tmp_path, workers=0)
+    assert out["submitted"] == []
+    assert all(n > 0 for n in out["compiles"].values()), out
