@@ -195,6 +195,20 @@ def is_cached(effects):
                if folder.is_dir())
 
 
+def _shared_cache():
+    """Whether a variant another process compiles reaches this one: the variant folder and
+    Numba's cache folder both writable (else each process compiles for itself alone)."""
+    from .jit import cache_folders
+    for folder in [cache_dir() / "variants", *cache_folders()]:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError:
+            return False
+        if not os.access(folder, os.W_OK):
+            return False
+    return True
+
+
 def _compile_in_worker(effects):
     load(effects)
     return variant_name(effects)
@@ -222,7 +236,7 @@ class Precompiling:
             if name not in _loaded and name not in {variant_name(w) for w in wanted} \
                     and not is_cached(effects):
                 wanted.append(list(effects))
-        if not wanted or workers < 1:
+        if not wanted or workers < 1 or not _shared_cache():
             return
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor

@@ -67,3 +67,25 @@ def test_no_workers_compiles_everything_here(tmp_path):
     out = _run(tmp_path, workers=0)
     assert out["submitted"] == []
     assert all(n > 0 for n in out["compiles"].values()), out
+
+
+def test_no_workers_where_the_cache_is_not_shared(tmp_path, monkeypatch):
+    # A variant folder this process cannot write: each process would compile into a private
+    # folder of its own, so a worker's variant could never reach the caller.
+    from renderer import variants
+    monkeypatch.setenv("SHADELINE_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache" / "numba"))
+    (tmp_path / "cache" / "variants").mkdir(parents=True)
+    real_access = os.access
+    refused = str(tmp_path / "cache" / "variants")
+
+    def access(path, mode, **kw):
+        if str(path) == refused and mode & os.W_OK:
+            return False
+        return real_access(path, mode, **kw)
+
+    monkeypatch.setattr(os, "access", access)
+    with variants.Precompiling([["diffuse", "fog"]], workers=1) as pre:
+        assert pre.submitted == []
+    monkeypatch.setattr(os, "access", real_access)
+    assert variants._shared_cache()
