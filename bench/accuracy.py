@@ -9,6 +9,7 @@ docs/accuracy/NAME/analysis.json and docs/accuracy/summary.json.
 
     python bench/accuracy.py                  # everything (a few minutes on 2 cores)
     python bench/accuracy.py --only blinn     # one part
+    python bench/accuracy.py --only anisotropy profile
 """
 import argparse
 import json
@@ -35,6 +36,8 @@ OUT = os.path.join("docs", "accuracy")
 SCENES = os.path.join(OUT, "scenes")
 
 ROTATIONS = [f"[0,{a:g},0]" for a in np.arange(0.0, 22.5, 2.5)]
+#: the profile study's tables: its beam sampled every 30, 15, ... degrees (both angles)
+PROFILE_SPACINGS = (30, 15, 10, 5, 2, 1)
 
 STUDIES = {
     "shading": dict(scene="sphere.toml", vary=[
@@ -54,6 +57,13 @@ STUDIES = {
                  reference="FILE"),
     "spectral": dict(scene="spectral.toml", vary=["render.wavelengths=3,4,8,16,32,64"],
                      reference="spectral", metric="delta_e2000", time="frame"),
+    "anisotropy": dict(scene="aniso_sphere.toml", vary=[
+        "materials.brushed.highlight=blinn,anisotropic", "render.shading=gouraud,phong",
+        "objects[0].subdivisions=1,2,3,4,5,6,7"]),
+    "profile": dict(scene="profile_floor.toml", vary=[
+        "lights[0].profile=" + ",".join(f'"profiles/beam_{s:02d}.ies"'
+                                        for s in PROFILE_SPACINGS),
+        "render.shading=gouraud,phong", "objects[0].divisions=4,16,64"]),
 }
 
 
@@ -560,6 +570,486 @@ def area_reference(folder):
 
 
 # -------------------------------------------------------------------------------------------
+# Anisotropic highlights: their error and cost against Blinn's
+
+ANISO_KEY = "materials.brushed.highlight"
+ANISO_MODES = ("gouraud", "phong")
+
+
+def interleaved(scenes, repeat=7):
+    """Each scene (name -> Scene) rendered once untimed (compiling or loading its variant),
+    then `repeat` rounds A B C ... so the machine's drift hits all alike: name -> dict(ms,
+    min_ms, max_ms, variant, effects), and name -> the last RenderResult."""
+    from renderer import pipeline
+    results = {name: pipeline.render(scene) for name, scene in scenes.items()}
+    times = {name: [] for name in scenes}
+    for _ in range(repeat):
+        for name, scene in scenes.items():
+            t = time.perf_counter()
+            results[name] = pipeline.render(scene)
+            times[name].append(time.perf_counter() - t)
+    return ({name: {"ms": 1e3 * float(np.median(ts)), "min_ms": 1e3 * min(ts),
+                    "max_ms": 1e3 * max(ts), "variant": results[name].stats["variant"],
+                    "effects": results[name].stats["effects"]}
+             for name, ts in times.items()}, results)
+
+
+def anisotropy_cost(subdivisions=6, repeat=7):
+    """At one tessellation, per shading mode, interleaved: Blinn's highlight of the mean
+    exponent, the anisotropic one with both exponents that mean (no effect: the same variant
+    and, the contract says, the same image) and the anisotropic one of the study."""
+    from renderer.scene_file import load_scene
+    path = os.path.join(SCENES, STUDIES["anisotropy"]["scene"])
+    out = {"subdivisions": subdivisions, "repeat": repeat}
+    for mode in ANISO_MODES:
+        common = [f"objects[0].subdivisions={subdivisions}", f'render.shading="{mode}"']
+        scenes = {"blinn": load_scene(path, common + [f'{ANISO_KEY}="blinn"']),
+                  "equal": load_scene(path, common + ["materials.brushed.shininess_u=210.0",
+                                                      "materials.brushed.shininess_v=210.0"]),
+                  "anisotropic": load_scene(path, common)}
+        timing, results = interleaved(scenes, repeat)
+        same = results["equal"].rgba.tobytes() == results["blinn"].rgba.tobytes()
+        out[mode] = {**timing, "triangles": results["blinn"].stats["triangles"],
+                     "equal_is_blinn_bytes": same,
+                     "equal_same_variant": timing["equal"]["variant"] == timing["blinn"]["variant"],
+                     "ratio_anisotropic": timing["anisotropic"]["ms"] / timing["blinn"]["ms"],
+                     "ratio_equal": timing["equal"]["ms"] / timing["blinn"]["ms"]}
+        print(f"  {mode:8s} sub {subdivisions}: blinn {timing['blinn']['ms']:.1f} ms, "
+              f"equal {timing['equal']['ms']:.1f} ms ({'same bytes' if same else 'DIFFERENT'}, "
+              f"{timing['equal']['variant']}), anisotropic {timing['anisotropic']['ms']:.1f} ms "
+              f"({out[mode]['ratio_anisotropic']:.2f}x, {timing['anisotropic']['variant']})",
+              flush=True)
+    return out
+
+
+STRETCH_SCENE = """
+[render]
+width = {width}
+height = {width}
+[camera]
+position = [0.0, {h}, 0.0]
+look_at = [0.0, 0.0, 0.0]
+up = [0.0, 0.0, -1.0]
+fov = {fov}
+[materials.m]
+color = [0.0, 0.0, 0.0]
+diffuse = 0.0
+specular = 1.0
+highlight = "anisotropic"
+shininess_u = {n_u}
+shininess_v = {n_v}
+[[lights]]
+type = "directional"
+direction = [0.0, -1.0, 0.0]
+[[objects]]
+primitive = "plane"
+size = 20.0
+material = "m"
+tangent = [1.0, 0.0, 0.0]
+"""
+
+
+def _half_point(profile, pixel):
+    """From the centre pixel outwards, where `profile` crosses 1/2 of the peak, linearly
+    between pixels, in world units."""
+    k = int(np.flatnonzero(profile < 0.5)[0])
+    return (k - 1 + (profile[k - 1] - 0.5) / (profile[k - 1] - profile[k])) * pixel
+
+
+def highlight_stretch(h=4.0, width=241, fov=60.0, n_u=60.0, n_v=600.0):
+    """A plane seen from straight above, lit from straight above (tests/test_anisotropy.py's
+    closed form): the highlight's half-maximum distance along T and along B, rendered
+    (Phong), exact (the analytic reference) and by the closed form cos^n(theta_H) = 1/2."""
+    from renderer import pipeline
+    from renderer.reference import render_analytic
+    from renderer.scene_file import parse_scene
+    scene = parse_scene(STRETCH_SCENE.format(width=width, h=h, fov=fov, n_u=n_u, n_v=n_v))
+    image = pipeline.render(scene).rgba[..., 0].astype(np.float64)
+    exact = render_analytic(scene)[..., 0]
+    centre = width // 2
+    pixel = 2 * h * math.tan(math.radians(fov / 2)) / width
+
+    def closed_form(n):
+        lo, hi = 0.0, 2 * h
+        for _ in range(80):
+            x = (lo + hi) / 2
+            v = np.array([-x, h, 0.0]) / math.hypot(x, h)
+            hv = np.array([0.0, 1.0, 0.0]) + v
+            hv /= np.linalg.norm(hv)
+            lo, hi = (x, hi) if hv[1] ** n > 0.5 else (lo, x)
+        return lo
+    out = {"scene": f"plane seen from {h:g} above, {width} x {width}, fov {fov:g}, light and "
+                    "eye straight above, tangent +X", "n_u": n_u, "n_v": n_v,
+           "world_units_per_pixel": pixel}
+    for axis, n, row in (("T", n_u, image[centre, centre:]), ("B", n_v, image[centre:, centre])):
+        ref = exact[centre, centre:] if axis == "T" else exact[centre:, centre]
+        out[axis] = {"closed_form": closed_form(n), "rendered": _half_point(row, pixel),
+                     "exact": _half_point(ref, pixel)}
+        out[axis]["rendered_error_px"] = (out[axis]["rendered"] - out[axis]["closed_form"]) / pixel
+    out["stretch_closed_form"] = out["T"]["closed_form"] / out["B"]["closed_form"]
+    out["stretch_rendered"] = out["T"]["rendered"] / out["B"]["rendered"]
+    out["profile_T"] = image[centre, centre:].tolist()
+    out["profile_B"] = image[centre:, centre].tolist()
+    out["image"] = image
+    return out
+
+
+def analyse_anisotropy(study):
+    """Per shading mode and tessellation: the anisotropic highlight's error against its exact
+    image beside Blinn's (of the mean exponent) against its own, and their times; the
+    interleaved cost at one tessellation (with the equal-exponent no-op); the highlight's
+    stretch against the closed form; the plots."""
+    started = time.perf_counter()
+    key = "objects[0].subdivisions"
+    out = {"scene": os.path.join(SCENES, STUDIES["anisotropy"]["scene"]),
+           "exponents": {"shininess_u": 20.0, "shininess_v": 400.0, "blinn_shininess": 210.0},
+           "modes": {}}
+    for mode in ANISO_MODES:
+        blinn = rows_where(study, **{ANISO_KEY: "blinn", "render.shading": mode})
+        aniso = rows_where(study, **{ANISO_KEY: "anisotropic", "render.shading": mode})
+        lines = []
+        for (b, _, _), (a, _, _) in zip(blinn, aniso):
+            assert b["settings"][key] == a["settings"][key]
+            lines.append({"subdivisions": a["settings"][key], "triangles": a["triangles"],
+                          **{f"{name}_{m}": r[m] for name, r in (("blinn", b), ("anisotropic", a))
+                             for m in ("rmse_interior", "max_abs")},
+                          **{f"{name}_{m}_ms": 1e3 * r[f"{m}_s" if m != "total" else "seconds"]
+                             for name, r in (("blinn", b), ("anisotropic", a))
+                             for m in ("total", "load", "shade")},
+                          "blinn_frame_ms": 1e3 * b["frame_seconds"],
+                          "anisotropic_frame_ms": 1e3 * a["frame_seconds"],
+                          "time_ratio": a["seconds"] / b["seconds"],
+                          "frame_ratio": a["frame_seconds"] / b["frame_seconds"]})
+        out["modes"][mode] = lines
+    out["cost"] = anisotropy_cost()
+    stretch = highlight_stretch()
+    image = stretch.pop("image")
+    out["stretch"] = stretch
+    out["seconds"] = time.perf_counter() - started
+    plot_anisotropy(out, os.path.join(OUT, "anisotropy", "convergence.png"))
+    sphere = {name: rows_where(study, **{ANISO_KEY: name, "render.shading": "phong",
+                                         key: 6})[0] for name in ("blinn", "anisotropic")}
+    plot_stretch(stretch, image, sphere, os.path.join(OUT, "anisotropy", "stretch.png"))
+    return save("anisotropy", out)
+
+
+def plot_anisotropy(data, path):
+    """RMSE inside against triangles, and the time ratio anisotropic / Blinn."""
+    from renderer.study_report import _pyplot
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), dpi=110)
+    colours = {"gouraud": "#ff7f0e", "phong": "#2ca02c"}
+    for mode, lines in data["modes"].items():
+        tri = [ln["triangles"] for ln in lines]
+        axes[0].loglog(tri, [ln["anisotropic_rmse_interior"] for ln in lines], "o-", ms=4,
+                       color=colours[mode], label=f"{mode}, anisotropic (20, 400)")
+        axes[0].loglog(tri, [ln["blinn_rmse_interior"] for ln in lines], "s--", ms=4,
+                       color=colours[mode], alpha=0.6, label=f"{mode}, Blinn (210)")
+        axes[1].semilogx(tri, [ln["time_ratio"] for ln in lines], "o-", ms=4,
+                         color=colours[mode], label=f"{mode}: whole render")
+        axes[1].semilogx(tri, [ln["frame_ratio"] for ln in lines], "s:", ms=4,
+                         color=colours[mode], alpha=0.6, label=f"{mode}: frame")
+    axes[0].set_xlabel("triangles drawn (icosphere subdivisions 1..7)")
+    axes[0].set_ylabel("RMSE inside, against each one's exact image")
+    axes[1].axhline(1.0, color="k", lw=0.8, ls="--")
+    axes[1].set_xlabel("triangles drawn")
+    axes[1].set_ylabel("time, anisotropic / Blinn")
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.25)
+        ax.legend(fontsize=7)
+    fig.suptitle("aniso_sphere.toml: the anisotropic highlight against Blinn's of the mean "
+                 "exponent", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def plot_stretch(stretch, plane, sphere, path):
+    """The plane's anisotropic highlight; the sphere's (Phong, subdivision 6), Blinn's of the
+    mean exponent and the exact anisotropic one; the plane's highlight along T and B with the
+    closed form's half-maximum points."""
+    from renderer.output import srgb_encode
+    from renderer.study_report import _pyplot
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 5, figsize=(14, 3.2), dpi=100,
+                             gridspec_kw={"width_ratios": [1, 1, 1, 1, 1.6]})
+    axes[0].imshow(srgb_encode(np.clip(plane, 0, 1)), cmap="gray", vmin=0, vmax=1,
+                   interpolation="nearest")
+    axes[0].set_title(f"plane: n_u {stretch['n_u']:g} (x), n_v {stretch['n_v']:g}", fontsize=8)
+    (_, aniso, exact), (_, blinn, _) = sphere["anisotropic"], sphere["blinn"]
+    for ax, img, title in ((axes[1], aniso, "sphere, anisotropic (Phong)"),
+                           (axes[2], exact, "sphere, exact anisotropic"),
+                           (axes[3], blinn, "sphere, Blinn of the mean")):
+        ax.imshow(srgb_encode(np.clip(img[..., :3], 0, 1)), interpolation="nearest")
+        ax.set_title(title, fontsize=8)
+    for ax in axes[:4]:
+        ax.set_xticks([])
+        ax.set_yticks([])
+    pixel = stretch["world_units_per_pixel"]
+    for axis, colour in (("T", "#1f77b4"), ("B", "#d62728")):
+        values = stretch[f"profile_{axis}"]
+        x = np.arange(len(values)) * pixel
+        axes[4].plot(x, values, color=colour, label=f"along {axis} (rendered)")
+        axes[4].axvline(stretch[axis]["closed_form"], color=colour, ls="--", lw=0.8,
+                        label=f"closed form's half maximum along {axis}")
+    axes[4].axhline(0.5, color="grey", lw=0.6)
+    axes[4].set_xlim(0, 2.2 * stretch["T"]["closed_form"])
+    axes[4].set_xlabel("distance from the highlight's centre (world units)")
+    axes[4].set_ylabel("highlight")
+    axes[4].legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+# -------------------------------------------------------------------------------------------
+# Light profiles: what a profile costs, and the table lookup against the exact one
+
+PROFILE_FOLDER = os.path.join(SCENES, "profiles")
+
+
+def beam(gamma, phi):
+    """The study's luminaire, relative candela: a soft-edged beam, its edge (half its peak
+    above the 5 % floor) at 25 degrees from the nadir along horizontal angle 0 and 40 across
+    (horizontal angle 90), over vertical angles 0-90."""
+    edge = 25.0 + 15.0 * np.sin(np.radians(phi)) ** 2
+    return 0.05 + 0.95 / (1.0 + np.exp((np.asarray(gamma, dtype=np.float64) - edge) / 3.0))
+
+
+class ExactBeam:
+    """`beam` normalized to its peak (as a file's table is), in profile.Profile's place: the
+    analytic reference evaluates it at the exact angles instead of a table."""
+    constant = False
+
+    def __init__(self):
+        self.peak = float(beam(0.0, 90.0))
+
+    def factor(self, gamma, phi):
+        gamma = np.asarray(gamma, dtype=np.float64)
+        return np.where((gamma >= 0.0) & (gamma <= 90.0), beam(gamma, phi) / self.peak, 0.0)
+
+
+def profile_path(spacing):
+    return os.path.join(PROFILE_FOLDER, f"beam_{spacing:02d}.ies")
+
+
+def _ies(vertical, horizontal, candela, title):
+    def wrapped(values):
+        values = [f"{v:.4f}" if not float(v).is_integer() else f"{v:g}" for v in values]
+        return [" ".join(values[i:i + 10]) for i in range(0, len(values), 10)]
+    lines = ["IESNA:LM-63-2002", f"[TEST] {title}", "[MANUFAC] shadeline bench/accuracy.py",
+             "TILT=NONE", f"1 -1 1 {len(vertical)} {len(horizontal)} 1 2 0 0 0", "1.0 1.0 0"]
+    lines += wrapped(vertical) + wrapped(horizontal)
+    for row in candela:
+        lines += wrapped(row)
+    return "\n".join(lines) + "\n"
+
+
+def write_profiles():
+    """The beam's tables (docs/accuracy/scenes/profiles/beam_NN.ies: vertical 0-90 and
+    horizontal 0-90, quadrant-symmetric, every NN degrees; candela 1000 at the peak) and a
+    constant one (constant.ies: 1000 cd everywhere, 0-180 by 0)."""
+    os.makedirs(PROFILE_FOLDER, exist_ok=True)
+    peak = float(beam(0.0, 90.0))
+    for spacing in PROFILE_SPACINGS:
+        angles = np.arange(0.0, 90.0 + spacing / 2, spacing)
+        candela = [1000.0 * beam(angles, h) / peak for h in angles]
+        text = _ies(angles, angles, candela, f"a soft-edged beam sampled every {spacing} "
+                                              "degrees")
+        with open(profile_path(spacing), "w") as f:
+            f.write(text)
+    with open(os.path.join(PROFILE_FOLDER, "constant.ies"), "w") as f:
+        f.write(_ies([0.0, 90.0, 180.0], [0.0], [[1000.0] * 3], "a constant candela"))
+
+
+def profile_lookup_error(path, count=3000, seed=13):
+    """The kernel's table lookup (float32 angles, bilinear) against profile.Profile.factor
+    (float64, the reference's) and the table against the beam it samples, at `count`
+    directions from the light (vertical angles 0-89, any horizontal angle)."""
+    from renderer.pack import pack_lights, pack_materials, pack_profiles, with_profiles
+    from renderer.profile import load
+    from renderer.scene import Light, Material
+    from renderer.shade import illuminate
+    from renderer.shadows import NO_MAPS
+    light = Light(type="point", key_path="lights[0]", position=(0.0, 0.0, 0.0),
+                  profile=os.path.abspath(path))
+    table = pack_lights([light])
+    maps, info = with_profiles(pack_profiles([light], table), *NO_MAPS)
+    material = pack_materials({"m": Material(color=(1.0, 1.0, 1.0), diffuse=1.0,
+                                             ambient=0.0)})[0][0]
+    profile, exact = load(path), ExactBeam()
+    rng = np.random.default_rng(seed)
+    gamma = np.degrees(np.arccos(rng.uniform(math.cos(math.radians(89.0)), 1.0, count)))
+    phi = rng.uniform(0.0, 360.0, count)
+    up, front = np.array([0.0, -1.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    side = np.cross(front, up)
+    g, p = np.radians(gamma), np.radians(phi)
+    d = (np.cos(g)[:, None] * up + np.sin(g)[:, None] * (np.cos(p)[:, None] * front
+                                                          + np.sin(p)[:, None] * side))
+    d32 = d.astype(np.float32)
+    zero = np.zeros(3, np.float32)
+    got = np.array([illuminate(tuple(-x), tuple(x), tuple(-x), material, table, zero, maps,
+                               info)[0] for x in d32], dtype=np.float64)
+    # The float64 angles of the float32 directions, as the reference computes them.
+    d64 = d32.astype(np.float64)
+    d64 /= np.linalg.norm(d64, axis=1, keepdims=True)
+    g64 = np.degrees(np.arctan2(np.linalg.norm(np.cross(d64, up), axis=1), d64 @ up))
+    p64 = np.degrees(np.arctan2(d64 @ side, d64 @ front)) % 360.0
+    want = profile.factor(g64, p64)
+    return {"directions": count,
+            "kernel_vs_table_max": float(np.abs(got - want).max()),
+            "kernel_vs_table_rms": float(np.sqrt(np.mean((got - want) ** 2))),
+            "table_vs_beam_max": float(np.abs(want - exact.factor(g64, p64)).max()),
+            "table_vs_beam_rms": float(np.sqrt(np.mean((want - exact.factor(g64, p64)) ** 2)))}
+
+
+def profile_cost(repeat=7):
+    """Interleaved, per shading mode at 16 divisions: no profile, the constant one (no
+    effect: the same variant, the same image) and the beam every 5 degrees."""
+    from dataclasses import replace
+    from renderer.scene_file import load_scene
+    path = os.path.join(SCENES, STUDIES["profile"]["scene"])
+    out = {"repeat": repeat, "divisions": 16}
+    for mode in ANISO_MODES:
+        scene = load_scene(path, [f'render.shading="{mode}"', "objects[0].divisions=16"])
+        light = scene.lights[0]
+        constant = os.path.abspath(os.path.join(PROFILE_FOLDER, "constant.ies"))
+        scenes = {"none": replace(scene, lights=(replace(light, profile=None),)),
+                  "constant": replace(scene, lights=(replace(light, profile=constant),)),
+                  "profile": scene}
+        timing, results = interleaved(scenes, repeat)
+        same = results["constant"].rgba.tobytes() == results["none"].rgba.tobytes()
+        out[mode] = {**timing, "constant_is_none_bytes": same,
+                     "constant_same_variant":
+                         timing["constant"]["variant"] == timing["none"]["variant"],
+                     "ratio_profile": timing["profile"]["ms"] / timing["none"]["ms"],
+                     "ratio_constant": timing["constant"]["ms"] / timing["none"]["ms"]}
+        print(f"  {mode:8s}: none {timing['none']['ms']:.1f} ms, constant "
+              f"{timing['constant']['ms']:.1f} ms ({'same bytes' if same else 'DIFFERENT'}, "
+              f"{timing['constant']['variant']}), profile {timing['profile']['ms']:.1f} ms "
+              f"({out[mode]['ratio_profile']:.2f}x, {timing['profile']['variant']})", flush=True)
+    return out
+
+
+def _without_profile_errors():
+    """The same floor without a profile, per shading mode and divisions, against its exact
+    image: the interpolation error the profile's comes on top of."""
+    from dataclasses import replace
+    from renderer import pipeline
+    from renderer.reference import render_analytic
+    from renderer.scene_file import load_scene
+    path = os.path.join(SCENES, STUDIES["profile"]["scene"])
+    base = load_scene(path)
+    exact = render_analytic(replace(base, lights=(replace(base.lights[0], profile=None),)))
+    out = {}
+    for mode in ANISO_MODES:
+        for divisions in (4, 16, 64):
+            scene = load_scene(path, [f'render.shading="{mode}"',
+                                      f"objects[0].divisions={divisions}"])
+            scene = replace(scene, lights=(replace(scene.lights[0], profile=None),))
+            img = pipeline.render(scene).rgba
+            out.setdefault(mode, {})[str(divisions)] = {
+                "rmse_interior": metrics.rmse_interior(img, exact),
+                "max_abs": metrics.max_abs(img, exact)}
+    return out
+
+
+def _table_against_beam():
+    """The analytic image with each table against the analytic image with the exact beam:
+    what sampling the beam every N degrees loses, before any rendering."""
+    from renderer import profile as profile_module
+    from renderer.reference import render_analytic
+    from renderer.scene_file import load_scene
+    path = os.path.join(SCENES, STUDIES["profile"]["scene"])
+    scene = load_scene(path)
+    original = profile_module.load
+    profile_module.load = lambda _path: ExactBeam()
+    try:
+        exact = render_analytic(scene)
+    finally:
+        profile_module.load = original
+    out = {}
+    for spacing in PROFILE_SPACINGS:
+        rel = os.path.relpath(profile_path(spacing), SCENES)
+        img = render_analytic(load_scene(path, [f'lights[0].profile="{rel}"']))
+        out[str(spacing)] = {"rmse_interior": metrics.rmse_interior(img, exact),
+                             "max_abs": metrics.max_abs(img, exact)}
+    return out
+
+
+def analyse_profile(study):
+    """Per table, shading mode and divisions: the error against the exact image of the same
+    table and the time; the floor without a profile; the kernel's lookup against the
+    table's exact bilinear value and the table against the beam; the interleaved cost
+    (with the constant no-op); the plot."""
+    started = time.perf_counter()
+    key_profile, key_div = "lights[0].profile", "objects[0].divisions"
+    rows = []
+    for r in study.rows:
+        spacing = int(os.path.basename(r["settings"][key_profile])[5:7])
+        rows.append({"spacing_deg": spacing, "angles": 90 // spacing + 1,
+                     "shading": r["settings"]["render.shading"],
+                     "divisions": r["settings"][key_div], "triangles": r["triangles"],
+                     "rmse_interior": r["rmse_interior"], "max_abs": r["max_abs"],
+                     "ms": 1e3 * r["seconds"], "frame_ms": 1e3 * r["frame_seconds"],
+                     "shade_ms": 1e3 * r["shade_s"]})
+    out = {"scene": os.path.join(SCENES, STUDIES["profile"]["scene"]),
+           "beam": "0.05 + 0.95 / (1 + exp((gamma - edge) / 3)), edge = 25 + 15 sin^2(phi) "
+                   "degrees, normalized to its peak; tables every "
+                   + ", ".join(str(s) for s in PROFILE_SPACINGS) + " degrees",
+           "rows": rows,
+           "without_profile": _without_profile_errors(),
+           "table_vs_beam_image": _table_against_beam(),
+           "lookup": {str(s): profile_lookup_error(profile_path(s)) for s in PROFILE_SPACINGS},
+           "cost": profile_cost()}
+    for s, lk in out["lookup"].items():
+        print(f"  every {s:>2} degrees: kernel vs table max {lk['kernel_vs_table_max']:.1e}, "
+              f"table vs beam max {lk['table_vs_beam_max']:.1e}", flush=True)
+    out["seconds"] = time.perf_counter() - started
+    plot_profile(out, os.path.join(OUT, "profile", "convergence.png"))
+    return save("profile", out)
+
+
+def plot_profile(data, path):
+    """RMSE inside against the table's spacing (per shading mode at 64 divisions, the table
+    against the exact beam, the floor without a profile), and the frame time."""
+    from renderer.study_report import _pyplot
+    plt = _pyplot()
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4.2), dpi=110)
+    colours = {"gouraud": "#ff7f0e", "phong": "#2ca02c"}
+    spacings = list(PROFILE_SPACINGS)
+    for mode in ANISO_MODES:
+        for divisions, style in ((4, ":"), (64, "-")):
+            sel = sorted((r for r in data["rows"] if r["shading"] == mode
+                          and r["divisions"] == divisions), key=lambda r: -r["spacing_deg"])
+            axes[0].loglog([r["spacing_deg"] for r in sel], [r["rmse_interior"] for r in sel],
+                           "o" + style, ms=4, color=colours[mode],
+                           label=f"{mode}, {divisions} divisions, against its table's exact")
+        sel = sorted((r for r in data["rows"] if r["shading"] == mode and r["divisions"] == 16),
+                     key=lambda r: -r["spacing_deg"])
+        axes[1].semilogx([r["angles"] ** 2 for r in sel], [r["frame_ms"] for r in sel], "o-",
+                         ms=4, color=colours[mode], label=f"{mode}, 16 divisions")
+        axes[1].axhline(data["cost"][mode]["none"]["ms"], color=colours[mode], ls="--", lw=0.8,
+                        label=f"{mode}, no profile (interleaved)")
+    t = data["table_vs_beam_image"]
+    axes[0].loglog(spacings, [t[str(s)]["rmse_interior"] for s in spacings], "k^-", ms=4,
+                   label="the table against the beam (exact images)")
+    axes[0].invert_xaxis()
+    axes[0].set_xlabel("table spacing (degrees, vertical and horizontal)")
+    axes[0].set_ylabel("RMSE inside")
+    axes[1].set_xlabel("candela values in the table")
+    axes[1].set_ylabel("frame ms")
+    axes[1].set_ylim(0, None)
+    for ax in axes:
+        ax.grid(True, which="both", alpha=0.25)
+        ax.legend(fontsize=7)
+    fig.suptitle("profile_floor.toml: a profiled point light over a floor", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+# -------------------------------------------------------------------------------------------
 # Motion: the highlight of a turning low-polygon sphere, frame by frame
 
 MOTION_SCENE = os.path.join(SCENES, "turning_sphere.toml")
@@ -730,7 +1220,7 @@ def plot_flicker(data, path):
 
 
 PARTS = ("shading", "highlight", "supersampling", "perspective", "blinn", "shadows", "effects",
-         "area", "motion", "spectral")
+         "area", "motion", "spectral", "anisotropy", "profile")
 
 
 def main():
@@ -791,7 +1281,19 @@ def run_part(part, summary):
                       "max_abs": r["max_abs"]} for r in study.rows],
             "analytic_sampling_error": area_sampling()})
         return
+    if part == "profile":
+        write_profiles()            # the tables the study's scene and --vary name
     study = run(part)
+    if part == "anisotropy":
+        a = analyse_anisotropy(study)
+        summary["anisotropy"] = {   # the headline; anisotropy/analysis.json has every row
+            "cost": a["cost"], "stretch": {k: v for k, v in a["stretch"].items()
+                                           if not k.startswith("profile_")}}
+        return
+    if part == "profile":
+        a = analyse_profile(study)
+        summary["profile"] = {"cost": a["cost"], "lookup": a["lookup"]}
+        return
     if part == "shading":
         summary["shading"] = analyse_shading(study)
     elif part == "highlight":

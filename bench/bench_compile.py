@@ -5,7 +5,8 @@ bench/compile.json (--quick: bench/compile-quick.json).
    and XDG_CACHE_HOME pointed at empty folders (a new machine: every kernel, variant and
    mesh cache empty), then the same command warm, --warm times (the median).
 2. Each further effect set: with the caches warm from that run, default.toml with one effect
-   added (fog, shadows, spot, area, fresnel, transparency, emission, attenuation, spectral: 16 wavelengths) and with
+   added (fog, shadows, spot, area, fresnel, transparency, emission, attenuation, spectral: 16 wavelengths,
+   anisotropy, profile) and with
    the other shading modes: the first run of each (its variant compiles) and --warm runs
    after it; compile = first - median warm. Each variant's `--stats` effects are checked:
    it must turn on exactly the effect it is named for, on top of the default scene's.
@@ -51,6 +52,12 @@ VARIANTS = (
     ("emission", "effect", "", ("materials.plastic.emission=[0.05, 0.0, 0.0]",)),
     ("attenuation", "effect", "", ("lights[0].attenuation=[1.0, 0.05, 0.01]",)),
     ("spectral", "effect", "", ("render.wavelengths=16",)),
+    ("anisotropy", "effect", "", ('materials.plastic.highlight="anisotropic"',
+                                  "materials.plastic.shininess_u=10.0",
+                                  "materials.plastic.shininess_v=200.0")),
+    ("profile", "effect", "", ('lights[0].profile="' + os.path.join(
+        ROOT, "scenes", "profiles", "downlight.ies").replace("\\", "/") + '"',
+                               "lights[0].profile_up=[-0.6, -0.6, -0.5]")),
     ("gouraud", "shading", "", ('render.shading="gouraud"',)),
     ("flat", "shading", "", ('render.shading="flat"',)),
 )
@@ -73,6 +80,9 @@ def main():
     ap.add_argument("--quick", action="store_true", help="two effect sets, no `cost`")
     ap.add_argument("--warm", type=int, default=None, help="warm runs each (default 3, quick 2)")
     ap.add_argument("--cost", action="store_true", help="time `cost` with --quick too")
+    ap.add_argument("--only", nargs="+", metavar="NAME",
+                    choices=[v[0] for v in VARIANTS],
+                    help="only these effect sets (after the cold run; for development)")
     ap.add_argument("--json", help="default bench/compile.json (--quick: compile-quick.json)")
     args = ap.parse_args()
     warm_runs = args.warm or (2 if args.quick else 3)
@@ -103,7 +113,8 @@ def main():
         # 2. One further effect set at a time, the caches warm from the cold run
         variants = []
         for name, kind, extra, sets in VARIANTS:
-            if args.quick and name not in QUICK_VARIANTS:
+            if (name not in args.only if args.only else
+                    args.quick and name not in QUICK_VARIANTS):
                 continue
             scene = os.path.join(folder, f"default-{name}.toml")
             with open(DEFAULT) as f:

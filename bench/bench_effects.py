@@ -3,10 +3,17 @@ Writes bench/effects.json (--quick: bench/effects-quick.json, 960x540, 3 rounds)
 
 1. The same 1080p scene with effects absent, present but no-op (ambient 0, fog density 0,
    attenuation [1, 0, 0], opacity 1, fresnel on a k_s = 0 material, shadows on a light of
-   intensity 0), and present: each timed as `renderer.render(scene)` again on its loaded
+   intensity 0), and present (every effect, an anisotropic highlight and a light profile
+   among them): each timed as `renderer.render(scene)` again on its loaded
    scene, frames interleaved A B C A B C ... so the machine's noise hits all alike; the
    ratios of the medians are the figures.
-2. The cost of each effect at 1080p: a scene with every effect on, each removed in turn
+2. Effects that shape a term rather than add one, each on its own: the absent scene with
+   the effect absent (Blinn's highlight of exponent 210; a light without a profile), as a
+   no-op (an anisotropic highlight of equal exponents, 210 and 210; a profile of constant
+   candela: each must get the absent scene's variant) and present (exponents 20 and 400,
+   the default tangent; scenes/profiles/downlight.ies aimed at the sphere), interleaved as
+   in 1.
+3. The cost of each effect at 1080p: a scene with every effect on, each removed in turn
    (`shadeline cost`'s measurement, `renderer.cost.measure`; not with --quick unless --cost).
 
 The present scene's area light emits downwards (edge1 x edge2 = -Y), onto the objects: the
@@ -64,8 +71,10 @@ NO_OP = dict(material='specular = 0.0\nfresnel = "dielectric"\nopacity = 1.0\n'
                    '[[lights]]\ntype = "spot"\nposition = [0.0, 3.0, 0.0]\n'
                    'direction = [0.0, -1.0, 0.0]\nintensity = 0.0\nshadows = true\n')
 PRESENT = dict(material='specular = 0.5\nshininess = 40.0\nfresnel = "dielectric"\n'
-                        'opacity = 0.7\nemission = [0.02, 0.0, 0.0]',
-               light="attenuation = [1.0, 0.05, 0.01]\nshadows = true\nshadow_map_size = 1024",
+                        'opacity = 0.7\nemission = [0.02, 0.0, 0.0]\n'
+                        'highlight = "anisotropic"\nshininess_u = 20.0\nshininess_v = 80.0',
+               light="attenuation = [1.0, 0.05, 0.01]\nshadows = true\nshadow_map_size = 1024\n"
+                     'profile = "{downlight}"\nprofile_up = [-0.4685, -0.6247, -0.6247]',
                extra='[ambient]\nintensity = 0.1\n[fog]\nmode = "exp"\ndensity = 0.05\n'
                      '[[lights]]\ntype = "spot"\nposition = [0.0, 3.0, 0.0]\n'
                      'direction = [0.0, -1.0, 0.0]\nintensity = 0.5\n'
@@ -74,9 +83,31 @@ PRESENT = dict(material='specular = 0.5\nshininess = 40.0\nfresnel = "dielectric
                      'intensity = 0.3\n')
 
 
+#: effect -> (absent, no-op, present) of the effect alone, on top of ABSENT's scene; the
+#: profile's light entries take the folder of the temporary constant file (`{folder}`)
+ALONE = {
+    "anisotropy": tuple(dict(ABSENT, material=m) for m in (
+        'specular = 0.5\nshininess = 210.0\nhighlight = "blinn"',
+        'specular = 0.5\nshininess = 210.0\nhighlight = "anisotropic"\n'
+        'shininess_u = 210.0\nshininess_v = 210.0',
+        'specular = 0.5\nshininess = 210.0\nhighlight = "anisotropic"\n'
+        'shininess_u = 20.0\nshininess_v = 400.0')),
+    "profile": tuple(dict(ABSENT, material="specular = 0.5\nshininess = 40.0", light=light)
+                     for light in (
+        "",
+        'profile = "{folder}/constant.ies"',
+        'profile = "{downlight}"\nprofile_up = [-0.4685, -0.6247, -0.6247]')),
+}
+#: a profile of constant candela over the whole sphere (the same as none)
+CONSTANT_IES = ("IESNA:LM-63-2002\n[TEST] constant candela\nTILT=NONE\n"
+                "1 -1 1 3 1 1 2 0 0 0\n1.0 1.0 0\n0 90 180\n0\n1000 1000 1000\n")
+DOWNLIGHT = os.path.join(ROOT, "scenes", "profiles", "downlight.ies")
+
+
 def scene_text(parts, width, height):
-    return (HEAD.format(width=width, height=height) + parts["extra"]
+    text = (HEAD.format(width=width, height=height) + parts["extra"]
             + BODY.format(material=parts["material"], light=parts["light"]))
+    return text.replace("{downlight}", DOWNLIGHT.replace("\\", "/"))
 
 
 def main():
@@ -120,6 +151,41 @@ def main():
     print(f"  no-op / absent  = {med['no-op'] / med['absent']:.3f}")
     print(f"  present / absent = {med['present'] / med['absent']:.3f}")
 
+    # 2. Each shaping effect alone: absent, no-op, present, interleaved.
+    import tempfile
+    alone = {}
+    with tempfile.TemporaryDirectory() as folder:
+        with open(os.path.join(folder, "constant.ies"), "w") as f:
+            f.write(CONSTANT_IES)
+        for effect, parts in ALONE.items():
+            trio = {}
+            for name, p in zip(("absent", "no-op", "present"), parts):
+                p = {k: v.replace("{folder}", folder) for k, v in p.items()}
+                trio[name] = parse_scene(scene_text(p, args.width, args.height))
+            got = {name: renderer.render(scene).stats for name, scene in trio.items()}
+            ts = {name: [] for name in trio}
+            for _ in range(args.repeat):
+                for name, scene in trio.items():
+                    t = time.perf_counter()
+                    renderer.render(scene)
+                    ts[name].append(time.perf_counter() - t)
+            m = {name: statistics.median(v) for name, v in ts.items()}
+            alone[effect] = dict(frames=ts, medians=m,
+                                 effects={k: v["effects"] for k, v in got.items()},
+                                 variants={k: v.get("variant") for k, v in got.items()})
+            same = got["no-op"].get("variant") == got["absent"].get("variant")
+            print(f"\n{effect} alone:")
+            for name in trio:
+                print(f"  {name:<8} {m[name] * 1e3:8.1f} ms [{min(ts[name]) * 1e3:.1f} – "
+                      f"{max(ts[name]) * 1e3:.1f}]  effects: {', '.join(got[name]['effects'])}  "
+                      f"({got[name].get('variant')})")
+            print(f"  no-op / absent  = {m['no-op'] / m['absent']:.3f} "
+                  f"({'the same variant' if same else 'ANOTHER VARIANT'})")
+            print(f"  present / absent = {m['present'] / m['absent']:.3f}")
+            if not same or effect not in got["present"]["effects"]:
+                sys.exit(f"error: {effect}: the no-op must get the absent scene's variant and "
+                         f"the present scene must turn {effect} on")
+
     rows = []
     if args.cost or not args.quick:
         print("\ncost of each effect (`shadeline cost` on the scene with all of them):")
@@ -133,7 +199,7 @@ def main():
         load_average_at_start=load_before, load_average_at_end=load_after,
         resolution=[args.width, args.height], repeat=args.repeat, frames=times, medians=med,
         effects={k: v["effects"] for k, v in stats.items()},
-        variants={k: v.get("variant") for k, v in stats.items()}, cost=rows,
+        variants={k: v.get("variant") for k, v in stats.items()}, alone=alone, cost=rows,
         seconds=time.perf_counter() - started))
 
 

@@ -402,8 +402,9 @@ def section_effects(srcs):
     ratios = (f"**no-op ÷ absent = {med['no-op'] / med['absent']:.3f}**; present ÷ absent = "
               f"{med['present'] / med['absent']:.2f} ({w} × {h}"
               + (f", {d['threads']} threads" if "threads" in d else "") + ").")
+    head += "\n\n" + ratios + "\n\n" + _effects_alone(d)
     if not d.get("cost"):
-        return (source_line(src, "Effects") + "\n\n" + head + "\n\n" + ratios + "\n\n"
+        return (source_line(src, "Effects") + "\n\n" + head + "\n\n"
                 "`shadeline cost`'s table: not in this run.")
     cost_rows = []
     full = d["cost"][0]
@@ -420,9 +421,31 @@ def section_effects(srcs):
                           f"{r['rmse']:.2e}", f"{r['max_diff']:.3f}"])
     cost = table(["effect removed", "frame without it, ms", "it costs", "RMSE it makes",
                   "max diff"], cost_rows)
-    return (source_line(src, "Effects") + "\n\n" + head + "\n\n" + ratios + "\n\n"
+    return (source_line(src, "Effects") + "\n\n" + head + "\n\n"
             f"`shadeline cost`'s measurement of the present scene (all effects: "
             f"{ms_spread(full['seconds'], *full['spread'])} ms):\n\n" + cost)
+
+
+def _effects_alone(d):
+    """The effects that shape a term (anisotropy, profile), each alone: absent, no-op and
+    present, their frames and variants."""
+    alone = d.get("alone")
+    if not alone:
+        return "Anisotropy and profile alone: not in this run (the file predates them)."
+    rows = []
+    for effect, a in alone.items():
+        med, variants = a["medians"], a["variants"]
+        for name, times in a["frames"].items():
+            same = (" (the same)" if name != "absent" and variants.get(name)
+                    and variants.get(name) == variants.get("absent") else "")
+            ratio = "" if name == "absent" else f"{med[name] / med['absent']:.3f}"
+            rows.append([effect if name == "absent" else "", name,
+                         ms_spread(med[name], min(times), max(times)), ratio,
+                         f"`{variants[name]}`{same}" if variants.get(name) else "not recorded"])
+    runs = len(next(iter(next(iter(alone.values()))["frames"].values())))
+    return ("Each alone, on the absent scene with a highlight (interleaved the same way):\n\n"
+            + table(["effect", "scene", f"frame, ms (median [min–max] of {runs})", "÷ absent",
+                     "variant"], rows, left=(4,)))
 
 
 # -------------------------------------------------------------------------------------------

@@ -29,7 +29,7 @@ FOLDER = os.path.join(ROOT, "docs", "accuracy")
 PREFIX = "accuracy"
 #: the studies bench/accuracy.py runs through `shadeline study` (folders with a study.json)
 STUDIES = ("shading", "highlight", "supersampling", "perspective", "shadows", "effects", "area",
-           "spectral")
+           "spectral", "anisotropy", "profile")
 
 
 def _read(path):
@@ -700,13 +700,135 @@ def section_spectral(d):
             + timing_note(d, "spectral", "frame ms"))
 
 
+# -------------------------------------------------------------------------------------------
+# Anisotropic highlights against Blinn's
+
+def section_anisotropy(d):
+    a = d["anisotropy"]["analysis"]
+    if a is None or d["anisotropy"]["study"] is None:
+        return _missing("the anisotropy study")
+    e = a["exponents"]
+    by = {m: {ln["subdivisions"]: ln for ln in a["modes"][m]} for m in ("gouraud", "phong")}
+    subs = sorted(by["phong"])
+    body = table(["subdivisions", "triangles", "Gouraud: Blinn", "Gouraud: anisotropic",
+                  "Phong: Blinn", "Phong: anisotropic", "ms, Phong: Blinn → anisotropic",
+                  "ms, Gouraud: Blinn → anisotropic"],
+                 [[s, count(by["phong"][s]["triangles"]),
+                   *[sci(by[m][s][f"{h}_rmse_interior"]) for m in ("gouraud", "phong")
+                     for h in ("blinn", "anisotropic")],
+                   *[f"{ms(by[m][s]['blinn_total_ms'] / 1e3)} → "
+                     f"{ms(by[m][s]['anisotropic_total_ms'] / 1e3)} "
+                     f"({by[m][s]['time_ratio']:.2f}×)" for m in ("phong", "gouraud")]]
+                  for s in subs])
+    # How the two errors compare, from the rows.
+    top = subs[-1]
+    worse = {m: by[m][top]["anisotropic_rmse_interior"] / by[m][top]["blinn_rmse_interior"]
+             for m in ("gouraud", "phong")}
+    g_over_p = (by["gouraud"][top]["anisotropic_rmse_interior"]
+                / by["phong"][top]["anisotropic_rmse_interior"])
+    ratios = {m: [by[m][s]["time_ratio"] for s in subs] for m in ("gouraud", "phong")}
+    c = a["cost"]
+
+    def cost(mode):
+        x = c[mode]
+        same = ("the same variant" if x["equal_same_variant"] else
+                f"**another variant** (`{x['equal']['variant']}`)")
+        same += ", the same bytes" if x["equal_is_blinn_bytes"] else ", **other bytes**"
+        return (f"{NAMES[mode]}: Blinn {ms(x['blinn']['ms'] / 1e3)} ms, anisotropic with both "
+                f"exponents {e['blinn_shininess']:g} {ms(x['equal']['ms'] / 1e3)} ms ({same}), "
+                f"anisotropic ({e['shininess_u']:g}, {e['shininess_v']:g}) "
+                f"{ms(x['anisotropic']['ms'] / 1e3)} ms (**{x['ratio_anisotropic']:.2f}×**, "
+                f"`{x['anisotropic']['variant']}`)")
+    st = a["stretch"]
+    off = max(abs(st[k]["rendered_error_px"]) for k in ("T", "B"))
+    return (command(d, "anisotropy") + "\n\n"
+            f"RMSE inside, each highlight against its own exact image (Blinn's of exponent "
+            f"{e['blinn_shininess']:g}, the mean; the anisotropic one of n_u = "
+            f"{e['shininess_u']:g}, n_v = {e['shininess_v']:g}), and the whole render's time "
+            f"(`anisotropy/analysis.json`):\n\n" + body + "\n\n"
+            + timing_note(d, "anisotropy") + "\n\n"
+            f"At {count(by['phong'][top]['triangles'])} triangles the anisotropic highlight's "
+            f"error is {sig(worse['phong'])} times Blinn's with Phong shading and "
+            f"{sig(worse['gouraud'])} times with Gouraud's, where it is "
+            f"{sig(g_over_p)} times Phong's. The whole render takes "
+            f"{spread(ratios['phong'])} times Blinn's time with Phong shading and "
+            f"{spread(ratios['gouraud'])} with Gouraud's over the sweep.\n\n"
+            f"Interleaved, at {count(c['phong']['triangles'])} triangles (subdivision "
+            f"{c['subdivisions']}, median of {c['repeat']} rounds): " + "; ".join(
+                cost(m) for m in ("phong", "gouraud")) + ".\n\n"
+            f"The stretch (`anisotropy/stretch.png`): on {st['scene']}, n_u = {st['n_u']:g}, "
+            f"n_v = {st['n_v']:g}, the rendered highlight falls to half at "
+            f"{sig(st['T']['rendered'], 4)} along T and {sig(st['B']['rendered'], 4)} along B "
+            f"(world units), the closed form's cos^n θ_H = ½ at {sig(st['T']['closed_form'], 4)} "
+            f"and {sig(st['B']['closed_form'], 4)}: within {sci(off)} pixel, a stretch of "
+            f"{sig(st['stretch_rendered'], 3)} (closed form {sig(st['stretch_closed_form'], 3)}).")
+
+
+# -------------------------------------------------------------------------------------------
+# Light profiles
+
+def section_profile(d):
+    a = d["profile"]["analysis"]
+    if a is None or d["profile"]["study"] is None:
+        return _missing("the profile study")
+    at = {(r["spacing_deg"], r["shading"], r["divisions"]): r for r in a["rows"]}
+    spacings = sorted({r["spacing_deg"] for r in a["rows"]}, reverse=True)
+    divs = sorted({r["divisions"] for r in a["rows"]})
+    mid = divs[len(divs) // 2]
+    lk, tb = a["lookup"], a["table_vs_beam_image"]
+    body = table(["table every", "angles", "Phong", *[f"Gouraud, {n} div." for n in divs],
+                  "table against the beam", "lookup against the table, max",
+                  f"frame ms (Phong, {mid} div.)"],
+                 [[f"{s}°", f"{90 // s + 1} × {90 // s + 1}",
+                   sci(at[(s, "phong", mid)]["rmse_interior"]),
+                   *[sci(at[(s, "gouraud", n)]["rmse_interior"]) for n in divs],
+                   sci(tb[str(s)]["rmse_interior"]), sci(lk[str(s)]["kernel_vs_table_max"]),
+                   ms(at[(s, "phong", mid)]["frame_ms"] / 1e3)] for s in spacings])
+    phong_all = [r["rmse_interior"] for r in a["rows"] if r["shading"] == "phong"]
+    none = a["without_profile"]
+    finest = spacings[-1]
+    g_fine = {n: at[(finest, "gouraud", n)]["rmse_interior"] for n in divs}
+    g_none = {n: none["gouraud"][str(n)]["rmse_interior"] for n in divs}
+    frame = [at[(s, "phong", mid)]["frame_ms"] for s in spacings]
+    c = a["cost"]
+
+    def cost(mode):
+        x = c[mode]
+        same = ("the same variant" if x["constant_same_variant"] else
+                f"**another variant** (`{x['constant']['variant']}`)")
+        same += ", the same bytes" if x["constant_is_none_bytes"] else ", **other bytes**"
+        return (f"{NAMES[mode]}: no profile {ms(x['none']['ms'] / 1e3)} ms, a constant one "
+                f"{ms(x['constant']['ms'] / 1e3)} ms ({same}), the beam every 5° "
+                f"{ms(x['profile']['ms'] / 1e3)} ms (**{x['ratio_profile']:.2f}×**, "
+                f"`{x['profile']['variant']}`)")
+    return (command(d, "profile") + "\n\n"
+            f"The beam: {a['beam']}. RMSE inside against the exact image of the same table "
+            f"(the analytic reference evaluates the table bilinearly in float64 at the exact "
+            f"angles); beside it the exact image of each table against that of the beam itself, "
+            f"and the kernel's lookup (float32) against the table's exact value at "
+            f"{count(lk[str(finest)]['directions'])} directions (`profile/analysis.json`):\n\n"
+            + body + "\n\n" + timing_note(d, "profile", "frame ms") + "\n\n"
+            f"Phong shading looks the table up per pixel: its error is "
+            f"{spread(phong_all, sci, ' to ')} for every table and division, and without a "
+            f"profile {spread([v['rmse_interior'] for v in none['phong'].values()], sci, ' to ')}. "
+            f"Gouraud looks it up per vertex: with the table every {finest}° its error is "
+            + ", ".join(f"{sci(g_fine[n])} at {n}" for n in divs)
+            + " divisions against " + ", ".join(f"{sci(g_none[n])}" for n in divs)
+            + " without a profile. The frame costs "
+            f"{spread(frame, lambda x: ms(x / 1e3))} ms from {90 // spacings[0] + 1}² to "
+            f"{90 // finest + 1}² candela values.\n\n"
+            f"Interleaved, at {c['divisions']} divisions (median of {c['repeat']} rounds): "
+            + "; ".join(cost(m) for m in ("phong", "gouraud")) + ".")
+
+
 SECTIONS = {"run": section_run, "shading": section_shading, "slopes": section_slopes,
             "phong": section_phong, "pareto": section_pareto, "highlight": section_highlight,
             "mach-bands": section_mach_bands, "supersampling": section_supersampling,
             "perspective": section_perspective, "blinn": section_blinn,
             "float32": section_float32, "fresnel": section_fresnel, "area": section_area,
             "shadows": section_shadows, "motion": section_motion,
-            "motion-flicker": section_motion_flicker, "spectral": section_spectral}
+            "motion-flicker": section_motion_flicker, "spectral": section_spectral,
+            "anisotropy": section_anisotropy, "profile": section_profile}
 
 #: the page, for bench/docs.py (`make docs`)
 PAGE = generated.Page("docs/ACCURACY.md", PREFIX, SECTIONS, load)

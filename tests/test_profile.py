@@ -457,3 +457,52 @@ def test_explain_and_cost_name_the_profile(tmp_path):
     assert r.exit_code == 0, r.output
     assert "P · Il_c" in r.stdout and "profile p.ies (up [0, -1, 0], front [0, 0, 1])" in r.stdout
     assert analyse(scene)["profile"].sources == ("lights[0]",)
+
+
+NO_OP_SCENE = """
+[render]
+width = 48
+height = 40
+shading = "{shading}"
+[camera]
+position = [0.0, 1.0, 4.0]
+look_at = [0.0, 0.0, 0.0]
+[materials.m]
+color = [0.8, 0.5, 0.2]
+diffuse = 0.7
+specular = 0.6
+shininess = 90.0
+{highlight}
+[[lights]]
+type = "point"
+position = [1.0, 3.0, 2.0]
+{profile}
+[[objects]]
+primitive = "icosphere"
+subdivisions = 3
+material = "m"
+{tangent}
+"""
+
+
+@pytest.mark.parametrize("shading", ["gouraud", "phong"])
+def test_both_no_ops_at_once_get_the_plain_scenes_variant_and_bytes(tmp_path, shading):
+    # Issue 13's target, "each effect absent costs nothing (the same variant)": a highlight =
+    # "anisotropic" of equal exponents (Blinn's) and a constant profile, together, against
+    # the plain scene written without them (blinn, no profile, no tangent).
+    write_ies(tmp_path / "c.ies", [0.0, 90.0, 180.0], [0.0], [[900.0] * 3])
+    noop = parse_scene(NO_OP_SCENE.format(
+        shading=shading, highlight='highlight = "anisotropic"\nshininess_u = 90.0\n'
+                                   'shininess_v = 90.0',
+        profile='profile = "c.ies"\nprofile_up = [0.3, -1.0, 0.2]', tangent='tangent = "radial"'),
+        path=str(tmp_path / "noop.toml"))
+    plain = parse_scene(NO_OP_SCENE.format(shading=shading, highlight='highlight = "blinn"',
+                                           profile="", tangent=""),
+                        path=str(tmp_path / "plain.toml"))
+    assert scene_effects(noop) == scene_effects(plain) == ["diffuse", "specular"]
+    assert not pipeline.needs_tangents(noop, noop.objects[0])
+    a = pipeline.render(noop, reuse=None)
+    b = pipeline.render(plain, reuse=None)
+    assert a.stats["variant"] == b.stats["variant"]
+    assert a.stats["effects"] == b.stats["effects"]
+    assert np.array_equal(a.rgba, b.rgba)
