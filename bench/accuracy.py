@@ -583,42 +583,52 @@ def interleaved(scenes, repeat=7):
     from renderer import pipeline
     results = {name: pipeline.render(scene) for name, scene in scenes.items()}
     times = {name: [] for name in scenes}
+    stages = {name: [] for name in scenes}
     for _ in range(repeat):
         for name, scene in scenes.items():
             t = time.perf_counter()
             results[name] = pipeline.render(scene)
             times[name].append(time.perf_counter() - t)
+            stages[name].append(results[name].stats["seconds"])
     return ({name: {"ms": 1e3 * float(np.median(ts)), "min_ms": 1e3 * min(ts),
                     "max_ms": 1e3 * max(ts), "variant": results[name].stats["variant"],
-                    "effects": results[name].stats["effects"]}
+                    "effects": results[name].stats["effects"],
+                    "stage_ms": {k: 1e3 * float(np.median([st.get(k, 0.0) for st in stages[name]]))
+                                 for k in ("load", "geometry", "raster", "shade")}}
              for name, ts in times.items()}, results)
 
 
-def anisotropy_cost(subdivisions=6, repeat=7):
-    """At one tessellation, per shading mode, interleaved: Blinn's highlight of the mean
-    exponent, the anisotropic one with both exponents that mean (no effect: the same variant
-    and, the contract says, the same image) and the anisotropic one of the study."""
+def anisotropy_cost(subdivisions=(3, 6), size=512, repeat=11):
+    """At two tessellations and `size` x `size` pixels, per shading mode, interleaved:
+    Blinn's highlight of the mean exponent, the anisotropic one with both exponents that
+    mean (no effect: the same variant and, the contract says, the same image) and the
+    anisotropic one of the study."""
     from renderer.scene_file import load_scene
     path = os.path.join(SCENES, STUDIES["anisotropy"]["scene"])
-    out = {"subdivisions": subdivisions, "repeat": repeat}
-    for mode in ANISO_MODES:
-        common = [f"objects[0].subdivisions={subdivisions}", f'render.shading="{mode}"']
+    out = {"size": size, "repeat": repeat, "cases": []}
+    for mode, sub in ((m, s) for s in subdivisions for m in ANISO_MODES):
+        common = [f"objects[0].subdivisions={sub}", f'render.shading="{mode}"',
+                  f"render.width={size}", f"render.height={size}"]
         scenes = {"blinn": load_scene(path, common + [f'{ANISO_KEY}="blinn"']),
                   "equal": load_scene(path, common + ["materials.brushed.shininess_u=210.0",
                                                       "materials.brushed.shininess_v=210.0"]),
                   "anisotropic": load_scene(path, common)}
         timing, results = interleaved(scenes, repeat)
         same = results["equal"].rgba.tobytes() == results["blinn"].rgba.tobytes()
-        out[mode] = {**timing, "triangles": results["blinn"].stats["triangles"],
-                     "equal_is_blinn_bytes": same,
-                     "equal_same_variant": timing["equal"]["variant"] == timing["blinn"]["variant"],
-                     "ratio_anisotropic": timing["anisotropic"]["ms"] / timing["blinn"]["ms"],
-                     "ratio_equal": timing["equal"]["ms"] / timing["blinn"]["ms"]}
-        print(f"  {mode:8s} sub {subdivisions}: blinn {timing['blinn']['ms']:.1f} ms, "
+        case = {"shading": mode, "subdivisions": sub,
+                "triangles": results["blinn"].stats["triangles"], **timing,
+                "equal_is_blinn_bytes": same,
+                "equal_same_variant": timing["equal"]["variant"] == timing["blinn"]["variant"],
+                "ratio_anisotropic": timing["anisotropic"]["ms"] / timing["blinn"]["ms"],
+                "ratio_equal": timing["equal"]["ms"] / timing["blinn"]["ms"]}
+        out["cases"].append(case)
+        print(f"  {mode:8s} sub {sub}: blinn {timing['blinn']['ms']:.1f} ms, "
               f"equal {timing['equal']['ms']:.1f} ms ({'same bytes' if same else 'DIFFERENT'}, "
               f"{timing['equal']['variant']}), anisotropic {timing['anisotropic']['ms']:.1f} ms "
-              f"({out[mode]['ratio_anisotropic']:.2f}x, {timing['anisotropic']['variant']})",
-              flush=True)
+              f"({case['ratio_anisotropic']:.2f}x, {timing['anisotropic']['variant']}); stages "
+              + ", ".join(f"{k} {timing['blinn']['stage_ms'][k]:.1f} -> "
+                          f"{timing['anisotropic']['stage_ms'][k]:.1f}"
+                          for k in ("geometry", "raster", "shade")), flush=True)
     return out
 
 
@@ -903,15 +913,17 @@ def profile_lookup_error(path, count=3000, seed=13):
             "table_vs_beam_rms": float(np.sqrt(np.mean((want - exact.factor(g64, p64)) ** 2)))}
 
 
-def profile_cost(repeat=7):
-    """Interleaved, per shading mode at 16 divisions: no profile, the constant one (no
-    effect: the same variant, the same image) and the beam every 5 degrees."""
+def profile_cost(divisions=(16, 64), size=512, repeat=11):
+    """Interleaved, per shading mode and divisions at `size` x `size` pixels: no profile,
+    the constant one (no effect: the same variant, the same image) and the beam every 5
+    degrees."""
     from dataclasses import replace
     from renderer.scene_file import load_scene
     path = os.path.join(SCENES, STUDIES["profile"]["scene"])
-    out = {"repeat": repeat, "divisions": 16}
-    for mode in ANISO_MODES:
-        scene = load_scene(path, [f'render.shading="{mode}"', "objects[0].divisions=16"])
+    out = {"repeat": repeat, "size": size, "cases": []}
+    for mode, div in ((m, n) for n in divisions for m in ANISO_MODES):
+        scene = load_scene(path, [f'render.shading="{mode}"', f"objects[0].divisions={div}",
+                                  f"render.width={size}", f"render.height={size}"])
         light = scene.lights[0]
         constant = os.path.abspath(os.path.join(PROFILE_FOLDER, "constant.ies"))
         scenes = {"none": replace(scene, lights=(replace(light, profile=None),)),
@@ -919,15 +931,18 @@ def profile_cost(repeat=7):
                   "profile": scene}
         timing, results = interleaved(scenes, repeat)
         same = results["constant"].rgba.tobytes() == results["none"].rgba.tobytes()
-        out[mode] = {**timing, "constant_is_none_bytes": same,
-                     "constant_same_variant":
-                         timing["constant"]["variant"] == timing["none"]["variant"],
-                     "ratio_profile": timing["profile"]["ms"] / timing["none"]["ms"],
-                     "ratio_constant": timing["constant"]["ms"] / timing["none"]["ms"]}
-        print(f"  {mode:8s}: none {timing['none']['ms']:.1f} ms, constant "
+        case = {"shading": mode, "divisions": div,
+                "triangles": results["none"].stats["triangles"], **timing,
+                "constant_is_none_bytes": same,
+                "constant_same_variant":
+                    timing["constant"]["variant"] == timing["none"]["variant"],
+                "ratio_profile": timing["profile"]["ms"] / timing["none"]["ms"],
+                "ratio_constant": timing["constant"]["ms"] / timing["none"]["ms"]}
+        out["cases"].append(case)
+        print(f"  {mode:8s} {div} div.: none {timing['none']['ms']:.1f} ms, constant "
               f"{timing['constant']['ms']:.1f} ms ({'same bytes' if same else 'DIFFERENT'}, "
               f"{timing['constant']['variant']}), profile {timing['profile']['ms']:.1f} ms "
-              f"({out[mode]['ratio_profile']:.2f}x, {timing['profile']['variant']})", flush=True)
+              f"({case['ratio_profile']:.2f}x, {timing['profile']['variant']})", flush=True)
     return out
 
 
@@ -1001,7 +1016,10 @@ def analyse_profile(study):
            "without_profile": _without_profile_errors(),
            "table_vs_beam_image": _table_against_beam(),
            "lookup": {str(s): profile_lookup_error(profile_path(s)) for s in PROFILE_SPACINGS},
-           "cost": profile_cost()}
+           "cost": profile_cost(),
+           # at the study's own size and divisions, for the plot's no-profile lines
+           "cost_at_study_size": {c["shading"]: c for c in profile_cost(
+               divisions=(16,), size=256, repeat=7)["cases"]}}
     for s, lk in out["lookup"].items():
         print(f"  every {s:>2} degrees: kernel vs table max {lk['kernel_vs_table_max']:.1e}, "
               f"table vs beam max {lk['table_vs_beam_max']:.1e}", flush=True)
@@ -1029,8 +1047,8 @@ def plot_profile(data, path):
                      key=lambda r: -r["spacing_deg"])
         axes[1].semilogx([r["angles"] ** 2 for r in sel], [r["frame_ms"] for r in sel], "o-",
                          ms=4, color=colours[mode], label=f"{mode}, 16 divisions")
-        axes[1].axhline(data["cost"][mode]["none"]["ms"], color=colours[mode], ls="--", lw=0.8,
-                        label=f"{mode}, no profile (interleaved)")
+        axes[1].axhline(data["cost_at_study_size"][mode]["none"]["ms"], color=colours[mode],
+                        ls="--", lw=0.8, label=f"{mode}, no profile (interleaved)")
     t = data["table_vs_beam_image"]
     axes[0].loglog(spacings, [t[str(s)]["rmse_interior"] for s in spacings], "k^-", ms=4,
                    label="the table against the beam (exact images)")

@@ -703,6 +703,17 @@ def section_spectral(d):
 # -------------------------------------------------------------------------------------------
 # Anisotropic highlights against Blinn's
 
+def _ms_range(x):
+    """An interleaved timing as `12.3 [11.9–14.0]`."""
+    return f"{sig(x['ms'], 3)} [{sig(x['min_ms'], 3)}–{sig(x['max_ms'], 3)}]"
+
+
+def _same(variant, image):
+    """Whether a no-op got the plain scene's variant and bytes."""
+    return ("the same variant" if variant else "**another variant**") + (
+        ", the same bytes" if image else ", **other bytes**")
+
+
 def section_anisotropy(d):
     a = d["anisotropy"]["analysis"]
     if a is None or d["anisotropy"]["study"] is None:
@@ -728,17 +739,17 @@ def section_anisotropy(d):
                 / by["phong"][top]["anisotropic_rmse_interior"])
     ratios = {m: [by[m][s]["time_ratio"] for s in subs] for m in ("gouraud", "phong")}
     c = a["cost"]
-
-    def cost(mode):
-        x = c[mode]
-        same = ("the same variant" if x["equal_same_variant"] else
-                f"**another variant** (`{x['equal']['variant']}`)")
-        same += ", the same bytes" if x["equal_is_blinn_bytes"] else ", **other bytes**"
-        return (f"{NAMES[mode]}: Blinn {ms(x['blinn']['ms'] / 1e3)} ms, anisotropic with both "
-                f"exponents {e['blinn_shininess']:g} {ms(x['equal']['ms'] / 1e3)} ms ({same}), "
-                f"anisotropic ({e['shininess_u']:g}, {e['shininess_v']:g}) "
-                f"{ms(x['anisotropic']['ms'] / 1e3)} ms (**{x['ratio_anisotropic']:.2f}×**, "
-                f"`{x['anisotropic']['variant']}`)")
+    cost = table(["shading", "triangles", "Blinn, ms",
+                  f"anisotropic ({e['blinn_shininess']:g}, {e['blinn_shininess']:g}), ms",
+                  "its variant and bytes", f"anisotropic ({e['shininess_u']:g}, "
+                  f"{e['shininess_v']:g}), ms", "÷ Blinn", "shade stage, ms"],
+                 [[NAMES[x["shading"]], count(x["triangles"]), _ms_range(x["blinn"]),
+                   _ms_range(x["equal"]), _same(x["equal_same_variant"],
+                                                x["equal_is_blinn_bytes"]),
+                   _ms_range(x["anisotropic"]), f"**{x['ratio_anisotropic']:.2f}×**",
+                   f"{sig(x['blinn']['stage_ms']['shade'])} → "
+                   f"{sig(x['anisotropic']['stage_ms']['shade'])}"] for x in c["cases"]],
+                 left=(4,))
     st = a["stretch"]
     off = max(abs(st[k]["rendered_error_px"]) for k in ("T", "B"))
     return (command(d, "anisotropy") + "\n\n"
@@ -753,10 +764,11 @@ def section_anisotropy(d):
             f"{sig(g_over_p)} times Phong's. The whole render takes "
             f"{spread(ratios['phong'])} times Blinn's time with Phong shading and "
             f"{spread(ratios['gouraud'])} with Gouraud's over the sweep.\n\n"
-            f"Interleaved, at {count(c['phong']['triangles'])} triangles (subdivision "
-            f"{c['subdivisions']}, median of {c['repeat']} rounds): " + "; ".join(
-                cost(m) for m in ("phong", "gouraud")) + ".\n\n"
-            f"The stretch (`anisotropy/stretch.png`): on {st['scene']}, n_u = {st['n_u']:g}, "
+            f"The cost, the three scenes rendered in turn at {c['size']} × {c['size']} (median "
+            f"[min–max] of {c['repeat']} rounds; the variant "
+            f"`{c['cases'][0]['anisotropic']['variant']}` for the anisotropic highlight):\n\n"
+            + cost + "\n\n"
+            f"The stretch (`anisotropy/stretch.png`): on a {st['scene']}, n_u = {st['n_u']:g}, "
             f"n_v = {st['n_v']:g}, the rendered highlight falls to half at "
             f"{sig(st['T']['rendered'], 4)} along T and {sig(st['B']['rendered'], 4)} along B "
             f"(world units), the closed form's cos^n θ_H = ½ at {sig(st['T']['closed_form'], 4)} "
@@ -791,16 +803,16 @@ def section_profile(d):
     g_none = {n: none["gouraud"][str(n)]["rmse_interior"] for n in divs}
     frame = [at[(s, "phong", mid)]["frame_ms"] for s in spacings]
     c = a["cost"]
-
-    def cost(mode):
-        x = c[mode]
-        same = ("the same variant" if x["constant_same_variant"] else
-                f"**another variant** (`{x['constant']['variant']}`)")
-        same += ", the same bytes" if x["constant_is_none_bytes"] else ", **other bytes**"
-        return (f"{NAMES[mode]}: no profile {ms(x['none']['ms'] / 1e3)} ms, a constant one "
-                f"{ms(x['constant']['ms'] / 1e3)} ms ({same}), the beam every 5° "
-                f"{ms(x['profile']['ms'] / 1e3)} ms (**{x['ratio_profile']:.2f}×**, "
-                f"`{x['profile']['variant']}`)")
+    cost = table(["shading", "divisions", "no profile, ms", "a constant profile, ms",
+                  "its variant and bytes", "the beam every 5°, ms", "÷ no profile",
+                  "shade stage, ms"],
+                 [[NAMES[x["shading"]], x["divisions"], _ms_range(x["none"]),
+                   _ms_range(x["constant"]), _same(x["constant_same_variant"],
+                                                   x["constant_is_none_bytes"]),
+                   _ms_range(x["profile"]), f"**{x['ratio_profile']:.2f}×**",
+                   f"{sig(x['none']['stage_ms']['shade'])} → "
+                   f"{sig(x['profile']['stage_ms']['shade'])}"] for x in c["cases"]],
+                 left=(4,))
     return (command(d, "profile") + "\n\n"
             f"The beam: {a['beam']}. RMSE inside against the exact image of the same table "
             f"(the analytic reference evaluates the table bilinearly in float64 at the exact "
@@ -817,8 +829,9 @@ def section_profile(d):
             + " without a profile. The frame costs "
             f"{spread(frame, lambda x: ms(x / 1e3))} ms from {90 // spacings[0] + 1}² to "
             f"{90 // finest + 1}² candela values.\n\n"
-            f"Interleaved, at {c['divisions']} divisions (median of {c['repeat']} rounds): "
-            + "; ".join(cost(m) for m in ("phong", "gouraud")) + ".")
+            f"The cost, the three scenes rendered in turn at {c['size']} × {c['size']} (median "
+            f"[min–max] of {c['repeat']} rounds; the variant "
+            f"`{c['cases'][0]['profile']['variant']}` with the profile):\n\n" + cost)
 
 
 SECTIONS = {"run": section_run, "shading": section_shading, "slopes": section_slopes,
