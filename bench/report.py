@@ -445,7 +445,7 @@ def _effects_alone(d):
     runs = len(next(iter(next(iter(alone.values()))["frames"].values())))
     return ("Each alone, on the absent scene with a highlight (interleaved the same way):\n\n"
             + table(["effect", "scene", f"frame, ms (median [min–max] of {runs})", "÷ absent",
-                     "variant"], rows, left=(4,)))
+                     "variant"], rows, right_from=2, left=(4,)))
 
 
 # -------------------------------------------------------------------------------------------
