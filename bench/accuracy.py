@@ -1058,9 +1058,10 @@ def plot_profile(data, path):
     axes[1].set_xlabel("candela values in the table")
     axes[1].set_ylabel("frame ms")
     axes[1].set_ylim(0, None)
+    axes[0].legend(fontsize=7, loc="lower left", bbox_to_anchor=(0.0, 0.12))
+    axes[1].legend(fontsize=7)
     for ax in axes:
         ax.grid(True, which="both", alpha=0.25)
-        ax.legend(fontsize=7)
     fig.suptitle("profile_floor.toml: a profiled point light over a floor", fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
