@@ -17,6 +17,7 @@ Every figure is the wall time of the whole process, as the user waits for it.
 
     python bench/bench_compile.py            # ~3-4 minutes on 2 cores with today's kernels
     python bench/bench_compile.py --quick    # cold, warm and two effect sets (~40 s)
+    python bench/bench_compile.py --quick --only anisotropy profile   # those sets only
 """
 import argparse
 import json
