@@ -25,7 +25,7 @@ from . import profile
 
 EFFECT_NAMES = ("ambient", "diffuse", "specular", "fresnel", "anisotropy", "attenuation",
                 "spot", "area", "profile", "shadows", "transparency", "emission", "fog",
-                "spectral")
+                "reflection", "environment", "spectral")
 
 
 @dataclass(frozen=True)
@@ -151,8 +151,27 @@ def analyse(scene, meshes=None, reach=None):
         found["fog"] = Finding(False, why="its factor is 1 at every visible distance")
     else:
         found["fog"] = Finding(True, ("fog",))
+    # Reflection: k_r F E specular_color, on wherever a material in use reflects.
+    reflective = material_paths(reflects)
+    found["reflection"] = (Finding(True, reflective) if reflective else
+                           Finding(False, why="no material in use has reflectivity > 0 "
+                                              "(with a specular_color)"))
+    # The environment: the background where no surface is, and what reflections see.
+    env = scene.environment
+    if env is None:
+        found["environment"] = Finding(False, why="no [environment] table")
+    elif not env.background and not reflective:
+        found["environment"] = Finding(False, why="[render] background is set and no material "
+                                                  "in use reflects")
+    else:
+        found["environment"] = Finding(True, ("environment",) + reflective)
     found["spectral"] = _spectral(scene, mats, lights)
     return found
+
+
+def reflects(material):
+    """Whether a material adds a reflection: k_r > 0 and a specular_color that is not black."""
+    return material.reflectivity > 0 and max(material.specular_color) > 0
 
 
 def _grey(colour):
@@ -205,7 +224,9 @@ def without(scene, effect):
     """`scene` with one effect removed (what `shadeline cost` compares against): its
     coefficients set to their no-op values, spot and area lights made point lights (an area
     light becomes one point at its centre carrying all of its light), anisotropic highlights
-    made Blinn's of the mean exponent, light profiles dropped."""
+    made Blinn's of the mean exponent, light profiles dropped, reflectivity 0, the
+    [environment] removed (the background and what reflects are then [render]
+    background's)."""
     replace = dataclasses.replace
 
     def materials(**changes):
@@ -251,6 +272,10 @@ def without(scene, effect):
         return replace(scene, fog=None)
     if effect == "spectral":
         return replace(scene, render=replace(scene.render, wavelengths=3))
+    if effect == "reflection":
+        return replace(scene, materials=materials(reflectivity=0.0))
+    if effect == "environment":
+        return replace(scene, environment=None)
     raise ValueError(f"unknown effect {effect!r}")
 
 

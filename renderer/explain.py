@@ -30,6 +30,8 @@ def equation(found, scene):
                              "anisotropic": "max(N·H, 0)^e"}[h] for h in sorted(highlights))
         weight = "k_s · F(θ)" if "fresnel" in on else "k_s"
         inner.append(f"[N·L > 0] · {weight} · specular_color_c · {power}")
+    if "reflection" in on:
+        terms.append("k_r · F(θ_v) · E(R_v) · specular_color_c")
     if inner:
         factors = "".join(f + " · " for f, e in (("A", "attenuation"), ("S", "spot"),
                                                    ("P", "profile"), ("V", "shadows"))
@@ -44,6 +46,13 @@ def equation(found, scene):
     if "profile" in on:
         lines.append("      P = the light's candela table at (vertical angle from profile_up, "
                      "horizontal from profile_front), bilinear, its maximum 1")
+    if "reflection" in on:
+        lines.append("      R_v = 2 (N·V) N − V, θ_v between N and V, F the material's Fresnel "
+                     "(1 for none); E(R_v): " + _reflected(scene))
+    if "environment" in on:
+        lines.append("      the environment E(d) = " + _environment_text(scene.environment)
+                     + (", the background along each camera ray" if
+                        scene.environment.background else ""))
     if "area" in on:
         lines.append("      an area sample carries Il / samples · max(cos θ_e, 0)")
     if "fog" in on:
@@ -62,6 +71,29 @@ def equation(found, scene):
                      "(every colour's spectrum there; lights relative to D65), then "
                      "RGB = to_rgb · I (CIE 1931 2° → XYZ → linear sRGB)")
     return lines
+
+
+def _environment_text(environment):
+    i = f"{environment.intensity:g} · "
+    if environment.kind == "color":
+        return i + _vec(environment.color)
+    if environment.kind == "gradient":
+        return (i + f"({_vec(environment.bottom)} + t · ({_vec(environment.top)} − "
+                f"{_vec(environment.bottom)})), t = (d_y + 1) / 2")
+    return i + f"the image {environment.image.name} (equirectangular, bilinear)"
+
+
+def _reflected(scene):
+    """What a reflective surface sees, in words."""
+    from .effects import reflects
+    behind = ("the environment" if scene.environment is not None else
+              f"[render] background {_vec(scene.render.background)}")
+    kinds = []
+    if any(reflects(scene.materials[o.material]) for o in scene.objects) and len(scene.objects) > 1:
+        kinds.append("the other objects (a flat object: the scene mirrored in its plane; "
+                      "any other: a cube map from its box's centre, reflection_map_size a side, "
+                      "one bounce)")
+    return " over ".join(kinds + [behind])
 
 
 def _ior_text(m):
@@ -83,6 +115,10 @@ def _material_line(name, m):
                   f"highlight {m.highlight}", f"fresnel {m.fresnel}"]
         if m.fresnel != "none":
             parts.append(_ior_text(m))
+    if m.reflectivity > 0:
+        parts.append(f"reflectivity {m.reflectivity:g}")
+        if m.specular == 0:
+            parts += [f"specular_color {_vec(m.specular_color)}", f"fresnel {m.fresnel}"]
     if max(m.emission) > 0:
         parts.append(f"emission {_vec(m.emission)}")
     if m.opacity < 1:

@@ -37,7 +37,11 @@ M_SPECTRUM = 21        # offset in the spectra table of its colour's and specula
 #                        band values (B each), -1 with RGB
 M_BAND_IOR = 22        # offset in the spectra table of its n and k per band (B each), -1 when
 #                        ior is a number (F is then the same in every band)
-M_COLUMNS = 23
+M_KR = 23              # reflectivity k_r
+M_ENV_ROW = 24         # the row of the map table holding the environment it reflects (-1: none)
+M_REFLECT_ROW = 25     # the first row of its object's reflection map (planar: 1 row, cube: 6
+#                        rows; -1: none, the environment alone); see reflection.py
+M_COLUMNS = 26
 FRESNEL_CODE = {"none": 0, "schlick": 1, "dielectric": 2, "conductor": 3}
 
 # Light table columns.
@@ -173,6 +177,7 @@ class PackedGeometry:
     face_mode: np.ndarray            # (F,) int8, FLAT / GOURAUD / PHONG
     material_names: tuple            # the material table's rows, by name
     tangents_world: np.ndarray = None   # (V, 3) float32 unit, or (1, 3) zeros: none needed
+    object_faces: np.ndarray = None  # (objects,) int64: each object's face count, in order
 
 
 @dataclass
@@ -238,6 +243,8 @@ def pack_materials(materials):
         table[row, M_IOR], table[row, M_K] = (1.0, 0.0) if m.tabulated else (m.ior, m.k)
         table[row, M_FRESNEL] = FRESNEL_CODE[m.fresnel]
         table[row, M_SPECTRUM] = table[row, M_BAND_IOR] = -1.0
+        table[row, M_KR] = m.reflectivity
+        table[row, M_ENV_ROW] = table[row, M_REFLECT_ROW] = -1.0
     return to_float32(table), names
 
 
@@ -465,7 +472,8 @@ def pack_geometry(scene, meshes):
         face_mode=cat(face_mode, (0,), np.int8),
         material_names=names,
         tangents_world=(np.ascontiguousarray(cat(tangents, (0, 3), np.float32))
-                        if any_tangents else NO_TANGENTS))
+                        if any_tangents else NO_TANGENTS),
+        object_faces=np.array([len(f) for f in faces], dtype=np.int64))
 
 
 def clip_from_world(scene):

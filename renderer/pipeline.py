@@ -351,11 +351,23 @@ def render(scene, *, aovs=(), meshes=None, progress=None, effects=None, drop=Tru
                                                   reuse, y0, y1, x0, x1, meshes_key))
 
 
-def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1, meshes_key):
+def _map_render(scene, packed_geometry, mirrored_lights=False, shared=None):
+    """A reflection map (reflection.py): the whole image of `scene` drawn from the given
+    world geometry (its shadow maps kept in `shared` for the next face of a cube), as
+    rgba (H, W, 4)."""
+    geometry = _Geometry(packed_geometry, None, {} if shared is None else shared)
+    r = scene.render
+    result = _render(scene, (), None, None, None, False, None, 0, r.height, 0, r.width, None,
+                     geometry=geometry, mirrored_lights=mirrored_lights)
+    return result.rgba
+
+
+def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1, meshes_key,
+            geometry=None, mirrored_lights=False):
     from . import raster, resolve, shadows, variants
     from .jit import get_threads, run_workers
-    from .pack import (FLAT, GOURAUD, M_OPACITY, Image, Lighting, Surfaces, pack_scene,
-                       to_float32, with_profiles)
+    from .pack import (FLAT, GOURAUD, L_PROFILE_SIDE, M_OPACITY, Image, Lighting, Surfaces,
+                       pack_scene, to_float32, with_profiles)
 
     def stage(name):
         if progress is not None:
@@ -368,7 +380,9 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     check_resources(scene, aovs, (y0, y1), (x0, x1))
     seconds = {}
     t = stage("load")
-    geometry = _geometry(scene, meshes, reuse, meshes_key)
+    own_geometry = geometry is not None
+    if not own_geometry:
+        geometry = _geometry(scene, meshes, reuse, meshes_key)
     # The effects the scene turns on, without the lights that reach nothing.
     reach = light_reach(scene, geometry.bounds if drop else None)
     effects = scene_effects(scene, reach=reach) if effects is None else sorted(effects)
@@ -378,6 +392,9 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     spectral = "spectral" in effects
     packed = pack_scene(scene, None, geometry.packed,
                         bands=scene.render.wavelengths if spectral else 3, full=spectral)
+    if mirrored_lights:
+        # A mirrored light's profile frame changes hand: its side is the mirrored side.
+        packed.lights[:, L_PROFILE_SIDE:L_PROFILE_SIDE + 3] *= -1.0
     seconds["load"] = time.perf_counter() - t
 
     # Geometry: every vertex to the raster grid once; faces set up, clipped where they
@@ -414,15 +431,24 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     shadow_maps, shadow_info = shadows.NO_MAPS
     if "shadows" in effects:
         before = len(geometry.shadow_maps)
-        shadow_maps, shadow_info = shadows.build(scene, packed,
-                                                 None if reuse is None else geometry.shadow_maps)
+        shadow_maps, shadow_info = shadows.build(
+            scene, packed, None if reuse is None and not own_geometry else geometry.shadow_maps)
         if reuse is not None:
             reuse.builds["shadow map"] += len(geometry.shadow_maps) - before
             _trim_maps(geometry.shadow_maps)
     if "profile" in effects and len(packed.profile_texels):
         shadow_maps, shadow_info = with_profiles(packed.profile_texels, shadow_maps,
                                                  shadow_info)
-    lighting = Lighting(packed.materials, packed.lights, packed.ambient, packed.eye,
+    # The environment and the reflection maps: after the shadow maps, rows and texels.
+    shadow_rows = int(len(shadow_info))
+    materials, face_material = packed.materials, packed.face_material
+    background = to_float32(r.background)
+    if "environment" in effects or "reflection" in effects:
+        from . import reflection
+        shadow_maps, shadow_info, materials, face_material, background = reflection.attach(
+            scene, geometry.packed, effects, shadow_maps, shadow_info, materials,
+            face_material, _map_render)
+    lighting = Lighting(materials, packed.lights, packed.ambient, packed.eye,
                         shadow_maps, shadow_info, packed.fog, packed.spectra)
     two_sided = not r.cull_backfaces
     want_aovs = "depth" in aovs or "normal" in aovs
@@ -434,7 +460,7 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     vertex_colors = np.zeros((1, 2, 3), np.float32)
     if gouraud_faces.any():
         vertex_material = np.zeros(n_vertices, dtype=np.int32)
-        vertex_material[packed.faces] = packed.face_material[:, None]
+        vertex_material[packed.faces] = face_material[:, None]
         needed = np.zeros(n_vertices, dtype=np.bool_)
         needed[packed.faces[gouraud_faces]] = True
         vertex_colors = np.zeros((n_vertices, 2, 3), np.float32)
@@ -445,10 +471,10 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     if (packed.face_mode == FLAT).any():
         face_colors = np.zeros((len(packed.faces), 2, 3), np.float32)
         resolve.shade_faces(shade.shade_points, packed.positions_world, packed.faces,
-                            packed.tangents_world, packed.face_material, packed.face_mode,
+                            packed.tangents_world, face_material, packed.face_mode,
                             lighting, two_sided, face_colors)
     surfaces = Surfaces(packed.positions_world, packed.positions32, packed.normals_world,
-                        packed.faces, packed.face_material, packed.face_mode, vertex_colors,
+                        packed.faces, face_material, packed.face_mode, vertex_colors,
                         face_colors, packed.tangents_world)
     whole = (y0, y1, x0, x1) == (0, r.height, 0, r.width)
     count_inline = "fragments" in aovs and s == 1 and transparent is None and whole
@@ -464,7 +490,7 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     band_status = np.zeros(n_bands, np.int64)
     run_workers(resolve.render_bands, shade.shade_points, setup, glass, surfaces, lighting,
                 image, scratch, s,
-                to_float32(r.background), exposure_gain(r.exposure), want_aovs,
+                background, exposure_gain(r.exposure), want_aovs,
                 layers_fit, band_status)
     if (band_status < 0).any():
         need = int(-band_status.min()) * 16 * threads
@@ -500,7 +526,7 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
         "effects": list(effects),
         "variant": shade.VARIANT,
         "wavelengths": r.wavelengths if spectral else 3,
-        "shadow_maps": int(len(shadow_info)) if "shadows" in effects else 0,
+        "shadow_maps": shadow_rows if "shadows" in effects else 0,
         "transparent_fragments": int(band_status.sum()),
         "seconds": seconds,
     }

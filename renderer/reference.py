@@ -28,6 +28,12 @@ transform: scale first, so it stays a flat rectangle). Anything else is refused 
 `AnalyticUnsupported` error naming the object's key path. The shading mode, tessellation and
 `perspective_correct` do not matter here: this is what every mode converges to.
 
+Environment and reflection: the background where no surface is is the [environment] along
+the sample's ray (`environment_radiance`, unless [render] background is set); a material's
+reflectivity adds k_r F(theta_v) E(R_v) specular_color with E traced exactly — a ray along
+R_v against the other objects (one bounce: what it meets is lit, not fogged, and does not
+reflect), the environment (else the background colour) where it meets none.
+
 Effects: Fresnel weights (written from the textbook equations, complex arithmetic for
 conductors), spot lights, area lights (the contract's grid of point samples), anisotropic
 highlights (the contract's exponent, the tangent from the exact normal), light profiles (the
@@ -444,6 +450,43 @@ def illuminate(n, p, v, material, lights, ambient, shapes=None, t=None):
     return out
 
 
+def environment_radiance(scene, d):
+    """E(d) for directions d (k, 3) as SCENE_FORMAT.md words it, float64: the [environment]'s
+    colour, its gradient (t = (d_y + 1) / 2 of the unit d), or its equirectangular image
+    (u = atan2(d_x, -d_z) / 2 pi from -Z towards +X, v = acos(d_y) / pi from +Y; bilinear
+    between texel centres, wrapping in u, clamped in v), times intensity; [render]
+    background where the scene has no [environment] (what a reflection sees there)."""
+    environment = scene.environment
+    d = np.asarray(d, dtype=np.float64)
+    if environment is None:
+        return np.broadcast_to(np.asarray(scene.render.background, float), d.shape).copy()
+    i = environment.intensity
+    if environment.kind == "color":
+        return np.broadcast_to(i * np.asarray(environment.color, float), d.shape).copy()
+    length = np.linalg.norm(d, axis=1)
+    zero = ~(length > 0.0)
+    unit = np.where(zero[:, None], [0.0, 1.0, 0.0], d / np.where(zero, 1.0, length)[:, None])
+    if environment.kind == "gradient":
+        t = np.clip((unit[:, 1] + 1.0) / 2.0, 0.0, 1.0)[:, None]
+        bottom = np.asarray(environment.bottom, float)
+        return i * (bottom + t * (np.asarray(environment.top, float) - bottom))
+    from .environment import load_image
+    image = load_image(environment.image).astype(np.float64)
+    h, w = image.shape[:2]
+    u = (np.arctan2(unit[:, 0], -unit[:, 2]) / (2.0 * math.pi)) % 1.0
+    v = np.arccos(np.clip(unit[:, 1], -1.0, 1.0)) / math.pi
+    x, y = u * w - 0.5, v * h - 0.5
+    x0, y0 = np.floor(x), np.floor(y)
+    fx, fy = (x - x0)[:, None], (y - y0)[:, None]
+    i0 = x0.astype(np.int64) % w
+    i1 = (i0 + 1) % w
+    j0 = np.clip(y0.astype(np.int64), 0, h - 1)
+    j1 = np.clip(y0.astype(np.int64) + 1, 0, h - 1)
+    top = image[j0, i0] * (1 - fx) + image[j0, i1] * fx
+    low = image[j1, i0] * (1 - fx) + image[j1, i1] * fx
+    return i * (top * (1 - fy) + low * fy)
+
+
 def fog_factor(fog, distance):
     """OpenGL's fog factor at eye distance d, clamped to [0, 1]."""
     if fog.mode == "linear":
@@ -453,6 +496,101 @@ def fog_factor(fog, distance):
     else:
         f = np.exp(-(fog.density * distance) ** 2)
     return np.clip(f, 0.0, 1.0)
+
+
+def _cast(scene, shapes, materials, lights, ambient, origin, d, t_min, t_max, exclude):
+    """The surfaces along rays origin + t d (t in [t_min, t_max]; `origin` one point or one
+    per ray), object `exclude` left out: (colour over black (k, 3), alpha (k,)), the nearest
+    opaque point shaded and the transparent ones in front of it composited far to near.
+    Camera rays (exclude None) are fogged and reflect; reflected rays are one bounce: no
+    fog, no further reflection, V towards the ray's origin."""
+    r = scene.render
+    count = len(d)
+    camera = exclude is None
+    ts, backs, owners = [], [], []
+    for i, shape in enumerate(shapes):
+        if i == exclude:
+            continue
+        for t, back in shape.candidates(origin, d):
+            ok = (t >= t_min) & (t <= t_max)
+            if r.cull_backfaces:
+                ok &= ~back
+            ts.append(np.where(ok, t, np.inf))
+            backs.append(back)
+            owners.append(i)
+    opaque = [materials[i].opacity >= 1.0 for i in owners]
+    colour = np.zeros((count, 3))
+    alpha = np.zeros(count)
+
+    def shade(k, sel):
+        i = owners[k]
+        start = origin if np.ndim(origin) == 1 else origin[sel]
+        p = start + ts[k][sel, None] * d[sel]
+        normal = shapes[i].normal(p)
+        t = (tangents(scene.objects[i], normal)
+             if materials[i].highlight == "anisotropic" else None)
+        normal[backs[k][sel]] *= -1.0        # two-sided: towards the viewer
+        to_eye = start - p
+        dist = np.linalg.norm(to_eye, axis=1)
+        v = to_eye / np.maximum(dist, _TINY)[:, None]
+        c = illuminate(normal, p, v, materials[i], lights, ambient, shapes, t)
+        if camera and materials[i].reflectivity > 0 and max(materials[i].specular_color) > 0:
+            c = c + reflection(scene, shapes, materials, lights, ambient, i, normal, p, v)
+        if camera and scene.fog is not None:
+            f = fog_factor(scene.fog, dist)[:, None]
+            c = f * c + (1.0 - f) * np.asarray(scene.fog.color, dtype=np.float64)
+        return c
+
+    # The nearest opaque point (strictly nearer wins: the earlier object keeps a tie).
+    nearest = np.full(count, np.inf)
+    which = np.full(count, -1)
+    for k, t in enumerate(ts):
+        if opaque[k]:
+            nearer = t < nearest
+            nearest = np.where(nearer, t, nearest)
+            which = np.where(nearer, k, which)
+    for k in range(len(ts)):
+        sel = np.flatnonzero(which == k)
+        if len(sel):
+            colour[sel] = shade(k, sel)
+            alpha[sel] = 1.0
+    # Transparent points in front of it, composited from the farthest to the nearest.
+    glass = [k for k in range(len(ts)) if not opaque[k]]
+    if glass:
+        stack = np.stack([np.where(ts[k] < nearest, ts[k], np.inf) for k in glass])
+        order = np.argsort(-np.where(np.isfinite(stack), stack, -np.inf), axis=0,
+                           kind="stable")
+        for rank in range(len(glass)):
+            pick = order[rank]
+            for j, k in enumerate(glass):
+                sel = np.flatnonzero((pick == j) & np.isfinite(stack[j]))
+                if not len(sel):
+                    continue
+                op = materials[owners[k]].opacity
+                colour[sel] = op * shade(k, sel) + (1.0 - op) * colour[sel]
+                alpha[sel] = op + (1.0 - op) * alpha[sel]
+    return colour, alpha
+
+
+def reflection(scene, shapes, materials, lights, ambient, index, n, p, v):
+    """k_r F(theta_v) E(R_v) specular_color at points p of object `index` (unit normals n
+    towards the viewer, unit v to the eye), E traced exactly: a ray along R_v = 2 (N.V) N - V
+    from p against the other objects (one bounce), the environment where it meets none."""
+    mat = materials[index]
+    n_dot_v = np.einsum("ij,ij->i", n, v)
+    r = 2.0 * n_dot_v[:, None] * n - v
+    length = np.linalg.norm(r, axis=1)
+    r = np.where(length[:, None] > 0.0, r / np.where(length > 0, length, 1.0)[:, None], n)
+    colour, alpha = _cast(scene, shapes, materials, lights, ambient, p, r,
+                          1e-9 * (1.0 + np.abs(p).max()), np.inf, index)
+    e = colour + (1.0 - alpha)[:, None] * environment_radiance(scene, r)
+    if mat.fresnel != "none" and mat.tabulated:
+        from .spectral import band_wavelengths, ior_at
+        n_c, k_c = ior_at(mat.ior, band_wavelengths(3))
+        f = np.stack([fresnel(mat.fresnel, n_dot_v, n_c[c], k_c[c]) for c in range(3)], axis=1)
+    else:
+        f = fresnel(mat.fresnel, n_dot_v, mat.ior, mat.k)[:, None]
+    return mat.reflectivity * f * e * np.asarray(mat.specular_color, dtype=np.float64)
 
 
 def render_analytic(scene, samples=None):
@@ -484,65 +622,14 @@ def render_analytic(scene, samples=None):
     for y0 in range(0, r.height, rows):
         y1 = min(r.height, y0 + rows)
         d = _camera_rays(scene, per_axis, y0, y1)
-        count = len(d)
-        # Every admissible surface point along each ray: (t, back, object) per candidate.
-        ts, backs, owners = [], [], []
-        for i, shape in enumerate(shapes):
-            for t, back in shape.candidates(eye, d):
-                ok = (t >= cam.near) & (t <= cam.far)
-                if r.cull_backfaces:
-                    ok &= ~back
-                ts.append(np.where(ok, t, np.inf))
-                backs.append(back)
-                owners.append(i)
-        opaque = [materials[i].opacity >= 1.0 for i in owners]
-        colour = np.broadcast_to(background, (count, 3)).copy()
-        alpha = np.zeros(count)
-
-        def shade(k, sel):
-            i = owners[k]
-            p = eye + ts[k][sel, None] * d[sel]
-            normal = shapes[i].normal(p)
-            t = (tangents(scene.objects[i], normal)
-                 if materials[i].highlight == "anisotropic" else None)
-            normal[backs[k][sel]] *= -1.0        # two-sided: towards the viewer
-            to_eye = eye - p
-            dist = np.linalg.norm(to_eye, axis=1)
-            v = to_eye / np.maximum(dist, _TINY)[:, None]
-            c = illuminate(normal, p, v, materials[i], lights, ambient, shapes, t)
-            if scene.fog is not None:
-                f = fog_factor(scene.fog, dist)[:, None]
-                c = f * c + (1.0 - f) * np.asarray(scene.fog.color, dtype=np.float64)
-            return c
-
-        # The nearest opaque point (strictly nearer wins: the earlier object keeps a tie).
-        nearest = np.full(count, np.inf)
-        which = np.full(count, -1)
-        for k, t in enumerate(ts):
-            if opaque[k]:
-                nearer = t < nearest
-                nearest = np.where(nearer, t, nearest)
-                which = np.where(nearer, k, which)
-        for k in range(len(ts)):
-            sel = np.flatnonzero(which == k)
-            if len(sel):
-                colour[sel] = shade(k, sel)
-                alpha[sel] = 1.0
-        # Transparent points in front of it, composited from the farthest to the nearest.
-        glass = [k for k in range(len(ts)) if not opaque[k]]
-        if glass:
-            stack = np.stack([np.where(ts[k] < nearest, ts[k], np.inf) for k in glass])
-            order = np.argsort(-np.where(np.isfinite(stack), stack, -np.inf), axis=0,
-                               kind="stable")
-            for rank in range(len(glass)):
-                pick = order[rank]
-                for j, k in enumerate(glass):
-                    sel = np.flatnonzero((pick == j) & np.isfinite(stack[j]))
-                    if not len(sel):
-                        continue
-                    op = materials[owners[k]].opacity
-                    colour[sel] = op * shade(k, sel) + (1.0 - op) * colour[sel]
-                    alpha[sel] = op + (1.0 - op) * alpha[sel]
+        colour, alpha = _cast(scene, shapes, materials, lights, ambient, eye, d,
+                              cam.near, cam.far, None)
+        uncovered = 1.0 - alpha
+        if scene.environment is not None and scene.environment.background:
+            # The environment behind: colour is over black here, the rest is E(d) under it.
+            colour += uncovered[:, None] * environment_radiance(scene, d)
+        else:
+            colour += uncovered[:, None] * background
         # Box filter: (rows*s, W*s) samples -> (rows, W) pixels.
         rows_here = y1 - y0
         block = colour.reshape(rows_here, per_axis, r.width, per_axis, 3)

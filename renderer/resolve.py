@@ -21,6 +21,7 @@ import math
 
 import numpy as np
 
+from .lookup import environment_at
 from .jit import inline_kernel, kernel
 from .pack import (
     B1, B2, CB, CG, CHUNK, CR, FLAT, M_OPACITY, NX, NY, NZ, PHONG, POINT_COLUMNS, PX, PY, PZ,
@@ -39,6 +40,31 @@ SET_WITH_NORMAL = 1   # as its colour and normal (for the AOVs)
 OVER = 2              # composited over it (transparent fragments, each sample's far to near)
 PIXEL = 3             # as its pixel's final value (one sample a pixel, nothing over it)
 PIXEL_WITH_NORMAL = 4  # and its normal too
+
+
+#: the background with an environment (pipeline.backdrop): colour, the environment's row of
+#: the map table, then the camera ray through the corner of sample (0, 0) and its steps per
+#: sample across and down (world space, not unit)
+BACKDROP_ROW = 3
+BACKDROP_CORNER = 4
+BACKDROP_ACROSS = 7
+BACKDROP_DOWN = 10
+BACKDROP_LENGTH = 13
+
+
+@inline_kernel
+def _environment_backdrop(background, lighting, sx, sy):
+    """The environment along the camera ray through the centre of sample (sx, sy)."""
+    sxc = np.float64(sx) + 0.5
+    syc = np.float64(sy) + 0.5
+    dx = (background[BACKDROP_CORNER] + sxc * background[BACKDROP_ACROSS]
+          + syc * background[BACKDROP_DOWN])
+    dy = (background[BACKDROP_CORNER + 1] + sxc * background[BACKDROP_ACROSS + 1]
+          + syc * background[BACKDROP_DOWN + 1])
+    dz = (background[BACKDROP_CORNER + 2] + sxc * background[BACKDROP_ACROSS + 2]
+          + syc * background[BACKDROP_DOWN + 2])
+    return environment_at(lighting.shadow_info[np.int64(background[BACKDROP_ROW])],
+                          lighting.shadow_maps, dx, dy, dz)
 
 
 @inline_kernel
@@ -416,6 +442,7 @@ def _shade_pixel_row(shade_fn, gy, first_row, ws, band, layers, has_layers, chun
     cws = width * per_axis                    # their samples per row of samples
     skip = ws - cws                           # the samples of a row outside them
     total = per_axis * cws
+    has_env = background.shape[0] > 3         # an environment behind, per sample
     # Phase 0: the opaque surfaces (the background where there is none); phase 1: the
     # transparent fragments. Points go to the chunk as they come; a full chunk is shaded.
     for phase in range(2 if has_layers else 1):
@@ -437,6 +464,14 @@ def _shade_pixel_row(shade_fn, gy, first_row, ws, band, layers, has_layers, chun
                         f[B2 + n] = bb2[bs]
                         alpha[cursor] = _ONE
                         n += 1
+                    elif has_env:
+                        er, eg, eb = _environment_backdrop(
+                            background, lighting, first_column * per_axis + cx,
+                            gy * per_axis + cursor // cws)
+                        colour[cursor, 0] = er
+                        colour[cursor, 1] = eg
+                        colour[cursor, 2] = eb
+                        alpha[cursor] = _ZERO
                     else:
                         colour[cursor, 0] = background[0]
                         colour[cursor, 1] = background[1]
@@ -533,6 +568,7 @@ def _shade_pixel_row_direct(shade_fn, gy, first_row, ws, band, chunk, row, surfa
     bg_r = min(background[0] * gain, _MAX)
     bg_g = min(background[1] * gain, _MAX)
     bg_b = min(background[2] * gain, _MAX)
+    has_env = background.shape[0] > 3         # an environment behind, per pixel
     bs = first_row * ws + first_column        # the band's sample of the first pixel
     shaded = 0
     n = 0
@@ -553,6 +589,12 @@ def _shade_pixel_row_direct(shade_fn, gy, first_row, ws, band, chunk, row, surfa
             shaded += 1
             if want_aovs:
                 depth_out[iy, x] = _ONE / bq[bs + x]
+        elif has_env:
+            er, eg, eb = _environment_backdrop(background, lighting, first_column + x, gy)
+            rgba_row[x, 0] = min(er * gain, _MAX)
+            rgba_row[x, 1] = min(eg * gain, _MAX)
+            rgba_row[x, 2] = min(eb * gain, _MAX)
+            rgba_row[x, 3] = _ZERO
         else:
             rgba_row[x, 0] = bg_r
             rgba_row[x, 1] = bg_g

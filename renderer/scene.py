@@ -83,6 +83,8 @@ class Material:
     opacity: float = 1.0
     shininess_u: Optional[float] = None  # anisotropic: n_u along the tangent (None: shininess)
     shininess_v: Optional[float] = None  # n_v along the bitangent N x T (None: shininess)
+    reflectivity: float = 0.0           # k_r: adds k_r F(theta_v) E(R_v) specular_color
+    reflection_map_size: int = 256      # texels per side of a curved object's cube map
 
     @property
     def exponents(self) -> tuple[float, float]:
@@ -177,6 +179,25 @@ class Fog:
 
 
 @dataclass(frozen=True)
+class Environment:
+    """The [environment] table: exactly one of `color`, `top` + `bottom` (a sky gradient by
+    the direction's Y) or `image` (an equirectangular file, read by environment.py), times
+    `intensity`; `background`: whether it is the background too (no [render] background)."""
+    color: Optional[Vec3] = None
+    top: Optional[Vec3] = None
+    bottom: Optional[Vec3] = None
+    image: Optional[Path] = None
+    intensity: float = 1.0
+    background: bool = True
+
+    @property
+    def kind(self) -> str:
+        """"color", "gradient" or "image"."""
+        return ("image" if self.image is not None else
+                "gradient" if self.top is not None else "color")
+
+
+@dataclass(frozen=True)
 class Track:
     """One [[animation.tracks]] entry: the key `path` (as --set takes it) holds `values[i]`
     at key frame `frames[i]`; vectors are tuples."""
@@ -214,6 +235,7 @@ class Scene:
     lights: tuple[Light, ...] = ()
     objects: tuple[SceneObject, ...] = ()
     fog: Optional[Fog] = None
+    environment: Optional[Environment] = None
     #: the effective tables after --set overrides (for image metadata and `explain`)
     raw: Mapping = field(default_factory=lambda: MappingProxyType({}))
     #: the [animation] table (None: a single frame, frame 1) and the frame this scene is

@@ -25,10 +25,10 @@ from types import MappingProxyType
 
 from .errors import SceneError
 from .scene import (INTERPOLATIONS, LIGHT_TYPES, PRIMITIVE_PARAMS, PRIMITIVES, SHADING_MODES,
-                    Ambient, Animation, Camera, Fog, Light, Material, RenderSettings, Scene,
+                    Ambient, Animation, Camera, Environment, Fog, Light, Material, RenderSettings, Scene,
                     SceneObject, Track)
 from .scene_keys import _assign, _parse_key, parse_key, parse_value  # noqa: F401 (the API)
-from .scene_schema import (AMBIENT_KEYS, CAMERA_KEYS, FIELD_NAMES, FOG_KEYS,
+from .scene_schema import (AMBIENT_KEYS, CAMERA_KEYS, ENVIRONMENT_KEYS, FIELD_NAMES, FOG_KEYS,
                            LIGHT_COMMON_KEYS, LIGHT_REQUIRED, LIGHT_TYPE_KEYS, MATERIAL_KEYS,
                            OBJECT_KEYS, PARAM_KEYS, RENDER_KEYS, TOP_LEVEL, _choice, _choices,
                            _did_you_mean, _Invalid, _key_validator, _owners, _params_of,
@@ -344,6 +344,8 @@ def _validate(tables, path, problems):
               for i, t in _array_of_tables(tables, "lights", problems)]
     objects = [_object(i, t, path, materials, problems)
                for i, t in _array_of_tables(tables, "objects", problems)]
+    environment = _environment(tables, path, problems)
+    _check_reflection_bands(render, materials, objects, environment, problems)
     return Scene(
         path=path,
         render=RenderSettings(**render),
@@ -353,6 +355,7 @@ def _validate(tables, path, problems):
         lights=tuple(light for light in lights if light is not None),
         objects=tuple(objects),
         fog=_fog(tables, problems),
+        environment=environment,
         raw=MappingProxyType(tables),
     )
 
@@ -535,6 +538,61 @@ def _fog(tables, problems):
         problems.add("fog.end" if "end" in table else "fog.start",
                      f"expected end != start for linear fog, both are {fog.start!r}")
     return fog
+
+
+def _environment(tables, scene_path, problems):
+    """The Environment of the [environment] table, or None when there is none: exactly one
+    of color, top and bottom (both), or image (a file OpenImageIO reads, every texel finite)."""
+    if "environment" not in tables:
+        return None
+    before = len(problems)
+    table = _table(tables, "environment", problems)
+    values = _read_table(table, ENVIRONMENT_KEYS, "environment", problems)
+    given = [k for k in ("color", "top", "bottom", "image") if k in table]
+    if "color" in given and len(given) > 1:
+        other = next(k for k in given if k != "color")
+        problems.add(f"environment.{other}", "give color, or top and bottom, or image, "
+                                             "not color and " + other)
+    elif "image" in given and len(given) > 1:
+        other = next(k for k in given if k != "image")
+        problems.add(f"environment.{other}", f"give top and bottom, or image, not image and "
+                                             f"{other}")
+    elif "top" in given and "bottom" not in given:
+        problems.add("environment.bottom", "missing: top needs bottom (a sky gradient)")
+    elif "bottom" in given and "top" not in given:
+        problems.add("environment.top", "missing: bottom needs top (a sky gradient)")
+    elif not given:
+        problems.add("environment", "expected color, or top and bottom, or image")
+    if "image" in values and len(problems) == before:
+        written = values["image"]
+        values["image"] = _mesh_path(written, scene_path, "environment.image", problems)
+        if len(problems) == before:
+            from .environment import EnvironmentImageError, load_image
+            try:
+                load_image(values["image"])
+            except EnvironmentImageError as e:
+                problems.add("environment.image", f"{written}: {e}")
+    if len(problems) > before:
+        return None
+    render = tables.get("render")
+    shown = not (isinstance(render, dict) and "background" in render)
+    return Environment(**values, background=shown)
+
+
+def _check_reflection_bands(render, materials, objects, environment, problems):
+    """Reflections are RGB only: k_r F E specular_color would need the environment and the
+    reflected images per band. Refused with wavelengths > 3 (an environment that is only the
+    background needs no bands: its colour is added, never multiplied)."""
+    if render.get("wavelengths", 3) <= 3:
+        return
+    used = {getattr(o, "material", None) for o in objects}
+    for name in sorted(n for n in used if n in materials):
+        if materials[name].reflectivity > 0:
+            problems.add(f"materials.{_table_key(name)}.reflectivity",
+                         f"reflections are rendered in RGB only: reflectivity > 0 cannot be "
+                         f"combined with render.wavelengths = {render['wavelengths']} "
+                         "(use 3, or reflectivity 0)")
+            return
 
 
 # ---------------------------------------------------------------------------------------

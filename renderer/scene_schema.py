@@ -301,6 +301,8 @@ MATERIAL_KEYS = {
     "opacity": _COEFFICIENT,
     "shininess_u": _NONNEG,
     "shininess_v": _NONNEG,
+    "reflectivity": _COEFFICIENT,
+    "reflection_map_size": _integer("in [8, 4096]", lambda n: 8 <= n <= 4096),
 }
 
 LIGHT_COMMON_KEYS = {
@@ -371,8 +373,17 @@ FOG_KEYS = {
     "density": _NONNEG,
 }
 
+#: [environment]: one of color, top + bottom, or image (checked in scene_file._environment)
+ENVIRONMENT_KEYS = {
+    "color": _COLOUR,
+    "top": _COLOUR,
+    "bottom": _COLOUR,
+    "image": _string,
+    "intensity": _NONNEG,
+}
+
 TOP_LEVEL = ("render", "camera", "ambient", "materials", "lights", "objects", "fog",
-             "animation")
+             "environment", "animation")
 
 # TOML keys whose dataclass field has another name (the unit goes into the name).
 FIELD_NAMES = {"fov": "fov_y_degrees", "rotate": "rotate_degrees",
@@ -440,7 +451,7 @@ def _schema_at(tables, parts):
     """The key -> validator table of the scene table `parts[:-1]` names, or None."""
     head = parts[:-1]
     tables_by_name = {"render": RENDER_KEYS, "camera": CAMERA_KEYS, "ambient": AMBIENT_KEYS,
-                      "fog": FOG_KEYS}
+                      "fog": FOG_KEYS, "environment": ENVIRONMENT_KEYS}
     if len(head) == 1 and head[0] in tables_by_name:
         return tables_by_name[head[0]]
     if len(head) == 2 and head[0] == "materials" and isinstance(head[1], str):

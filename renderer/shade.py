@@ -46,13 +46,14 @@ from renderer.pack import (
     FOG_START, L_ATTENUATION, L_COLUMNS, L_COS_CUTOFF, L_DIRECTION, L_EXPONENT, L_POSITION,
     L_RADIANCE, L_SHADOW_COUNT, L_SHADOW_FIRST, L_SPECTRUM, L_TYPE, LIGHT_AREA_SAMPLE,
     LIGHT_DIRECTIONAL, LIGHT_SPOT, LX, LY, LZ, M_ANISOTROPIC, M_BAND_IOR, M_BLINN, M_COLOR,
-    M_COLUMNS, M_EMISSION, M_FRESNEL, M_IOR, M_K, M_KA, M_KD, M_KS, M_SHININESS,
-    M_SHININESS_U, M_SHININESS_V, M_SPEC_COLOR, M_SPECTRUM, NDL, NX, NY, NZ, POINT_COLUMNS,
+    M_COLUMNS, M_EMISSION, M_ENV_ROW, M_FRESNEL, M_IOR, M_K, M_KA, M_KD, M_KR, M_KS,
+    M_REFLECT_ROW, M_SHININESS, M_SHININESS_U, M_SHININESS_V, M_SPEC_COLOR, M_SPECTRUM, NDL, NX, NY, NZ, POINT_COLUMNS,
     PX, PY, PZ, S_BIAS, S_CLIP_FROM_WORLD, S_COLUMNS, S_FAR, S_FILTER, S_NEAR, S_OFFSET,
     S_ORTHOGRAPHIC, S_RESOLUTION, S_SCALE, SP_BANDS, SP_TO_RGB, TX, TY, TZ, VX, VY, VZ, WEIGHT)
 from renderer.pack import (
     L_PROFILE_FRONT, L_PROFILE_HORIZONTAL, L_PROFILE_OFFSET, L_PROFILE_SIDE, L_PROFILE_UP,
     L_PROFILE_VERTICAL)
+from renderer.lookup import reflected_at
 from renderer.vmath import exp_neg, normalize, power
 
 # --- effect flags (variants.py replaces this block) ---
@@ -68,6 +69,7 @@ PROFILE = True
 SHADOWS = True
 EMISSION = True
 FOG = True
+REFLECTION = True
 SPECTRAL = True
 # --- end of effect flags ---
 
@@ -334,6 +336,52 @@ def _band_highlights(f, n, material, light, spectra, model, spectral):
 
 
 # --------------------------------------------------------------------------------------------
+# Reflection (renderer/reflection.py makes the maps, environment.py reads them)
+
+@kernel
+def _reflect_points(f, n, material, texels, maps, spectra):
+    """Add k_r F(theta_v) E(R_v) specular_color at points 0..n-1 of the columns `f`:
+    R_v = 2 (N.V) N - V (made unit; where it has no length, the eye is at the point, N
+    instead), F the material's Fresnel at cos theta_v = N.V (per channel for a tabulated
+    ior, read at the primaries' dominant wavelengths), E the reflection map over the
+    environment (environment.reflected_at)."""
+    kr = material[M_KR]
+    model = material[M_FRESNEL]
+    ior = material[M_IOR]
+    k_ext = material[M_K]
+    env = maps[np.int64(material[M_ENV_ROW])]
+    first = np.int64(material[M_REFLECT_ROW])
+    ior_at = np.int64(material[M_BAND_IOR])
+    sr = kr * material[M_SPEC_COLOR]
+    sg = kr * material[M_SPEC_COLOR + 1]
+    sb = kr * material[M_SPEC_COLOR + 2]
+    for i in range(n):
+        nx, ny, nz = f[NX + i], f[NY + i], f[NZ + i]
+        n_dot_v = nx * f[VX + i] + ny * f[VY + i] + nz * f[VZ + i]
+        rx = _TWO * n_dot_v * nx - f[VX + i]
+        ry = _TWO * n_dot_v * ny - f[VY + i]
+        rz = _TWO * n_dot_v * nz - f[VZ + i]
+        length = np.float32(math.sqrt(rx * rx + ry * ry + rz * rz))
+        if length > _ZERO:
+            rx, ry, rz = rx / length, ry / length, rz / length
+        else:
+            rx, ry, rz = nx, ny, nz
+        er, eg, eb = reflected_at(maps, first, env, texels, f[PX + i], f[PY + i], f[PZ + i],
+                                  rx, ry, rz)
+        if model > _ZERO and ior_at >= 0:
+            fr = fresnel(model, n_dot_v, spectra[ior_at], spectra[ior_at + 3])
+            fg = fresnel(model, n_dot_v, spectra[ior_at + 1], spectra[ior_at + 4])
+            fb = fresnel(model, n_dot_v, spectra[ior_at + 2], spectra[ior_at + 5])
+        else:
+            fr = fresnel(model, n_dot_v, ior, k_ext)
+            fg = fr
+            fb = fr
+        f[CR + i] += fr * er * sr
+        f[CG + i] += fg * eg * sg
+        f[CB + i] += fb * eb * sb
+
+
+# --------------------------------------------------------------------------------------------
 # The formula over a chunk of points
 
 @inline_kernel
@@ -456,6 +504,9 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
         f[CR + i] = r0
         f[CG + i] = g0
         f[CB + i] = b0
+    # Reflection: what the surface mirrors, before the lights.
+    if REFLECTION and material[M_KR] > _ZERO and material[M_ENV_ROW] >= _ZERO:
+        _reflect_points(f, n, material, shadow_maps, shadow_info, spectra)
     if not (DIFFUSE or SPECULAR):
         return
     kd = material[M_KD]

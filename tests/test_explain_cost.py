@@ -46,6 +46,9 @@ samples = 4
 [fog]
 mode = "exp"
 density = 0.05
+[environment]
+top = [0.2, 0.3, 0.5]
+bottom = [0.1, 0.1, 0.1]
 [[objects]]
 primitive = "icosphere"
 subdivisions = 1
@@ -56,6 +59,9 @@ size = 8.0
 translate = [0.0, -1.5, 0.0]
 material = "m"
 """.replace("PROFILE", str(PROFILE))
+#: reflections are RGB only (refused with wavelengths > 3): the spectral scene has every
+#: other effect, the RGB one reflection
+IN_BANDS = sorted(set(EFFECT_NAMES) - {"reflection"})
 
 
 @pytest.fixture
@@ -67,12 +73,17 @@ def scene_file(tmp_path):
 
 def test_every_effect_can_be_turned_on_and_removed():
     scene = parse_scene(SCENE)
-    assert scene_effects(scene) == sorted(EFFECT_NAMES)
-    for effect in EFFECT_NAMES:
+    assert scene_effects(scene) == IN_BANDS
+    rgb = parse_scene(SCENE.replace("wavelengths = 8", "wavelengths = 3").replace(
+        "opacity = 0.8", "opacity = 0.8\nreflectivity = 0.5"))
+    assert scene_effects(rgb) == sorted(set(EFFECT_NAMES) - {"spectral"})
+    reduced = without(rgb, "reflection")
+    assert set(scene_effects(rgb)) - set(scene_effects(reduced)) == {"reflection"}
+    for effect in IN_BANDS:
         reduced = without(scene, effect)
         assert effect not in scene_effects(reduced), effect
         # Only that effect goes (fresnel and anisotropy ride on specular).
-        gone = set(EFFECT_NAMES) - set(scene_effects(reduced))
+        gone = set(IN_BANDS) - set(scene_effects(reduced))
         riders = {"fresnel", "anisotropy"} if effect == "specular" else set()
         assert gone == {effect} | riders, effect
 

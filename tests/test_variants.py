@@ -65,9 +65,15 @@ def test_a_change_elsewhere_keeps_the_variant(package_copy):
 
 
 def test_effects_the_formula_does_not_read_share_its_variant():
-    # Transparency is compositing (resolve.py, compiled once), not a term of the formula.
+    # Transparency is compositing (resolve.py, compiled once), not a term of the formula;
+    # the environment as the background is drawn there too (what a reflection sees of it
+    # is the reflection's code).
     assert "transparency" not in variants.template_flags()
-    assert set(variants.template_flags()) == set(variants.EFFECT_NAMES) - {"transparency"}
+    assert set(variants.template_flags()) == (set(variants.EFFECT_NAMES)
+                                              - {"transparency", "environment"})
+    assert (variants.variant_name(["diffuse", "environment"])
+            == variants.variant_name(["diffuse"]) != variants.variant_name(["diffuse",
+                                                                             "reflection"]))
     assert (variants.variant_name(["diffuse", "transparency"])
             == variants.variant_name(["diffuse"]) != variants.variant_name(["diffuse", "fog"]))
     with pytest.raises(ValueError, match="unknown effects"):
