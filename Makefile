@@ -97,6 +97,7 @@ docs-images: $(STAMP)
 	$(VENV)/bin/shadeline render scenes/brushed_disc.toml -o docs/images/anisotropy.jpg -q
 	$(VENV)/bin/shadeline render scenes/light_profiles.toml -o docs/images/light_profiles.jpg -q
 	$(VENV)/bin/shadeline render scenes/gold.toml -o docs/images/gold.jpg -q
+	$(VENV)/bin/shadeline render scenes/mirrors.toml -o docs/images/mirrors.jpg -q
 
 # The suite against each small wrong change of bench/mutants.toml (ONLY=id,id for a few).
 mutants: $(STAMP)

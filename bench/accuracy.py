@@ -54,6 +54,8 @@ STUDIES = {
                  reference="FILE"),
     "spectral": dict(scene="spectral.toml", vary=["render.wavelengths=3,4,8,16,32,64"],
                      reference="spectral", metric="delta_e2000", time="frame"),
+    "reflection": dict(scene="reflection.toml", vary=[
+        "materials.mirror.reflection_map_size=16,32,64,128,256,512,1024"], time="frame"),
 }
 
 
@@ -729,8 +731,39 @@ def plot_flicker(data, path):
     plt.close(fig)
 
 
+def analyse_reflection(study):
+    """The reflection study's rows, and the error over the mirror sphere alone (the pixels
+    its image covers fully, a pixel in from its silhouette, against the analytic reference
+    whose reflected rays are traced): mean, 95th percentile and largest, per map size."""
+    import dataclasses
+    from renderer import pipeline
+    from renderer.reference import render_analytic
+    from renderer.scene_file import load_scene
+    path = os.path.join(SCENES, STUDIES["reflection"]["scene"])
+    key = "materials.mirror.reflection_map_size"
+    out = []
+    mirror = None
+    for r in sorted(study.rows, key=lambda r: r["settings"][key]):
+        size = r["settings"][key]
+        scene = load_scene(path, overrides=[f"{key}={size}"])
+        image, want = pipeline.render(scene).rgba, render_analytic(scene)
+        if mirror is None:
+            alone = pipeline.render(dataclasses.replace(scene, objects=scene.objects[:1])).rgba
+            full = (alone[..., 3] == 1) & (want[..., 3] == 1)
+            mirror = full.copy()
+            for dy in (-1, 0, 1):
+                for dx in (-1, 0, 1):
+                    mirror &= np.roll(np.roll(full, dy, 0), dx, 1)
+        error = np.abs(image[..., :3] - want[..., :3]).max(axis=2)[mirror]
+        out.append({"size": size, "ms": r["frame_seconds"] * 1e3, "rmse": r["rmse"],
+                    "mirror_mean": float(error.mean()),
+                    "mirror_p95": float(np.percentile(error, 95)),
+                    "mirror_max": float(error.max()), "mirror_pixels": int(mirror.sum())})
+    return save("reflection", {"rows": out})
+
+
 PARTS = ("shading", "highlight", "supersampling", "perspective", "blinn", "shadows", "effects",
-         "area", "motion", "spectral")
+         "area", "motion", "spectral", "reflection")
 
 
 def main():
@@ -800,6 +833,8 @@ def run_part(part, summary):
         summary["perspective"] = analyse_perspective(study)
     elif part == "spectral":
         summary["spectral"] = analyse_spectral(study)
+    elif part == "reflection":
+        summary["reflection"] = analyse_reflection(study)
     elif part == "effects":
         summary["effects"] = save("effects", {
             "rows": [{**r["settings"], "ms": r["seconds"] * 1e3,

@@ -29,7 +29,7 @@ FOLDER = os.path.join(ROOT, "docs", "accuracy")
 PREFIX = "accuracy"
 #: the studies bench/accuracy.py runs through `shadeline study` (folders with a study.json)
 STUDIES = ("shading", "highlight", "supersampling", "perspective", "shadows", "effects", "area",
-           "spectral")
+           "spectral", "reflection")
 
 
 def _read(path):
@@ -700,13 +700,49 @@ def section_spectral(d):
             + timing_note(d, "spectral", "frame ms"))
 
 
+# -------------------------------------------------------------------------------------------
+# Environment and reflection: the cube map's size
+
+def section_reflection(d):
+    a = d["reflection"]["analysis"]
+    if a is None:
+        return _missing("the reflection study")
+    rs = a["rows"]
+    body = table(["reflection_map_size", "mirror: mean error", "p95", "max", "image rmse",
+                  "frame ms"],
+                 [[f"{r['size']}" + (" (default)" if r["size"] == 256 else ""),
+                   sci(r["mirror_mean"]), sci(r["mirror_p95"]), sig(r["mirror_max"]),
+                   sci(r["rmse"]), ms(r["ms"] / 1e3)] for r in rs])
+    first, last = rs[0], rs[-1]
+    falling = [b["mirror_mean"] < a_["mirror_mean"] for a_, b in zip(rs, rs[1:])]
+    default = next((r for r in rs if r["size"] == 256), last)
+    return (command(d, "reflection") + "\n\n" + body + "\n\n"
+            + timing_note(d, "reflection", "frame ms") + "\n\n"
+            f"Over the {count(first['mirror_pixels'])} pixels of the mirror's inside the mean "
+            f"error against the ray-traced reference goes from {sci(first['mirror_mean'])} at "
+            f"{first['size']} texels a side to {sci(default['mirror_mean'])} at "
+            f"{default['size']} and {sci(last['mirror_mean'])} at {last['size']} "
+            + ("(falling at every step)" if all(falling) else
+               "(not at every step: past the texels' error it is the parallax's)")
+            + f"; its 95th percentile from {sci(first['mirror_p95'])} to "
+            f"{sci(default['mirror_p95'])} and {sci(last['mirror_p95'])}. The frame goes from "
+            f"{ms(first['ms'] / 1e3)} to {ms(last['ms'] / 1e3)} ms (the six faces are rendered "
+            "every frame, their share growing with the size squared). "
+            "What the largest sizes keep is the map's parallax — it is seen from the sphere's "
+            "centre while the reflected rays leave its surface, so the other objects' "
+            "reflected edges are displaced (the largest pixel errors: an edge on the wrong "
+            "side) — and the tessellation's; it grows as other objects come closer to the "
+            "mirror.")
+
+
 SECTIONS = {"run": section_run, "shading": section_shading, "slopes": section_slopes,
             "phong": section_phong, "pareto": section_pareto, "highlight": section_highlight,
             "mach-bands": section_mach_bands, "supersampling": section_supersampling,
             "perspective": section_perspective, "blinn": section_blinn,
             "float32": section_float32, "fresnel": section_fresnel, "area": section_area,
             "shadows": section_shadows, "motion": section_motion,
-            "motion-flicker": section_motion_flicker, "spectral": section_spectral}
+            "motion-flicker": section_motion_flicker, "spectral": section_spectral,
+            "reflection": section_reflection}
 
 #: the page, for bench/docs.py (`make docs`)
 PAGE = generated.Page("docs/ACCURACY.md", PREFIX, SECTIONS, load)
