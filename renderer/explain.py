@@ -84,16 +84,20 @@ def _environment_text(environment):
 
 
 def _reflected(scene):
-    """What a reflective surface sees, in words."""
-    from .effects import reflects
+    """What a reflective surface sees, in words, and per reflective object how."""
+    from .reflection import reflector_kinds
     behind = ("the environment" if scene.environment is not None else
               f"[render] background {_vec(scene.render.background)}")
-    kinds = []
-    if any(reflects(scene.materials[o.material]) for o in scene.objects) and len(scene.objects) > 1:
-        kinds.append("the other objects (a flat object: the scene mirrored in its plane; "
-                      "any other: a cube map from its box's centre, reflection_map_size a side, "
-                      "one bounce)")
-    return " over ".join(kinds + [behind])
+    lines = []
+    for obj, kind in reflector_kinds(scene):
+        how = {"planar": "flat: the scene mirrored in its plane (the other objects on the "
+                         "camera's side, at the image's size)",
+               "cube": f"a cube map of the other objects from its box's centre, "
+                       f"{scene.materials[obj.material].reflection_map_size}² texels a face",
+               "environment": "no other object: " + behind}[kind]
+        lines.append(f"\n        {obj.key_path} ({obj.name}): {how}")
+    others = "the other objects, one bounce, over " if len(scene.objects) > 1 else ""
+    return others + behind + "".join(lines)
 
 
 def _ior_text(m):

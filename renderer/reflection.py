@@ -94,6 +94,27 @@ def plane_of(positions, faces):
     return point, rounded / np.linalg.norm(rounded)
 
 
+def reflector_kinds(scene):
+    """(object, kind) of every object whose material reflects: "planar" (flat: the scene
+    mirrored in its plane), "cube" (a cube map) or "environment" (no other object)."""
+    from . import transform
+    from .effects import reflects
+    from .mesh_file import object_shape
+    out = []
+    for obj in scene.objects:
+        if not reflects(scene.materials[obj.material]):
+            continue
+        if len(scene.objects) == 1:
+            out.append((obj, "environment"))
+            continue
+        shape = object_shape(obj)
+        m = transform.world_from_object(obj.translate, obj.rotate_degrees, obj.scale)
+        world = transform.apply_points(m, np.asarray(shape[0], dtype=np.float64))
+        flat = plane_of(world, np.asarray(shape[1], dtype=np.int64)) is not None
+        out.append((obj, "planar" if flat else "cube"))
+    return out
+
+
 def _mirror_points(p, point, normal):
     return p - 2.0 * ((p - point) @ normal)[:, None] * normal
 

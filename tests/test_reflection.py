@@ -5,6 +5,7 @@ built explicitly); a cube map's error against the reference falls as reflection_
 grows; the hard cases (R_v of no length, grazing, edge-on and back-facing mirrors) give no
 NaN; spectral rendering is refused with it."""
 import dataclasses
+import math
 
 import numpy as np
 import pytest
@@ -308,6 +309,66 @@ def test_cube_map_error_falls_as_the_map_grows():
     assert errors[2] < 0.7 * errors[0], errors
 
 
+def test_a_large_cube_map_is_the_reference_but_for_parallax():
+    scene = parse_scene(CUBE_SCENE.replace("SIZE", "256"))
+    result = pipeline.render(scene)
+    want = render_analytic(scene)
+    inner = _interior(result, want)
+    error = np.abs(result.rgba[..., :3] - want[..., :3]).max(axis=2)[inner]
+    # Most of the mirror is the reference; the rest is the reflected spheres' edges, moved
+    # by the map's parallax.
+    assert np.median(error) < 5e-4 and np.percentile(error, 90) < 3e-3, (
+        np.median(error), np.percentile(error, 90))
+
+
+def _twin_cube_at(faces, size, d):
+    """A cube map's value in the direction d, written from the faces' cameras as
+    shadows.CUBE_FACES names them (forward, up; right = forward x up): the face of d's
+    dominant axis, x = d.right / d.forward and y = d.up / d.forward on it, bilinear between
+    texel centres, clamped to the face. `faces` (6, size, size, 4)."""
+    from renderer.shadows import CUBE_FACES
+    d = np.asarray(d, dtype=np.float64)
+    axis = int(np.argmax(np.abs(d)))
+    face = 2 * axis + (0 if d[axis] > 0 else 1)
+    forward, up = (np.asarray(v, dtype=np.float64) for v in CUBE_FACES[face])
+    right = np.cross(forward, up)
+    x, y = d @ right / (d @ forward), d @ up / (d @ forward)
+    u = min(max((x + 1) / 2 * size - 0.5, 0.0), size - 1.0)
+    v = min(max((1 - y) / 2 * size - 0.5, 0.0), size - 1.0)
+    i0, j0 = int(math.floor(u)), int(math.floor(v))
+    i1, j1 = min(i0 + 1, size - 1), min(j0 + 1, size - 1)
+    wu, wv = u - i0, v - j0
+    texels = faces[face]
+    top = texels[j0, i0] * (1 - wu) + texels[j0, i1] * wu
+    bottom = texels[j1, i0] * (1 - wu) + texels[j1, i1] * wu
+    return top * (1 - wv) + bottom * wv
+
+
+def test_the_cube_map_lookup_is_its_twin():
+    from renderer import transform
+    from renderer.environment import R_CLIP_FROM_WORLD, R_CUBE, R_KIND, R_OFFSET, R_WIDTH
+    from renderer.lookup import _cube_at
+    from renderer.pack import S_COLUMNS
+    from renderer.shadows import CUBE_FACES
+    size = 6
+    rng = np.random.default_rng(7)
+    faces = rng.random((6, size, size, 4)).astype(np.float32)
+    centre = np.array([0.3, -1.0, 2.0])
+    rows = np.zeros((6, S_COLUMNS))
+    for k, (axis, up) in enumerate(CUBE_FACES):
+        clip = (transform.clip_from_camera(90.0, 1.0, 0.01, 10.0)
+                @ transform.camera_from_world(centre, centre + np.asarray(axis, float), up))
+        rows[k, R_KIND], rows[k, R_OFFSET], rows[k, R_WIDTH] = R_CUBE, k * size * size * 4, size
+        rows[k, R_CLIP_FROM_WORLD:R_CLIP_FROM_WORLD + 16] = clip.ravel()
+    texels = faces.ravel()
+    for d in np.concatenate([rng.normal(size=(300, 3)), np.eye(3), -np.eye(3),
+                             [[1, 1, 1], [1, -1, 0.999], [-0.2, 0.1, 1]]]):
+        got = np.array(_cube_at(rows, 0, texels, np.float32(d[0]), np.float32(d[1]),
+                                np.float32(d[2])))
+        want = _twin_cube_at(faces.astype(np.float64), size, np.float32(d).astype(np.float64))
+        np.testing.assert_allclose(got, want, atol=1e-6)
+
+
 def test_a_cube_map_sees_the_other_objects():
     scene = parse_scene(CUBE_SCENE.replace("SIZE", "64"))
     alone = dataclasses.replace(scene, objects=scene.objects[:1])
@@ -404,3 +465,13 @@ def test_explain_and_stats_name_the_effects(tmp_path):
     terms = out.split("terms:")[1]
     assert "reflection   on   materials.mirror" in terms
     assert "environment  on   environment" in terms
+    assert "objects[0] (object 0): no other object: the environment" in out
+    floor = tmp_path / "floor.toml"
+    floor.write_text(FLOOR_SCENE + FLOOR + ABOVE)
+    out = CliRunner().invoke(cli, ["explain", str(floor)]).stdout
+    assert "objects[0] (object 0): flat: the scene mirrored in its plane" in out
+    sphere = tmp_path / "cube.toml"
+    sphere.write_text(CUBE_SCENE.replace("SIZE", "64"))
+    out = CliRunner().invoke(cli, ["explain", str(sphere)]).stdout
+    assert "objects[0] (object 0): a cube map of the other objects from its box's centre, " \
+           "64² texels a face" in out
