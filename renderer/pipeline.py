@@ -98,7 +98,27 @@ def map_bytes(scene):
             faces = 1 if light.type == "directional" or (
                 light.type == "spot" and light.cutoff_degrees <= 60) else 6
             total += faces * light.map_size ** 2
-    return total * 20        # the map, plus the sample buffer it is rendered through
+    return total * 20 + reflection_bytes(scene)   # the map, plus the sample buffer
+
+
+#: bytes per texel of a reflection map: its RGBA, and the frame it is rendered through
+REFLECTION_TEXEL_BYTES = 16 + 17 + 16
+
+
+def reflection_bytes(scene):
+    """Memory the reflection maps of `scene` may take (reflection.py makes them): per
+    reflective object, a cube map of reflection_map_size² texels a face or a planar mirror's
+    image of the frame's size, whichever is larger (its flatness is known once its mesh is)."""
+    from .effects import reflects
+    if len(scene.objects) < 2:
+        return 0
+    r = scene.render
+    total = 0
+    for obj in scene.objects:
+        m = scene.materials[obj.material]
+        if reflects(m):
+            total += max(6 * m.reflection_map_size ** 2, r.width * r.height)
+    return total * REFLECTION_TEXEL_BYTES
 
 
 def available_bytes():

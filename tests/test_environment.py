@@ -236,6 +236,18 @@ def test_without_an_environment_the_variant_and_the_bytes_are_todays():
     assert scene_effects(plain) == a.stats["effects"]
 
 
+def test_the_environment_behind_a_spectral_render_is_the_rgb_one():
+    # The background is added, never multiplied: in bands it is the same environment.
+    text = SPHERE + "[environment]\ntop = [0.2, 0.4, 1.0]\nbottom = [0.3, 0.2, 0.1]\n"
+    rgb = pipeline.render(parse_scene(text))
+    bands = pipeline.render(parse_scene(text.replace("height = 30", "height = 30\n"
+                                                     "wavelengths = 8")))
+    assert "spectral" in bands.stats["effects"] and "environment" in bands.stats["effects"]
+    empty = rgb.rgba[..., 3] == 0
+    assert empty.sum() > 600
+    assert rgb.rgba[empty].tobytes() == bands.rgba[empty].tobytes()
+
+
 def test_the_environment_in_bands_and_in_a_region(tmp_path):
     # A banded image and a region are the same pixels as the whole.
     write_float_image(tmp_path / "sky.exr", sky_image(32, 16))

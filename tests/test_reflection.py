@@ -227,6 +227,27 @@ def test_a_planar_mirror_against_the_ray_traced_reference():
     assert np.median(error) < 1e-5 and np.mean(error) < 0.01, (np.median(error), error.mean())
 
 
+@pytest.mark.parametrize("shading", ["flat", "gouraud"])
+def test_a_planar_mirror_is_evaluated_where_its_shading_evaluates_the_formula(shading):
+    # Flat: once per triangle, at its centroid (the image there); Gouraud: at the vertices
+    # (those off the image see the environment), colours interpolated. No NaN either way.
+    text = FLOOR_SCENE + FLOOR.replace('material = "mirror"',
+                                       f'material = "mirror"\nshading = "{shading}"') + ABOVE
+    scene = parse_scene(text)
+    result = pipeline.render(scene, aovs=("depth",))
+    assert np.isfinite(result.rgba).all()
+    mirror = _mirror_pixels(result, scene)
+    colours = {tuple(c) for c in result.rgba[mirror][:, :3]}
+    if shading == "flat":
+        assert len(colours) <= 2
+    else:
+        # The floor's four corners see nothing but the environment (the objects lie
+        # between them): so does every pixel of it, to float32 rounding.
+        np.testing.assert_allclose(result.rgba[mirror][:, :3],
+                                   np.broadcast_to([0.2, 0.3, 0.4], (mirror.sum(), 3)),
+                                   rtol=1e-6)
+
+
 @pytest.mark.parametrize("camera, cull", [("[0.0, 0.0, 5.0]", True), ("[0.3, -1.5, 5.0]", True),
                                           ("[0.3, -1.5, 5.0]", False)])
 def test_an_edge_on_or_back_facing_mirror_gives_no_nan(camera, cull):
@@ -415,6 +436,14 @@ def test_hard_cases_at_one_point():
     # Seen from behind the interpolated normal (N.V < 0): finite, R_v still unit.
     # R_v = 2 (-0.6) (0, 1, 0) - V = (0, -0.6, -0.8): t = (d_y + 1) / 2 = 0.2.
     np.testing.assert_allclose(_one_point((0, 1, 0), (0, -0.6, 0.8), row), 0.2, rtol=1e-6)
+
+
+def test_the_memory_guard_counts_the_reflection_maps():
+    scene = parse_scene(CUBE_SCENE.replace("SIZE", "2048"))
+    without_maps = without(scene, "reflection")
+    extra = pipeline.map_bytes(scene) - pipeline.map_bytes(without_maps)
+    assert extra >= 6 * 2048 ** 2 * 16
+    assert pipeline.estimate_bytes(scene) - pipeline.estimate_bytes(without_maps) == extra
 
 
 def test_the_analysis_and_without():
