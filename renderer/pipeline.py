@@ -463,9 +463,11 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     shadow_rows = int(len(shadow_info))
     materials, face_material = packed.materials, packed.face_material
     background = to_float32(r.background)
+    reflection_maps = {"planar": 0, "cube": 0}
     if "environment" in effects or "reflection" in effects:
         from . import reflection
-        shadow_maps, shadow_info, materials, face_material, background = reflection.attach(
+        (shadow_maps, shadow_info, materials, face_material, background,
+         reflection_maps) = reflection.attach(
             scene, geometry.packed, effects, shadow_maps, shadow_info, materials,
             face_material, _map_render)
     lighting = Lighting(materials, packed.lights, packed.ambient, packed.eye,
@@ -547,6 +549,7 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
         "variant": shade.VARIANT,
         "wavelengths": r.wavelengths if spectral else 3,
         "shadow_maps": shadow_rows if "shadows" in effects else 0,
+        "reflection_maps": reflection_maps,
         "transparent_fragments": int(band_status.sum()),
         "seconds": seconds,
     }

@@ -291,8 +291,8 @@ def attach(scene, geometry, effects, shadow_maps, shadow_info, materials, face_m
            render_fn):
     """The environment's row and texels, and every reflective object's map, appended to the
     kernels' texel array and map table; the material table with M_ENV_ROW set and a row per
-    object with a map, the face materials pointing to those rows, and resolve.py's
-    background. `render_fn(scene, packed_geometry, ...)` renders a map (pipeline)."""
+    object with a map, the face materials pointing to those rows, resolve.py's background,
+    and how many maps of each kind ("planar", "cube") were made. `render_fn(scene, packed_geometry, ...)` renders a map (pipeline)."""
     from .effects import reflects
     texels = [np.asarray(shadow_maps, dtype=np.float32)]
     rows = [np.asarray(shadow_info, dtype=np.float64)]
@@ -312,6 +312,7 @@ def attach(scene, geometry, effects, shadow_maps, shadow_info, materials, face_m
     materials = np.array(materials, dtype=np.float32)
     materials[:, M_ENV_ROW] = env_index
     face_material = np.array(face_material, dtype=np.int32)
+    counts = {"planar": 0, "cube": 0}
     if "reflection" in effects:
         for i, obj in enumerate(scene.objects):
             m = scene.materials[obj.material]
@@ -330,6 +331,7 @@ def attach(scene, geometry, effects, shadow_maps, shadow_info, materials, face_m
                 kind = env.R_CUBE
             if views is None:
                 continue
+            counts["planar" if kind == env.R_PLANAR else "cube"] += 1
             map_first = None
             for rgba, clip_from_world in views:
                 row = np.zeros(S_COLUMNS)
@@ -347,4 +349,4 @@ def attach(scene, geometry, effects, shadow_maps, shadow_info, materials, face_m
         background = backdrop(scene, env_index)
     assert materials[:, M_KR].dtype == np.float32
     return (np.concatenate(texels).astype(np.float32), np.concatenate(rows),
-            np.ascontiguousarray(materials), face_material, background)
+            np.ascontiguousarray(materials), face_material, background, counts)

@@ -206,6 +206,7 @@ def test_a_planar_mirror_shows_the_mirrored_scene_exactly():
     result = pipeline.render(scene, aovs=("depth",))
     explicit = parse_scene(FLOOR_SCENE.replace("[2.0, 4.0, 3.0]", "[2.0, -4.0, 3.0]") + MIRRORED)
     want = pipeline.render(explicit)
+    assert result.stats["reflection_maps"] == {"planar": 1, "cube": 0}
     mirror = _mirror_pixels(result, scene)
     # The mirrored objects and the environment around them are both in it.
     seen = mirror & (want.rgba[..., 3] == 1)
@@ -394,6 +395,8 @@ def test_a_cube_map_sees_the_other_objects():
     scene = parse_scene(CUBE_SCENE.replace("SIZE", "64"))
     alone = dataclasses.replace(scene, objects=scene.objects[:1])
     a, b = pipeline.render(scene), pipeline.render(alone)
+    assert a.stats["reflection_maps"] == {"planar": 0, "cube": 1}
+    assert b.stats["reflection_maps"] == {"planar": 0, "cube": 0}     # alone: no map
     assert np.isfinite(a.rgba).all()
     # Some mirror pixels show a reflected sphere (red or green), not the sky.
     mirror = b.rgba[..., 3] == 1
