@@ -106,19 +106,29 @@ REFLECTION_TEXEL_BYTES = 16 + 17 + 16
 
 
 def reflection_bytes(scene):
-    """Memory the reflection maps of `scene` may take (reflection.py makes them): per
-    reflective object, a cube map of reflection_map_size² texels a face or a planar mirror's
-    image of the frame's size, whichever is larger (its flatness is known once its mesh is)."""
+    """Memory the environment image and the reflection maps of `scene` may take
+    (reflection.py makes them): per reflective object, a cube map of reflection_map_size²
+    texels a face or a planar mirror's image of the frame's size, whichever is larger (its
+    flatness is known once its mesh is)."""
     from .effects import reflects
+    env = scene.environment
+    image = 0
+    if env is not None and env.kind == "image":
+        # Its texels, read once, and their copy in the kernels' texel array.
+        from .environment import EnvironmentImageError, load_image
+        try:
+            image = 2 * load_image(env.image).nbytes
+        except EnvironmentImageError:
+            image = 0                        # validation names the file
     if len(scene.objects) < 2:
-        return 0
+        return image
     r = scene.render
     total = 0
     for obj in scene.objects:
         m = scene.materials[obj.material]
         if reflects(m):
             total += max(6 * m.reflection_map_size ** 2, r.width * r.height)
-    return total * REFLECTION_TEXEL_BYTES
+    return total * REFLECTION_TEXEL_BYTES + image
 
 
 def available_bytes():

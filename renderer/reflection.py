@@ -236,6 +236,13 @@ def planar_map(scene, geometry, index, plane, render_fn):
     if abs(side) <= FLAT_TOLERANCE * max(extent, abs(float(eye @ eye)) ** 0.5, 1e-300):
         return None
     ranges = object_face_ranges(geometry)
+    own = geometry.faces[ranges[index][0]:ranges[index][1]]
+    if scene.render.cull_backfaces:
+        # Seen from behind every face, the mirror is culled: nothing of it shows.
+        p = geometry.positions_world
+        fronts = np.cross(p[own[:, 1]] - p[own[:, 0]], p[own[:, 2]] - p[own[:, 0]])
+        if not ((eye - p[own[:, 0]]) * fronts).sum(axis=1).max() > 0.0:
+            return None
     others = np.ones(len(geometry.faces), dtype=bool)
     others[ranges[index][0]:ranges[index][1]] = False
     # The other objects' geometry on the camera's side of the plane, mirrored.

@@ -258,6 +258,8 @@ def test_an_edge_on_or_back_facing_mirror_gives_no_nan(camera, cull):
     scene = parse_scene(text)
     result = pipeline.render(scene)
     assert np.isfinite(result.rgba).all()
+    # Edge-on, or culled from behind: no mirror image is made.
+    assert result.stats["reflection_maps"]["planar"] == 0
     if not cull:
         # Seen from below, two-sided: the back of the mirror reflects what is below it (the
         # environment only: nothing is there), the objects above it stay hidden.
