@@ -15,7 +15,7 @@ _SEGMENT = re.compile(r'\s*(?:([A-Za-z0-9_-]+)|"([^"\\]*)")((?:\[\s*\d+\s*\])*)\
 _INDEX = re.compile(r"\[\s*(\d+)\s*\]")
 
 # The tables --set may create: top-level tables, and new materials under [materials].
-CREATABLE = ("render", "camera", "ambient", "fog", "materials", "animation")
+CREATABLE = ("render", "camera", "ambient", "fog", "environment", "materials", "animation")
 
 
 def parse_key(key):
@@ -85,7 +85,7 @@ def _step(node, part, following, done, attach):
     if not _may_create(done, part):
         hint = _did_you_mean(part, node if done else TOP_LEVEL)
         raise _Invalid(f"{here} does not exist, and --set creates only the tables "
-                       "render, camera, ambient, fog, animation and materials.NAME"
+                       "render, camera, ambient, fog, environment, animation and materials.NAME"
                        + (f" ({hint})" if hint else ""))
     new = {}
     if attach:

@@ -269,3 +269,16 @@ def test_the_cli_writes_the_environment(tmp_path):
     assert "environment" in stats["effects"]
     image, _ = read_image(tmp_path / "o.exr")
     assert image[0, 0].tolist() == [1.0, 0.5, 0.25, 0.0]
+
+
+def test_set_adds_an_environment_and_a_track_animates_it(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(SPHERE + "[animation]\nend = 3\n[[animation.tracks]]\n"
+                     "path = \"environment.intensity\"\nframes = [1, 3]\nvalues = [1.0, 3.0]\n")
+    r = CliRunner().invoke(cli, ["render", str(scene), "-o", str(tmp_path / "f_#.exr"), "-q",
+                                 "--set", "environment.color=[0.25, 0.125, 0.5]"])
+    assert r.exit_code == 0, r.output
+    first, _ = read_image(tmp_path / "f_1.exr")
+    last, _ = read_image(tmp_path / "f_3.exr")
+    assert first[0, 0, :3].tolist() == [0.25, 0.125, 0.5]
+    assert last[0, 0, :3].tolist() == [0.75, 0.375, 1.5]
