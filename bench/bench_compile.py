@@ -6,7 +6,7 @@ bench/compile.json (--quick: bench/compile-quick.json).
    mesh cache empty), then the same command warm, --warm times (the median).
 2. Each further effect set: with the caches warm from that run, default.toml with one effect
    added (fog, shadows, spot, area, fresnel, transparency, emission, attenuation, spectral: 16 wavelengths,
-   anisotropy, profile) and with
+   anisotropy, profile, reflection, environment) and with
    the other shading modes: the first run of each (its variant compiles) and --warm runs
    after it; compile = first - median warm. Each variant's `--stats` effects are checked:
    it must turn on exactly the effect it is named for, on top of the default scene's.
@@ -59,6 +59,9 @@ VARIANTS = (
     ("profile", "effect", "", ('lights[0].profile="' + os.path.join(
         ROOT, "scenes", "profiles", "downlight.ies").replace("\\", "/") + '"',
                                "lights[0].profile_up=[-0.6, -0.6, -0.5]")),
+    ("reflection", "effect", "", ("materials.plastic.reflectivity=0.5",)),
+    ("environment", "effect", '\n[environment]\ntop = [0.3, 0.5, 0.9]\n'
+                              'bottom = [0.8, 0.8, 0.7]\n', ()),
     ("gouraud", "shading", "", ('render.shading="gouraud"',)),
     ("flat", "shading", "", ('render.shading="flat"',)),
 )

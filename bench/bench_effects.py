@@ -8,11 +8,13 @@ Writes bench/effects.json (--quick: bench/effects-quick.json, 960x540, 3 rounds)
    scene, frames interleaved A B C A B C ... so the machine's noise hits all alike; the
    ratios of the medians are the figures.
 2. Effects that shape a term rather than add one, each on its own: the absent scene with
-   the effect absent (Blinn's highlight of exponent 210; a light without a profile), as a
-   no-op (an anisotropic highlight of equal exponents, 210 and 210; a profile of constant
-   candela: each must get the absent scene's variant) and present (exponents 20 and 400,
-   the default tangent; scenes/profiles/downlight.ies aimed at the sphere), interleaved as
-   in 1.
+   the effect absent (Blinn's highlight of exponent 210; a light without a profile; no
+   [environment]; no reflectivity), as a no-op (an anisotropic highlight of equal exponents,
+   210 and 210; a profile of constant candela; an environment hidden by [render]
+   background; a reflectivity with a black specular_color: each must get the absent scene's
+   variant) and present (exponents 20 and 400, the default tangent;
+   scenes/profiles/downlight.ies aimed at the sphere; a sky gradient as the background; the
+   sphere mirroring the sky and the floor, k_r = 0.8), interleaved as in 1.
 3. The cost of each effect at 1080p: a scene with every effect on, each removed in turn
    (`shadeline cost`'s measurement, `renderer.cost.measure`; not with --quick unless --cost).
 
@@ -36,6 +38,7 @@ HEAD = """
 [render]
 width = {width}
 height = {height}
+{head}
 [camera]
 position = [0.0, 1.5, 5.0]
 look_at = [0.0, 0.2, 0.0]
@@ -83,6 +86,7 @@ PRESENT = dict(material='specular = 0.5\nshininess = 40.0\nfresnel = "dielectric
                      'intensity = 0.3\n')
 
 
+SKY = "[environment]\ntop = [0.3, 0.5, 0.9]\nbottom = [0.8, 0.8, 0.7]\n"
 #: effect -> (absent, no-op, present) of the effect alone, on top of ABSENT's scene; the
 #: profile's light entries take the folder of the temporary constant file (`{folder}`)
 ALONE = {
@@ -97,6 +101,18 @@ ALONE = {
         "",
         'profile = "{folder}/constant.ies"',
         'profile = "{downlight}"\nprofile_up = [-0.4685, -0.6247, -0.6247]')),
+    # The background: none, an [environment] the background hides ([render] background set,
+    # nothing reflective: not drawn), a sky gradient drawn per sample.
+    "environment": (ABSENT,
+                    dict(ABSENT, head="background = [0.2, 0.2, 0.25]", extra=SKY),
+                    dict(ABSENT, extra=SKY)),
+    # What the sphere mirrors: nothing, a reflectivity whose specular_color is black (adds
+    # nothing; the highlight's k_s neither), and k_r = 0.8 of the sky and the floor (a cube
+    # map of 256 texels a side), no highlight in any of the three.
+    "reflection": tuple(dict(ABSENT, extra=SKY, material=m) for m in (
+        '',
+        'specular = 0.5\nreflectivity = 0.8\nspecular_color = [0.0, 0.0, 0.0]',
+        'reflectivity = 0.8')),
 }
 #: a profile of constant candela over the whole sphere (the same as none)
 CONSTANT_IES = ("IESNA:LM-63-2002\n[TEST] constant candela\nTILT=NONE\n"
@@ -105,7 +121,7 @@ DOWNLIGHT = os.path.join(ROOT, "scenes", "profiles", "downlight.ies")
 
 
 def scene_text(parts, width, height):
-    text = (HEAD.format(width=width, height=height) + parts["extra"]
+    text = (HEAD.format(width=width, height=height, head=parts.get("head", "")) + parts["extra"]
             + BODY.format(material=parts["material"], light=parts["light"]))
     return text.replace("{downlight}", DOWNLIGHT.replace("\\", "/"))
 

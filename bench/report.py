@@ -427,11 +427,13 @@ def section_effects(srcs):
 
 
 def _effects_alone(d):
-    """The effects that shape a term (anisotropy, profile), each alone: absent, no-op and
-    present, their frames and variants."""
+    """The effects that shape a term or what a surface sees (anisotropy, profile,
+    environment, reflection), each alone: absent, no-op and present, their frames and
+    variants."""
     alone = d.get("alone")
     if not alone:
-        return "Anisotropy and profile alone: not in this run (the file predates them)."
+        return ("Anisotropy, profile, environment and reflection alone: not in this run (the "
+                "file predates them).")
     rows = []
     for effect, a in alone.items():
         med, variants = a["medians"], a["variants"]
@@ -443,7 +445,7 @@ def _effects_alone(d):
                          ms_spread(med[name], min(times), max(times)), ratio,
                          f"`{variants[name]}`{same}" if variants.get(name) else "not recorded"])
     runs = len(next(iter(next(iter(alone.values()))["frames"].values())))
-    return ("Each alone, on the absent scene with a highlight (interleaved the same way):\n\n"
+    return ("Each alone, on the absent scene (interleaved the same way):\n\n"
             + table(["effect", "scene", f"frame, ms (median [min–max] of {runs})", "÷ absent",
                      "variant"], rows, right_from=2, left=(4,)))
 
