@@ -589,17 +589,20 @@ def _shade_pixel_row_direct(shade_fn, gy, first_row, ws, band, chunk, row, surfa
             shaded += 1
             if want_aovs:
                 depth_out[iy, x] = _ONE / bq[bs + x]
-        elif has_env:
-            er, eg, eb = _environment_backdrop(background, lighting, first_column + x, gy)
-            rgba_row[x, 0] = min(er * gain, _MAX)
-            rgba_row[x, 1] = min(eg * gain, _MAX)
-            rgba_row[x, 2] = min(eb * gain, _MAX)
-            rgba_row[x, 3] = _ZERO
         else:
             rgba_row[x, 0] = bg_r
             rgba_row[x, 1] = bg_g
             rgba_row[x, 2] = bg_b
             rgba_row[x, 3] = _ZERO
+    # The environment behind, where nothing is: a pass of its own, so that the row's loop
+    # above stays the plain one a scene without an environment runs.
+    if has_env:
+        for x in range(width):
+            if bid[bs + x] < 0:
+                er, eg, eb = _environment_backdrop(background, lighting, first_column + x, gy)
+                rgba_row[x, 0] = min(er * gain, _MAX)
+                rgba_row[x, 1] = min(eg * gain, _MAX)
+                rgba_row[x, 2] = min(eb * gain, _MAX)
     return shaded
 
 
