@@ -54,7 +54,8 @@ def render(ctx, scenes, output, bits, half, width, height, shading, samples, ove
                                  max_memory=max_memory)
     plan = batch.plan(list(scenes), image_options,
                       overrides=scene_overrides(overrides, width, height, samples),
-                      shading=shading, frames=frames, pattern=output, resume=resume)
+                      shading=shading, frames=frames, pattern=output, resume=resume,
+                      workers=1 if scheduler else jobs)
     debug = (ctx.find_root().obj or {}).get("debug", False)
 
     with Progress(enabled=not quiet, images=len(plan.jobs)) as progress:
@@ -68,7 +69,7 @@ def render(ctx, scenes, output, bits, half, width, height, shading, samples, ove
                 click.echo(failure.traceback.rstrip(), err=True)
             click.echo(f"error: {failure.job.label}: {failure.message}", err=True)
 
-        failures = batch.run(plan.jobs, image_options, workers=jobs, threads=threads,
+        failures = batch.run(plan.jobs, plan.options, workers=jobs, threads=threads,
                              scheduler=scheduler, retries=retries,
                              events=batch.Events(on_image, on_failure, progress))
     if failures:

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 
 from . import frames as frame_names
 from . import render_file
-from .errors import RenderError, ShadelineError
+from .errors import RenderError, ResourceError, ShadelineError
 from .frames import UsageError
 
 DEFAULT_RETRIES_LOCAL = 0
@@ -61,6 +61,7 @@ class Plan:
     images: int                       # every image of the run, done or not
     skipped: list = field(default_factory=list)     # frames.Image already complete (--resume)
     removed: list = field(default_factory=list)     # temporaries --resume removed
+    options: object = None            # the ImageOptions the jobs were planned with
 
 
 @dataclass
@@ -75,12 +76,27 @@ class Failure:
 # ---------------------------------------------------------------------------------------
 # Which images
 
+def shared_budget(options, workers):
+    """The options each of `workers` processes rendering at once on this machine gets: the
+    frame buffers' budget (`max_memory`, default half the available memory) shared among
+    them, so that together they stay within it."""
+    if workers <= 1:
+        return options
+    import dataclasses
+    from . import pipeline
+    budget = (options.max_memory if options.max_memory is not None
+              else pipeline.available_bytes() // 2)
+    return dataclasses.replace(options, max_memory=max(1, budget // workers))
+
+
 def plan(scene_paths, options, *, overrides=(), shading=None, frames=None, pattern=None,
-         resume=False):
+         resume=False, workers=1):
     """The jobs of one command line: every frame (`frames`: a --frames spec, default each
     scene's [animation] start..end) of every scene file, validated, named by `pattern` (-o),
     its output checked; with `resume`, only the images not complete, and their leftover
-    temporaries removed. Raises the first problem (a ShadelineError, exit 2)."""
+    temporaries removed; with `workers` processes rendering at once here, each image planned
+    within its share of the budget (shared_budget; Plan.options). Raises the first problem
+    (a ShadelineError, exit 2)."""
     from . import pipeline
     from .scene_file import read_scene
     sources = []
@@ -106,9 +122,17 @@ def plan(scene_paths, options, *, overrides=(), shading=None, frames=None, patte
                                          frames_mode)
     images = frame_names.name_images(requests, pattern,
                                      lambda out: render_file.image_files(out, options))
-    band_plans = {image.output: render_file.check_image(scenes[image.scene, image.frame][0],
-                                                        image.output, options)
-                  for image in images}
+    at_once = min(workers, len(images))
+    options = shared_budget(options, at_once)
+    try:
+        band_plans = {image.output: render_file.check_image(
+            scenes[image.scene, image.frame][0], image.output, options) for image in images}
+    except ResourceError as e:
+        if at_once <= 1:
+            raise
+        raise ResourceError(f"{e}; that is each worker's share: --jobs {workers} renders "
+                            f"{at_once} images at once within the budget (fewer jobs or a "
+                            f"larger --max-memory)") from None
     if len(images) > 1:
         # And each scene's meshes (tracks change no mesh file), not to fail frame after
         # frame. One image's render reports them itself, reading each file once.
@@ -122,7 +146,7 @@ def plan(scene_paths, options, *, overrides=(), shading=None, frames=None, patte
                 scenes[im.scene, im.frame][1], band_plans[im.output]) for im in todo]
     left = set(todo)
     skipped = [im for im in images if im not in left]
-    return Plan(jobs, len(images), skipped, removed)
+    return Plan(jobs, len(images), skipped, removed, options)
 
 
 # ---------------------------------------------------------------------------------------

@@ -455,3 +455,54 @@ def test_a_worker_killed_mid_run_fails_its_image_or_retries_it(slow_reference, t
     for name in images_in(out):
         assert pixel_bytes(out / name) == pixel_bytes(slow_reference / name), name
     assert not [n for n in os.listdir(out) if n.startswith(".")]
+
+
+@pytest.mark.slow
+def test_jobs_share_the_memory_budget(scene, tmp_path):
+    # A budget one image fits in one piece, but not two at once: with --jobs 2 each worker
+    # gets half of it and makes its images in bands, the same bytes.
+    from renderer import bands
+    sets = ["render.width=256", "render.height=256"]
+    whole = bands.plan(load_scene(scene, overrides=sets), (), max_memory=2 ** 40).whole_bytes
+    budget = int(whole * 1.6)
+    used = {}
+    for jobs in (1, 2):
+        (tmp_path / f"j{jobs}").mkdir()
+        r = invoke("render", scene, "-q", "-o", tmp_path / f"j{jobs}" / "f_#.png",
+                   "--frames", "1-2", "--set", sets[0], "--set", sets[1], "--max-memory",
+                   budget, "--jobs", jobs, "--stats")
+        assert r.exit_code == 0, r.output
+        used[jobs] = sorted(s["bands"] for s in stats_lines(r))
+    assert used[1] == [1, 1]
+    assert min(used[2]) > 1, used
+    for frame in (1, 2):
+        a, b = (tmp_path / f"j{j}" / f"f_{frame}.png" for j in (1, 2))
+        assert pixel_bytes(a) == pixel_bytes(b), frame
+
+
+def test_the_budget_is_shared_among_the_workers():
+    from renderer.batch import shared_budget
+    from renderer.render_file import ImageOptions
+    options = ImageOptions(max_memory=1000)
+    assert shared_budget(options, 1) is options
+    assert shared_budget(options, 4).max_memory == 250
+    assert shared_budget(ImageOptions(), 2).max_memory > 0          # half the available, halved
+
+
+def test_a_share_too_small_for_a_band_says_so(scene, tmp_path):
+    from renderer import bands
+    sets = ["render.width=256", "render.height=256"]
+    # The smallest budget that takes a band of 16 rows (one image alone fits it).
+    low, high = 1, 2 ** 34
+    while high - low > 1:
+        mid = (low + high) // 2
+        try:
+            bands.plan(load_scene(scene, overrides=sets), (), max_memory=mid)
+            high = mid
+        except Exception:
+            low = mid
+    r = invoke("render", scene, "-q", "-o", tmp_path / "f_#.png", "--frames", "1-2",
+               "--set", sets[0], "--set", sets[1], "--max-memory", high, "--jobs", 2)
+    assert r.exit_code == 2
+    assert "each worker's share: --jobs 2" in r.stderr and r.stderr.count("error:") == 1
+    assert not list(tmp_path.glob("f_*"))

@@ -231,8 +231,10 @@ def test_every_frame_of_an_animation_is_banded_and_cropped_as_one_image(scene, t
     budget, n = forcing_bands(s, ("depth",), region=(5, 3, 77, 88))
     assert invoke("render", s, "-o", tmp_path / "full_#.exr", "-q", "--aov",
                   "depth").exit_code == 0
+    # With --jobs 2 each worker gets half of --max-memory: twice the budget, the same bands.
+    workers = 2 if extra else 1
     r = invoke("render", s, "-o", tmp_path / "part_#.exr", "-q", "--aov", "depth", "--stats",
-               "--region", "5,3,77,88", "--max-memory", budget, *extra)
+               "--region", "5,3,77,88", "--max-memory", int(budget) * workers, *extra)
     assert r.exit_code == 0, r.output
     stats = sorted((json.loads(line) for line in r.stdout.splitlines()),
                    key=lambda s: s["frame"])
