@@ -68,12 +68,17 @@ SLOW = SCENE.replace("width = 48\nheight = 36", "width = 240\nheight = 180\nsamp
 @pytest.fixture(scope="module")
 def cluster():
     """A scheduler and two single-threaded worker processes on loopback."""
-    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  host="127.0.0.1", dashboard_address=None,
-                                  silence_logs=logging.ERROR) as c:
-        with distributed.Client(c) as client:
-            client.wait_for_workers(2)
-            yield c, client
+    environ = dict(os.environ)            # a Nanny sets its workers' variables here too
+    try:
+        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
+                                      host="127.0.0.1", dashboard_address=None,
+                                      silence_logs=logging.ERROR) as c:
+            with distributed.Client(c) as client:
+                client.wait_for_workers(2)
+                yield c, client
+    finally:
+        os.environ.clear()
+        os.environ.update(environ)
 
 
 def write_scene(folder, text, name="anim.toml"):
