@@ -29,7 +29,9 @@ def render(scene, **options):
 
 def render_to_file(scene, path, options=None, **kwargs):
     """Render a loaded scene to an image file atomically; its statistics. `options`: a
-    render_file.ImageOptions (bits, half, aovs); see `render_file.render_to_file`."""
+    render_file.ImageOptions (bits, half, aovs, region: the pixels x0, y0, x1, y1 made,
+    max_memory: the frame buffers' budget in bytes, past which the image is made in bands
+    and streamed to the file); see `render_file.render_to_file`."""
     from .render_file import ImageOptions, render_to_file as _render_to_file
     return _render_to_file(scene, path, options or ImageOptions(), **kwargs)
 
