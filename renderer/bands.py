@@ -134,6 +134,11 @@ def write_bytes(aovs=()):
     return 2 * 4 * channels
 
 
+def default_budget(available):
+    """The frame buffers' budget without --max-memory: half the `available` bytes."""
+    return available // 2
+
+
 def plan(scene, aovs=(), region=None, max_memory=None, lookahead=LOOKAHEAD):
     """The BandPlan of `scene` (its `region`, default the whole image) within `max_memory`
     bytes (default half the available memory, and never more than 80 % of it): in one piece
@@ -151,7 +156,7 @@ def plan(scene, aovs=(), region=None, max_memory=None, lookahead=LOOKAHEAD):
                           f"{r.width}x{r.height} image (render.width/height): needs "
                           f"0 <= x0 < x1 <= {r.width} and 0 <= y0 < y1 <= {r.height}")
     available = pipeline.available_bytes()
-    budget = int(max_memory) if max_memory is not None else available // 2
+    budget = int(max_memory) if max_memory is not None else default_budget(available)
     allowed = int(min(budget, 0.8 * available))
     w, h = x1 - x0, y1 - y0
     fixed = pipeline.fixed_bytes(scene, aovs, w)

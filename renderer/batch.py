@@ -84,8 +84,9 @@ def shared_budget(options, workers):
         return options
     import dataclasses
     from . import pipeline
+    from .bands import default_budget
     budget = (options.max_memory if options.max_memory is not None
-              else pipeline.available_bytes() // 2)
+              else default_budget(pipeline.available_bytes()))
     return dataclasses.replace(options, max_memory=max(1, budget // workers))
 
 

@@ -105,12 +105,8 @@ def measure(scene, repeat=3, progress=None, render=None, clock=time.perf_counter
 
 def _spare_cores():
     """The cores this process may use, less the one it runs on."""
-    import os
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        usable = os.cpu_count() or 1
-    return max(0, usable - 1)
+    from .batch import cores
+    return max(0, cores() - 1)
 
 
 def _ms_spread(row):

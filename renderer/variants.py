@@ -211,7 +211,6 @@ def _shared_cache():
 
 def _compile_in_worker(effects):
     load(effects)
-    return variant_name(effects)
 
 
 def _ignore_interrupts():
@@ -230,12 +229,11 @@ class Precompiling:
     def __init__(self, effect_sets, workers):
         self._futures = {}
         self._pool = None
-        wanted = []
+        wanted = {}
         for effects in effect_sets:
             name = variant_name(effects)
-            if name not in _loaded and name not in {variant_name(w) for w in wanted} \
-                    and not is_cached(effects):
-                wanted.append(list(effects))
+            if name not in _loaded and name not in wanted and not is_cached(effects):
+                wanted[name] = list(effects)
         if not wanted or workers < 1 or not _shared_cache():
             return
         import multiprocessing
@@ -243,9 +241,8 @@ class Precompiling:
         self._pool = ProcessPoolExecutor(max_workers=min(workers, len(wanted)),
                                          mp_context=multiprocessing.get_context("spawn"),
                                          initializer=_ignore_interrupts)
-        for effects in wanted:
-            self._futures[variant_name(effects)] = self._pool.submit(_compile_in_worker,
-                                                                     effects)
+        for name, effects in wanted.items():
+            self._futures[name] = self._pool.submit(_compile_in_worker, effects)
 
     @property
     def submitted(self):
