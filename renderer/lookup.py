@@ -18,6 +18,14 @@ _MAX32 = float(np.finfo(np.float32).max)
 
 
 @inline_kernel
+def _bilinear(a, b, p, q, wx, wy):
+    """Between the texels a (top left), b (top right), p, q (bottom left and right)."""
+    top = a + wx * (b - a)
+    bottom = p + wx * (q - p)
+    return top + wy * (bottom - top)
+
+
+@inline_kernel
 def environment_at(row, texels, dx, dy, dz):
     """E(d) of the environment `row` (a map-table row) for the direction d (any length; a
     zero d reads as +Y), as three float32."""
@@ -63,13 +71,11 @@ def environment_at(row, texels, dx, dy, dz):
     out_g = 0.0
     out_b = 0.0
     for c in range(3):
-        a = np.float64(texels[offset + (j0 * width + i0) * 3 + c])
-        b = np.float64(texels[offset + (j0 * width + i1) * 3 + c])
-        p = np.float64(texels[offset + (j1 * width + i0) * 3 + c])
-        q = np.float64(texels[offset + (j1 * width + i1) * 3 + c])
-        top = a + wx * (b - a)
-        bottom = p + wx * (q - p)
-        value = min((top + wy * (bottom - top)) * scale, _MAX32)
+        value = min(_bilinear(np.float64(texels[offset + (j0 * width + i0) * 3 + c]),
+                              np.float64(texels[offset + (j0 * width + i1) * 3 + c]),
+                              np.float64(texels[offset + (j1 * width + i0) * 3 + c]),
+                              np.float64(texels[offset + (j1 * width + i1) * 3 + c]),
+                              wx, wy) * scale, _MAX32)
         if c == 0:
             out_r = value
         elif c == 1:
@@ -148,15 +154,8 @@ def _cube_at(maps, first, texels, dx, dy, dz):
     b = _texel(texels, base + (j0 * size + i1) * 4)
     p = _texel(texels, base + (j1 * size + i0) * 4)
     q = _texel(texels, base + (j1 * size + i1) * 4)
-    out0 = (a[0] + wx * (b[0] - a[0])) + wy * ((p[0] + wx * (q[0] - p[0]))
-                                              - (a[0] + wx * (b[0] - a[0])))
-    out1 = (a[1] + wx * (b[1] - a[1])) + wy * ((p[1] + wx * (q[1] - p[1]))
-                                              - (a[1] + wx * (b[1] - a[1])))
-    out2 = (a[2] + wx * (b[2] - a[2])) + wy * ((p[2] + wx * (q[2] - p[2]))
-                                              - (a[2] + wx * (b[2] - a[2])))
-    out3 = (a[3] + wx * (b[3] - a[3])) + wy * ((p[3] + wx * (q[3] - p[3]))
-                                              - (a[3] + wx * (b[3] - a[3])))
-    return out0, out1, out2, out3
+    return (_bilinear(a[0], b[0], p[0], q[0], wx, wy), _bilinear(a[1], b[1], p[1], q[1], wx, wy),
+            _bilinear(a[2], b[2], p[2], q[2], wx, wy), _bilinear(a[3], b[3], p[3], q[3], wx, wy))
 
 
 @inline_kernel
