@@ -340,7 +340,9 @@ def whole_process(runs, gl_reason, folder):
     import OpenImageIO as oiio
     from renderer.output import WRITE_SETTINGS
     attributes = [f"--attribute={k}={v}" for k, v in WRITE_SETTINGS.get("png", ())]
-    env = {k: v for k, v in os.environ.items() if k != "LP_NUM_THREADS"}
+    # (Bytecode written as a user's Python writes it: the warm-up run leaves it for the timed ones.)
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("LP_NUM_THREADS", "PYTHONDONTWRITEBYTECODE")}
     out = []
     for name, width, height, sub in PROCESS_CASES:
         scene = os.path.join(folder, f"process-{width}x{height}.toml")

@@ -9,6 +9,7 @@
 import contextlib
 import os
 import pickle
+import sys
 from pathlib import Path
 
 # OpenMP threads that spin at every barrier stall each parallel region for a whole time
@@ -19,6 +20,89 @@ os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 import numba  # noqa: E402  (after the OpenMP policy is set)
 
 from .pack import SHADE_ARGUMENTS  # noqa: E402
+
+def _copy_inlined_scopes_once():
+    """Make Numba's inlining (inline="always") copy a callee's variable scope once per
+    inlined call rather than once per basic block of the callee. Its copy_ir deep-copies each
+    block with a memo of its own, and every block holds the whole scope, so a callee of B
+    blocks and V variables cost B x V copies at each call site: 2 s of the 13 s a new machine
+    spent compiling scenes/default.toml. The copies are the same ones (its own check wants a
+    single scope, and the per-block copies compared equal); only their number changes.
+    Applied as the first compile starts (a run that loads every kernel from the cache never
+    imports the inliner); left alone where Numba's inliner is not the one this was written
+    against."""
+    import copy
+    from numba.core import inline_closurecall, ir
+    worker = getattr(inline_closurecall, "InlineWorker", None)
+    if (getattr(inline_closurecall, "copy", None) is not copy or worker is None
+            or not hasattr(worker, "inline_ir")):
+        return False
+    memos = []
+
+    class SharedScopeCopy:
+        def __getattr__(self, name):
+            return getattr(copy, name)
+
+        @staticmethod
+        def deepcopy(x, memo=None):
+            # The blocks of one callee, copied for one inlined call, share one memo.
+            if memo is None and memos and isinstance(x, ir.Block):
+                memo = memos[-1].setdefault(id(x.scope), {})
+            return copy.deepcopy(x, memo)
+
+    inline_ir = worker.inline_ir
+
+    def inline_ir_sharing_scopes(self, *args, **kwargs):
+        memos.append({})
+        try:
+            return inline_ir(self, *args, **kwargs)
+        finally:
+            memos.pop()
+
+    worker.inline_ir = inline_ir_sharing_scopes
+    inline_closurecall.copy = SharedScopeCopy()
+    return True
+
+
+class _BeforeFirstCompile(numba.core.event.Listener):
+    patched = None
+
+    def on_start(self, _event):
+        if self.patched is None:
+            type(self).patched = _copy_inlined_scopes_once()
+
+    def on_end(self, _event):
+        pass
+
+
+numba.core.event.register("numba:compile", _BeforeFirstCompile())
+
+
+@contextlib.contextmanager
+def _without_scipy():
+    """Within the block, `import scipy.linalg` fails. Numba's array functions look for a
+    BLAS through scipy.linalg when they load (60 ms of every process: it imports much of
+    scipy), for np.dot and np.linalg inside kernels, which no kernel of ours calls; a later
+    `import scipy.linalg` works as ever."""
+    class NoScipy:
+        @staticmethod
+        def find_spec(name, path=None, target=None):
+            if name == "scipy.linalg" or name.startswith("scipy.linalg."):
+                raise ImportError(f"{name}: not while numba loads its array functions")
+            return None
+
+    if "scipy.linalg" in sys.modules:
+        yield
+        return
+    sys.meta_path.insert(0, NoScipy)
+    try:
+        yield
+    finally:
+        sys.meta_path.remove(NoScipy)
+
+
+with _without_scipy():
+    import numba.np.arraymath  # noqa: E402,F401  (what the first cached kernel loads anyway)
 
 _FLAGS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 

@@ -67,12 +67,54 @@ def kernel_sources(path=None):
 
 @functools.lru_cache(maxsize=1)
 def _fingerprint():
-    """The digest of the version and the kernels' sources (read once per process)."""
+    """The digest of the version and the kernels' sources (once per process; from the memo
+    of the last process while none of those files changed since)."""
+    memo_path = cache_dir() / "variants" / "sources.json"
+    digest = _read_memo(memo_path)
+    if digest is not None:
+        return digest
+    sources = kernel_sources()
     h = hashlib.sha256(__version__.encode())
-    for path in kernel_sources():
+    for path in sources:
         h.update(path.name.encode())
         h.update(path.read_bytes())
+    _write_memo(memo_path, sources, h.digest())
     return h.digest()
+
+
+# The memo of the digest: the sources' paths with what stat() said of each as it was taken,
+# the test Numba's own cache uses (a file rewritten keeps neither its time stamp nor, when
+# replaced, its inode). Reading and hashing the sources, and finding them by parsing their
+# imports, costs a process 30 ms; a stat of each costs 0.1 ms.
+
+def _stamp(path):
+    st = os.stat(path)
+    return [st.st_mtime_ns, st.st_size, st.st_ino]
+
+
+def _read_memo(memo_path):
+    import json
+    try:
+        memo = json.loads(memo_path.read_text())
+        if memo["version"] != __version__ or memo["template"] != str(TEMPLATE):
+            return None
+        for path, stamp in memo["sources"]:
+            if _stamp(path) != stamp:
+                return None
+        return bytes.fromhex(memo["digest"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+
+
+def _write_memo(memo_path, sources, digest):
+    import json
+    try:
+        stamps = [[str(p), _stamp(p)] for p in sources]
+        memo_path.parent.mkdir(parents=True, exist_ok=True)
+        _write_once(memo_path, json.dumps(dict(version=__version__, template=str(TEMPLATE),
+                                               sources=stamps, digest=digest.hex())))
+    except OSError:
+        pass                      # a read-only cache: the next process hashes again
 
 
 def template_flags():

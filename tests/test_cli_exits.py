@@ -219,7 +219,7 @@ def test_ctrl_c_in_a_study_exits_130_and_leaves_no_partial_file(scene, tmp_path,
     assert os.listdir(tmp_path / "s") == ["study.csv"]         # written whole before it
 
 
-SLOW = SCENE.replace("width = 24\nheight = 18", "width = 1000\nheight = 750\nsamples = 16") \
+SLOW = SCENE.replace("width = 24\nheight = 18", "width = 2000\nheight = 1500\nsamples = 64") \
     .replace("subdivisions = 1", "subdivisions = 6")
 
 

@@ -35,8 +35,11 @@ if count:
     compiled = sorted({ev.data["dispatcher"].py_func.__qualname__
                        for _, ev in recorder.buffer if ev.is_start})
 heavy = sorted({m.split(".")[0] for m in sys.modules} & set(json.loads(sys.argv[4])))
+jit = sys.modules.get("renderer.jit")
 with open(report, "w") as f:
-    json.dump({"status": status, "heavy": heavy, "compiled": compiled}, f)
+    json.dump({"status": status, "heavy": heavy, "compiled": compiled,
+               "scipy_linalg": "scipy.linalg" in sys.modules,
+               "inliner_patched": jit and jit._BeforeFirstCompile.patched}, f)
 """
 
 
@@ -98,6 +101,10 @@ def test_a_second_render_process_compiles_nothing_and_never_imports_trimesh(tmp_
     second = run(args, cache, tmp_path, count=True)
     assert second["status"] == 0, second["stderr"]
     assert second["compiled"] == []
+    # The inliner is patched as the first compile starts (a process that compiles nothing
+    # leaves it alone); Numba's search for a BLAS never imports scipy.linalg.
+    assert first["inliner_patched"] is True and second["inliner_patched"] is None
+    assert not first["scipy_linalg"] and not second["scipy_linalg"]
     for r in (first, second):
         assert "trimesh" not in r["heavy"] and "matplotlib" not in r["heavy"]
         assert "dask" not in r["heavy"] and "distributed" not in r["heavy"]

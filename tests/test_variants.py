@@ -134,3 +134,38 @@ def test_the_helpers_of_effects_a_variant_lacks_are_never_inlined(tmp_path):
     # The same helpers are inlined when their effects are on (the count can see them).
     full = _inlined(tmp_path, ["ambient", "diffuse", "specular", *_HELPERS])
     assert set(_HELPERS.values()) <= set(full), full
+
+
+def test_the_digest_is_read_from_the_memo_while_no_source_changed(package_copy, tmp_path,
+                                                                  monkeypatch):
+    import json
+    monkeypatch.setenv("SHADELINE_CACHE_DIR", str(tmp_path / "cache"))
+    variants._fingerprint.cache_clear()
+    real = variants.variant_name(["diffuse"])
+    memo_path = tmp_path / "cache" / "variants" / "sources.json"
+    memo = json.loads(memo_path.read_text())
+    assert {Path(p).name for p, _ in memo["sources"]} == {
+        p.name for p in variants.kernel_sources()}
+    # A memo whose stamps still hold is believed (the digest is not recomputed) ...
+    memo["digest"] = "ab" * 32
+    memo_path.write_text(json.dumps(memo))
+    variants._fingerprint.cache_clear()
+    assert variants._fingerprint() == bytes.fromhex("ab" * 32)
+    # ... and one source rewritten, its text the same, is enough to compute it afresh.
+    path = package_copy / "vmath.py"
+    path.write_text(path.read_text())
+    variants._fingerprint.cache_clear()
+    assert variants.variant_name(["diffuse"]) == real
+    assert json.loads(memo_path.read_text())["digest"] != "ab" * 32
+
+
+def test_an_unwritable_cache_only_costs_the_memo(package_copy, tmp_path, monkeypatch):
+    # A cache "folder" that is a regular file: nothing can be made under it, root included.
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("SHADELINE_CACHE_DIR", str(blocker))
+    variants._fingerprint.cache_clear()
+    first = variants.variant_name(["diffuse"])
+    variants._fingerprint.cache_clear()
+    assert variants.variant_name(["diffuse"]) == first
+    assert blocker.read_text() == "not a folder"

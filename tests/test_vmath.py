@@ -48,9 +48,20 @@ def correctly_rounded_power(x, n):
 
 
 def test_the_literal_coefficients_are_the_documented_fits():
+    # The same polynomials to a few float64 ulps of their values over each interval. (Not
+    # the same coefficients digit for digit: the monomial basis is ill-conditioned, and the
+    # fit's least squares gives high-order terms 1e-6 apart from one LAPACK build to the next
+    # for polynomials that agree to 4e-16.)
+    from numpy.polynomial import polynomial
     log2, exp2 = vmath.fit_coefficients()
-    assert np.allclose(log2, vmath.LOG2_COEFFICIENTS, rtol=1e-12, atol=0)
-    assert np.allclose(exp2, vmath.EXP2_COEFFICIENTS, rtol=1e-12, atol=0)
+    for fitted, literal, lo, hi in ((log2, vmath.LOG2_COEFFICIENTS, math.sqrt(0.5) - 1,
+                                     math.sqrt(2.0) - 1),
+                                    (exp2, vmath.EXP2_COEFFICIENTS, -0.5, 0.5)):
+        assert len(fitted) == len(literal)
+        t = np.linspace(lo, hi, 10001)
+        want = polynomial.polyval(t, fitted)
+        assert np.max(np.abs(polynomial.polyval(t, literal) - want)) <= 8 * np.spacing(
+            np.max(np.abs(want)))
 
 
 def call(function, *columns):
