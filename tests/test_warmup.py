@@ -1,0 +1,122 @@
+"""renderer/warmup.py: on a new machine, a process of its own compiles the kernels of clipping
+and shadow maps while the first render compiles its own; a later scene with shadows then
+compiles only its variant."""
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from renderer import batch, warmup
+
+REPO = Path(__file__).resolve().parents[1]
+#: the generic kernels the warm-up is for (clip.py's and raster.py's whole-map pass)
+GENERIC = {"_clip_world_faces", "_clip_one", "_clip_polygon", "_project_pieces",
+           "_raster_image"}
+
+
+@pytest.fixture
+def cold(tmp_path, monkeypatch):
+    """An empty cache of our own, the warm-up switched on, two cores."""
+    monkeypatch.setenv("SHADELINE_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache" / "numba"))
+    monkeypatch.setenv(warmup.SWITCH, "1")
+    monkeypatch.setattr(batch, "cores", lambda: 2)
+    monkeypatch.setattr(warmup, "_started", None)
+    return tmp_path / "cache"
+
+
+def _index(cache, name):
+    folder = cache / "numba" / "renderer"
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / f"{name}-1.py311.nbi").write_bytes(b"")
+
+
+def test_wanted_only_where_it_helps(cold, monkeypatch):
+    assert warmup.wanted()
+    monkeypatch.setenv(warmup.SWITCH, "0")
+    assert not warmup.wanted()
+    monkeypatch.setenv(warmup.SWITCH, "1")
+    monkeypatch.setattr(batch, "cores", lambda: 1)
+    assert not warmup.wanted()                            # no core to spare
+    monkeypatch.setattr(batch, "cores", lambda: 2)
+    _index(cold, "clip._clip_world_faces")
+    assert not warmup.wanted()                            # compiled already
+
+
+def test_not_where_the_render_kernels_are_cached_already(cold):
+    # This process would not be compiling for seconds: the warm-up would compete with it.
+    _index(cold, "resolve.render_bands")
+    assert not warmup.wanted()
+
+
+def test_not_with_a_cache_nobody_else_reads(tmp_path, monkeypatch, cold):
+    blocker = tmp_path / "a-file"
+    blocker.write_text("not a folder")
+    monkeypatch.setenv("SHADELINE_CACHE_DIR", str(blocker))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(blocker / "numba"))
+    assert not warmup.wanted()
+
+
+def test_it_starts_once_per_process(cold, monkeypatch):
+    started = []
+
+    class FakeProcess:
+        def __init__(self, **kwargs):
+            started.append(kwargs)
+
+        def start(self):
+            pass
+
+    import multiprocessing
+    context = multiprocessing.get_context("spawn")
+    monkeypatch.setattr(type(context), "Process", FakeProcess)
+    first = warmup.start_if_cold()
+    assert isinstance(first, FakeProcess) and warmup.start_if_cold() is first
+    assert len(started) == 1 and started[0]["daemon"] is True
+    assert started[0]["target"] is warmup.compile_generic
+
+
+COUNT = r"""
+import json, sys
+import cli.main
+from numba.core import event
+with event.install_recorder("numba:compile") as recorder:
+    try:
+        cli.main.main(json.loads(sys.argv[1]))
+    except SystemExit as e:
+        assert not e.code, e.code
+names = sorted({ev.data["dispatcher"].py_func.__qualname__ for _, ev in recorder.buffer
+                if ev.is_start})
+open(sys.argv[2], "w").write(json.dumps(names))
+"""
+
+
+def _compiled_by_a_shadow_render(tmp_path, env):
+    report = tmp_path / "compiled.json"
+    args = ["render", str(REPO / "scenes" / "default.toml"), "-q", "-o",
+            str(tmp_path / "shadows.png"), "--set", "lights[0].shadows=true"]
+    r = subprocess.run([sys.executable, "-c", COUNT, json.dumps(args), str(report)],
+                       cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    return set(json.loads(report.read_text()))
+
+
+@pytest.mark.slow
+def test_after_the_warm_up_a_shadow_scene_compiles_none_of_its_kernels(cold, tmp_path):
+    # The warm-up, a real process started as a render starts it, on an empty cache.
+    process = warmup.start_if_cold()
+    assert process is not None
+    process.join(timeout=600)
+    assert process.exitcode == 0
+    assert not warmup.wanted()                       # its kernels are in the cache now
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env[warmup.SWITCH] = "0"
+    after = _compiled_by_a_shadow_render(tmp_path, env)
+    assert after and not after & GENERIC, sorted(after & GENERIC)
+    # The control: on an empty cache the same render compiles every one of them.
+    env["SHADELINE_CACHE_DIR"] = str(tmp_path / "empty")
+    env["NUMBA_CACHE_DIR"] = str(tmp_path / "empty" / "numba")
+    assert GENERIC <= _compiled_by_a_shadow_render(tmp_path, env)
