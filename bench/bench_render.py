@@ -344,6 +344,16 @@ def whole_process(runs, gl_reason, folder):
     env = {k: v for k, v in os.environ.items()
            if k not in ("LP_NUM_THREADS", "PYTHONDONTWRITEBYTECODE")}
     out = []
+    # The floor under any Numba program: a Python process that imports numba and does nothing.
+    floor_cmd = [sys.executable, "-c", "import numba"]
+    subprocess.run(floor_cmd, env=env, cwd=folder, check=True)
+    floor_times = []
+    for _ in range(runs):
+        t = time.perf_counter()
+        subprocess.run(floor_cmd, env=env, cwd=folder, check=True)
+        floor_times.append(time.perf_counter() - t)
+    floor = dict(command="python -c 'import numba'", s=statistics.median(floor_times),
+                 min_s=min(floor_times), max_s=max(floor_times), runs=floor_times)
     for name, width, height, sub in PROCESS_CASES:
         scene = os.path.join(folder, f"process-{width}x{height}.toml")
         with open(scene, "w") as f:
@@ -391,7 +401,7 @@ def whole_process(runs, gl_reason, folder):
                        png_share_differing=float(np.mean(diff.max(axis=2) > 0)))
         out.append(row)
     return dict(cases=out, png_attributes=[list(kv) for kv in WRITE_SETTINGS.get("png", ())],
-                gl_harness="bench/gl_harness.py", runs=runs)
+                gl_harness="bench/gl_harness.py", runs=runs, floor=floor)
 
 
 # -------------------------------------------------------------------------------------------
@@ -490,6 +500,10 @@ def print_rows(rows, gl_note):
 def print_process(process):
     print("\nwhole process to a written PNG, seconds, median [min-max] of "
           f"{process['runs']} alternated runs:")
+    floor = process.get("floor")
+    if floor:
+        print(f"  floor, {floor['command']}: {floor['s']:.2f} [{floor['min_s']:.2f}-"
+              f"{floor['max_s']:.2f}]")
     for c in process["cases"]:
         gl = (f"GL harness {c['gl_s']:.2f} [{c['gl_min_s']:.2f}-{c['gl_max_s']:.2f}], ratio "
               f"{c['ratio']:.2f}, PNGs differ by at most {c['png_max_diff']} levels"

@@ -329,6 +329,12 @@ def section_process(srcs):
     note = (f"s, median [min–max] of {p['runs']} runs each, alternated; ratio = shadeline ÷ "
             f"GL harness; both at all {src['data']['machine'].get('cpus')} cores (their "
             f"defaults). PNG attributes on both sides: {attrs}.")
+    floor = p.get("floor")
+    if floor:
+        stages.append(f"- The floor under any Numba program, `{floor['command']}` and nothing "
+                      f"else, as a whole process: "
+                      f"{s_spread(floor['s'], floor['min_s'], floor['max_s'])} s (median "
+                      f"[min–max] of {len(floor['runs'])} runs, before the others).")
     return (source_line(src, "Whole process") + "\n\n" + body + "\n\n" + note + "\n\n"
             + "\n".join(stages))
 

@@ -115,10 +115,14 @@ inline_kernel = numba.njit(inline="always", **_FLAGS)
 parallel_kernel = numba.njit(parallel=True, **_FLAGS)
 #: a C entry point of the shading variants (pack.SHADE_ARGUMENTS: pointers and counts), called
 #: through a pointer by kernels that are compiled once for all of them
-shading_entry = numba.cfunc(
-    numba.types.void(*[numba.types.voidptr if kind == "pointer" else numba.types.int64
-                       for _, kind in SHADE_ARGUMENTS]),
-    cache=True, error_model="numpy", fastmath=False)
+_SHADING_SIGNATURE = numba.types.void(*[numba.types.voidptr if kind == "pointer"
+                                         else numba.types.int64
+                                         for _, kind in SHADE_ARGUMENTS])
+shading_entry = numba.cfunc(_SHADING_SIGNATURE, cache=True, error_model="numpy",
+                            fastmath=False)
+#: the type the kernels that call an entry point see it as: one for every variant (so they
+#: can be compiled before any variant is: pipeline._variant)
+shading_entry_type = numba.types.FunctionType(_SHADING_SIGNATURE)
 #: an array over the memory a C entry point was handed: carray(pointer, shape, dtype)
 carray = numba.carray
 

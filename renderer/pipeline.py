@@ -394,7 +394,7 @@ def _map_render(scene, packed_geometry, mirrored_lights=False, shared=None):
 
 def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1, meshes_key,
             geometry=None, mirrored_lights=False):
-    from . import raster, resolve, shadows, variants
+    from . import raster, resolve, shadows, warmup
     from .jit import get_threads, run_workers
     from .pack import (FLAT, GOURAUD, L_PROFILE_SIDE, M_OPACITY, Image, Lighting, Surfaces,
                        pack_scene, to_float32, with_profiles)
@@ -417,7 +417,8 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     reach = light_reach(scene, geometry.bounds if drop else None)
     effects = scene_effects(scene, reach=reach) if effects is None else sorted(effects)
     scene = as_rendered(scene, reach)
-    shade = variants.load(effects)
+    # (A new machine: the other core compiles the variant meanwhile, and what may come next.)
+    warmup.start_if_cold(effects)
     # Bands: the scene's wavelengths when the spectral variant renders it, else RGB.
     spectral = "spectral" in effects
     packed = pack_scene(scene, None, geometry.packed,
@@ -489,22 +490,10 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     scratch = _scratch(reuse, threads, r.width, s, transparent is not None, want_aovs, columns)
     n_vertices = len(packed.positions_world)
     gouraud_faces = packed.face_mode == GOURAUD
-    vertex_colors = np.zeros((1, 2, 3), np.float32)
-    if gouraud_faces.any():
-        vertex_material = np.zeros(n_vertices, dtype=np.int32)
-        vertex_material[packed.faces] = face_material[:, None]
-        needed = np.zeros(n_vertices, dtype=np.bool_)
-        needed[packed.faces[gouraud_faces]] = True
-        vertex_colors = np.zeros((n_vertices, 2, 3), np.float32)
-        resolve.shade_vertices(shade.shade_points, packed.positions_world,
-                               packed.normals_world, packed.tangents_world, vertex_material,
-                               needed, lighting, two_sided, vertex_colors)
-    face_colors = np.zeros((1, 2, 3), np.float32)
-    if (packed.face_mode == FLAT).any():
-        face_colors = np.zeros((len(packed.faces), 2, 3), np.float32)
-        resolve.shade_faces(shade.shade_points, packed.positions_world, packed.faces,
-                            packed.tangents_world, face_material, packed.face_mode,
-                            lighting, two_sided, face_colors)
+    gouraud, flat = bool(gouraud_faces.any()), bool((packed.face_mode == FLAT).any())
+    # (Filled below, once the variant is at hand.)
+    vertex_colors = np.zeros((n_vertices if gouraud else 1, 2, 3), np.float32)
+    face_colors = np.zeros((len(packed.faces) if flat else 1, 2, 3), np.float32)
     surfaces = Surfaces(packed.positions_world, packed.positions32, packed.normals_world,
                         packed.faces, face_material, packed.face_mode, vertex_colors,
                         face_colors, packed.tangents_world)
@@ -521,10 +510,23 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     # (Read from /proc/meminfo only where there are transparent fragments to list.)
     layers_fit = layer_capacity(threads) if transparent is not None else 0
     band_status = np.zeros(n_bands, np.int64)
-    run_workers(resolve.render_bands, shade.shade_points, setup, glass, surfaces, lighting,
-                image, scratch, s,
-                background, exposure_gain(r.exposure), want_aovs,
-                layers_fit, band_status)
+    band_args = (setup, glass, surfaces, lighting, image, scratch, s, background,
+                 exposure_gain(r.exposure), want_aovs, layers_fit, band_status)
+    shade = _variant(effects, band_args)
+    # Gouraud's vertices and flat faces lit, then every band rasterized and shaded.
+    if gouraud:
+        vertex_material = np.zeros(n_vertices, dtype=np.int32)
+        vertex_material[packed.faces] = face_material[:, None]
+        needed = np.zeros(n_vertices, dtype=np.bool_)
+        needed[packed.faces[gouraud_faces]] = True
+        resolve.shade_vertices(shade.shade_points, packed.positions_world,
+                               packed.normals_world, packed.tangents_world, vertex_material,
+                               needed, lighting, two_sided, vertex_colors)
+    if flat:
+        resolve.shade_faces(shade.shade_points, packed.positions_world, packed.faces,
+                            packed.tangents_world, face_material, packed.face_mode,
+                            lighting, two_sided, face_colors)
+    run_workers(resolve.render_bands, shade.shade_points, *band_args)
     if (band_status < 0).any():
         need = int(-band_status.min()) * 16 * threads
         raise ResourceError(f"{scene.path}: materials: the transparent surfaces need "
@@ -565,6 +567,20 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
         "seconds": seconds,
     }
     return RenderResult(rgba=rgba, aovs=out_aovs, stats=stats)
+
+
+def _variant(effects, band_args):
+    """The variant of `effects`. Where the warm-up process is compiling it (a new machine),
+    the band kernel is compiled here first, for every variant's entry-point type, with the
+    types of `band_args`; the variant is then waited for and loaded from the cache."""
+    from . import resolve, variants, warmup
+    from .jit import shading_entry_type
+    if warmup.compiling(effects):
+        kernel = resolve.render_bands
+        kernel.compile((kernel.typeof_pyval(0), kernel.typeof_pyval(1), shading_entry_type)
+                       + tuple(kernel.typeof_pyval(a) for a in band_args))
+        warmup.wait_for(effects)
+    return variants.load(effects)
 
 
 def layer_capacity(threads):

@@ -139,12 +139,11 @@ def render_image(scene, options, *, meshes=None, progress=None, reuse=None, load
     `load_seconds` is the time already spent making the scene, counted in its stats' `load`.
     `band_plan` (default: made from the options) must be in one piece: a banded image is
     made by `render_to_file`, which streams it."""
-    from . import pipeline, warmup
+    from . import pipeline
     band_plan = band_plan_of(scene, options) if band_plan is None else band_plan
     if band_plan.banded:
         raise ValueError(f"{scene.path}: an image of {len(band_plan.bands)} bands is made by "
                          "render_to_file, streamed to its file")
-    warmup.start_if_cold()        # (a new machine: the other core compiles what may come next)
     started = time.perf_counter()
     result = pipeline.render(scene, aovs=options.aovs, meshes=meshes, progress=progress,
                              reuse=pipeline.REUSE if reuse is None else reuse,

@@ -1,19 +1,25 @@
-"""On a new machine: the generic kernels a later scene may need, compiled on a spare core
-while the first render compiles its own.
+"""On a new machine: the scene's variant and the generic kernels a later scene may need,
+compiled on a spare core while the first render compiles the rest.
 
 A first render compiles the kernels every scene uses (projection, set-up, the raster and
-resolve passes: 8 of the 11 s a new machine spends on scenes/default.toml) on one core, and
-the other core idles. Two kernels' worth of code are generic but needed only by some scenes:
-clipping at the near plane and the guard band, and the whole-map raster pass of shadow maps
-(1.3 s to compile; a scene with shadows needs both, and so does one whose geometry crosses
-the near plane). They compile then, in a process of their own (`start_if_cold`), so that the
-first scene with shadows pays for its variant alone.
+resolve passes: most of the 11 s a new machine spent on scenes/default.toml) and the scene's
+variant, one after the other on one core, while the other core idles. The render now starts
+a process of its own (`start_if_cold`) that compiles, on that core,
 
-Nothing waits for that process: it is a daemon, stopped at this process's exit if it is not
-done (Numba writes each cache file whole, so a stopped compile leaves nothing half-made). It
-starts only where it can help: the render kernels not compiled yet (this process is about to
-spend seconds compiling), the clipping kernels not either, a cache that other processes
-share, a second core, and not inside a worker process of --jobs or a cluster.
+1. the scene's variant, which the render does not wait for until it must call it: the
+   kernels that call a variant are compiled first, with the type every variant's entry
+   point has (jit.shading_entry_type; pipeline._variant), and the variant is then loaded
+   from the cache;
+2. then the generic kernels that only some scenes need: clipping at the near plane and the
+   guard band, and the whole-map raster pass of shadow maps, so that the first scene with
+   shadows, or with geometry across the near plane, pays for its variant alone.
+
+Nothing is lost if that process fails or is slow: a render that finds it gone compiles the
+variant itself. It is a daemon, stopped at this process's exit if it is not done (Numba
+writes each cache file whole, so a stopped compile leaves nothing half-made). It starts only
+where it can help: the render kernels not compiled yet (this process is about to spend
+seconds compiling), the clipping kernels not either, a cache that other processes share, a
+second core, and not inside a worker process of --jobs or a cluster.
 """
 import os
 
@@ -66,20 +72,75 @@ def wanted():
             and _shared_cache())
 
 
-def start_if_cold():
-    """Start the warm-up process once per process where `wanted()`; returns it (or None)."""
+def start_if_cold(effects=None):
+    """Start the warm-up process once per process where `wanted()`, compiling the variant of
+    `effects` (a list, or None for none) and then the generic kernels; returns it (or None).
+    It is `python -m renderer.warmup`, not a multiprocessing child: that would run the
+    caller's own script again in it, where the script has no `if __name__ == "__main__"`."""
     global _started
     if _started is not None:
         return _started or None
     _started = False
     if not wanted():
         return None
-    import multiprocessing
-    process = multiprocessing.get_context("spawn").Process(
-        target=compile_generic, name="shadeline-warmup", daemon=True)
-    process.start()
+    import atexit
+    import json
+    import subprocess
+    import sys
+    from pathlib import Path
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(
+        [str(Path(__file__).resolve().parent.parent)]
+        + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    argument = "-" if effects is None else json.dumps(sorted(effects))
+    try:
+        process = subprocess.Popen([sys.executable, "-m", "renderer.warmup", argument],
+                                   stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                   stderr=subprocess.DEVNULL, env=env, text=True)
+    except OSError:
+        return None
+    process.effects = None if effects is None else sorted(effects)
+    process.variant_done = effects is None
+    atexit.register(_stop, process)
     _started = process
     return process
+
+
+def _stop(process):
+    if process.poll() is None:
+        process.kill()
+        process.wait()
+
+
+def compiling(effects):
+    """Whether the warm-up process was handed the variant of `effects` and has not said it
+    is done with it."""
+    process = _started or None
+    return (process is not None and not process.variant_done
+            and process.effects == sorted(effects))
+
+
+def wait_for(effects):
+    """Until the warm-up process is done with the variant of `effects` (at once where it is
+    not compiling it; where it ends without, the caller compiles the variant itself)."""
+    if compiling(effects):
+        _started.stdout.readline()           # its line, or "" as it ends
+        _started.variant_done = True
+
+
+def _main(argument):
+    """The warm-up process: the variant of the effects `argument` names (JSON, or "-"),
+    a line on stdout once it is in the cache, then the generic kernels."""
+    import json
+    import signal
+    signal.signal(signal.SIGINT, signal.SIG_IGN)      # the caller stops it
+    from .cache import choose_numba_cache
+    choose_numba_cache()
+    if argument != "-":
+        from .variants import load
+        load(json.loads(argument))
+    print("variant", flush=True)
+    compile_generic()
 
 
 def compile_generic():
@@ -92,3 +153,8 @@ def compile_generic():
     geometry = pipeline._geometry(scene, None, None)
     packed = pack_scene(scene, None, geometry.packed, bands=3, full=False)
     return shadows.build(scene, packed)
+
+
+if __name__ == "__main__":
+    import sys
+    _main(sys.argv[1])

@@ -60,23 +60,37 @@ def test_not_with_a_cache_nobody_else_reads(tmp_path, monkeypatch, cold):
     assert not warmup.wanted()
 
 
-def test_it_starts_once_per_process(cold, monkeypatch):
-    started = []
+def test_it_starts_once_per_process_and_stops_at_exit(cold, monkeypatch):
+    import subprocess
+    started, stopped = [], []
 
     class FakeProcess:
-        def __init__(self, **kwargs):
-            started.append(kwargs)
+        def __init__(self, command, **kwargs):
+            started.append((command, kwargs))
 
-        def start(self):
+        def poll(self):
+            return None
+
+        def kill(self):
+            stopped.append(self)
+
+        def wait(self):
             pass
 
-    import multiprocessing
-    context = multiprocessing.get_context("spawn")
-    monkeypatch.setattr(type(context), "Process", FakeProcess)
-    first = warmup.start_if_cold()
-    assert isinstance(first, FakeProcess) and warmup.start_if_cold() is first
-    assert len(started) == 1 and started[0]["daemon"] is True
-    assert started[0]["target"] is warmup.compile_generic
+    exits = []
+    monkeypatch.setattr(subprocess, "Popen", FakeProcess)
+    monkeypatch.setattr("atexit.register", lambda f, *a: exits.append((f, a)))
+    first = warmup.start_if_cold(["diffuse", "ambient"])
+    assert isinstance(first, FakeProcess) and warmup.start_if_cold(["ambient"]) is first
+    assert len(started) == 1
+    command, kwargs = started[0]
+    # A module of its own (never the caller's script again), told the effects in order.
+    assert command[1:] == ["-m", "renderer.warmup", '["ambient", "diffuse"]']
+    assert str(REPO) in kwargs["env"]["PYTHONPATH"].split(os.pathsep)
+    assert warmup.compiling(["ambient", "diffuse"]) and not warmup.compiling(["ambient"])
+    (stop, args), = exits
+    stop(*args)
+    assert stopped == [first]
 
 
 COUNT = r"""
@@ -109,8 +123,7 @@ def test_after_the_warm_up_a_shadow_scene_compiles_none_of_its_kernels(cold, tmp
     # The warm-up, a real process started as a render starts it, on an empty cache.
     process = warmup.start_if_cold()
     assert process is not None
-    process.join(timeout=600)
-    assert process.exitcode == 0
+    assert process.wait(timeout=600) == 0
     assert not warmup.wanted()                       # its kernels are in the cache now
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
     env[warmup.SWITCH] = "0"
@@ -120,3 +133,61 @@ def test_after_the_warm_up_a_shadow_scene_compiles_none_of_its_kernels(cold, tmp
     env["SHADELINE_CACHE_DIR"] = str(tmp_path / "empty")
     env["NUMBA_CACHE_DIR"] = str(tmp_path / "empty" / "numba")
     assert GENERIC <= _compiled_by_a_shadow_render(tmp_path, env)
+
+
+@pytest.mark.slow
+def test_a_first_render_leaves_its_variant_to_the_warm_up_and_makes_the_same_image(tmp_path):
+    # Two first runs on empty caches, with and without the warm-up process: the same pixels;
+    # with it, the render itself compiles none of the variant's kernels (they came from the
+    # other process, through the cache) and all of its own.
+    import numpy as np
+    import OpenImageIO as oiio
+    compiled, images = {}, {}
+    for switch in ("1", "0"):
+        env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+        env.update({warmup.SWITCH: switch,
+                    "SHADELINE_CACHE_DIR": str(tmp_path / f"cache{switch}"),
+                    "NUMBA_CACHE_DIR": str(tmp_path / f"cache{switch}" / "numba")})
+        out = tmp_path / f"default{switch}.png"
+        report = tmp_path / f"compiled{switch}.json"
+        args = ["render", str(REPO / "scenes" / "default.toml"), "-q", "-o", str(out)]
+        r = subprocess.run([sys.executable, "-c", COUNT, json.dumps(args), str(report)],
+                           cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
+        assert r.returncode == 0, r.stderr
+        compiled[switch] = set(json.loads(report.read_text()))
+        images[switch] = oiio.ImageInput.open(str(out)).read_image("uint8")
+    variant = {"_illuminate_points", "_shade_points"}
+    assert variant <= compiled["0"] and not variant & compiled["1"]
+    assert {"render_bands", "_resolve", "raster_band"} <= compiled["1"]
+    assert np.array_equal(images["0"], images["1"])
+
+
+class _GoneWarmUp:
+    """A warm-up process that ended without compiling anything."""
+    effects = None
+    variant_done = False
+
+    class stdout:
+        @staticmethod
+        def readline():
+            return ""
+
+
+def test_the_band_kernel_compiled_ahead_is_the_one_the_render_calls(monkeypatch):
+    # pipeline._variant compiles render_bands for the entry-point type before the variant
+    # exists: the call must find that very overload (no second one), and a warm-up that
+    # ended without the variant leaves the render to compile it itself, the same image.
+    import numpy as np
+    from renderer import pipeline, resolve
+    from renderer.scene_file import load_scene
+    scene = load_scene(REPO / "scenes" / "default.toml",
+                       overrides=["render.width=48", "render.height=36"])
+    plain = pipeline.render(scene, reuse=None)
+    before = set(resolve.render_bands.signatures)
+    gone = _GoneWarmUp()
+    gone.effects = sorted(plain.stats["effects"])
+    monkeypatch.setattr(warmup, "_started", gone)
+    assert warmup.compiling(plain.stats["effects"])
+    again = pipeline.render(scene, reuse=None)
+    assert gone.variant_done and set(resolve.render_bands.signatures) == before
+    assert np.array_equal(plain.rgba, again.rgba)
