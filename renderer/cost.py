@@ -63,14 +63,19 @@ def measure(scene, repeat=3, progress=None, render=None, clock=time.perf_counter
         precompiling = variants.Precompiling([scene_effects(c) for _, c in configs[1:]],
                                              _spare_cores())
     try:
-        # Render each configuration once untimed (compiling or loading its variant).
+        # Render each configuration once untimed (compiling or loading its variant). After
+        # the first, this process compiles the variants no worker has begun, the last first.
         results, times = {}, {name: [] for name, _ in configs}
-        for name, config in configs:
+        for index, (name, config) in enumerate(configs):
             if progress:
                 progress("all effects" if name == "(all)" else f"without {name}")
             if precompiling is not None:
                 precompiling.load(scene_effects(config))
             results[name] = render(config)
+            if index == 0 and precompiling is not None:
+                for _, later in reversed(configs[1:]):
+                    if precompiling.take_back(scene_effects(later)) is False:
+                        break                 # a worker's: so are those before it
     finally:
         if precompiling is not None:
             precompiling.close()

@@ -263,36 +263,79 @@ def _ignore_interrupts():
 
 class Precompiling:
     """The variants of `effect_sets` that are not cached yet, compiled by `workers` processes
-    of their own (each writes Numba's cache) while the caller goes on. `load(effects)` then
-    loads a variant: from the cache once its worker is done (waiting for one at work), or
-    compiling it here if no worker has begun it. A failed worker only means the caller
-    compiles that variant itself. Use as a context manager; leaving it stops the workers."""
+    of their own (each writes Numba's cache) while the caller goes on. They are handed out in
+    order, one to each worker at a time, so that those not handed out yet stay the caller's to
+    take: `load(effects)` loads a variant from the cache once its worker is done (waiting for
+    one at work), or compiles it here if no worker has it yet; `take_back` compiles one here
+    ahead of need. A failed worker only means the caller compiles that variant itself. Use as
+    a context manager; leaving it stops the workers."""
 
     def __init__(self, effect_sets, workers):
-        self._futures = {}
+        import threading
+        self._futures = {}                # handed to a worker: name -> future
+        self._pending = []                # not yet: [(name, effects)], in order
+        self._lock = threading.Lock()
         self._pool = None
         wanted = {}
         for effects in effect_sets:
             name = variant_name(effects)
             if name not in _loaded and name not in wanted and not is_cached(effects):
                 wanted[name] = list(effects)
+        self._names = []
         if not wanted or workers < 1 or not _shared_cache():
             return
         import multiprocessing
         from concurrent.futures import ProcessPoolExecutor
+        self._names = sorted(wanted)
+        self._pending = list(wanted.items())
         self._pool = ProcessPoolExecutor(max_workers=min(workers, len(wanted)),
                                          mp_context=multiprocessing.get_context("spawn"),
                                          initializer=_ignore_interrupts)
-        for name, effects in wanted.items():
-            self._futures[name] = self._pool.submit(_compile_in_worker, effects)
+        for _ in range(min(workers, len(wanted))):
+            self._hand_out()
+
+    def _hand_out(self, _done=None):
+        """The next variant not handed out to a worker (as one finishes)."""
+        with self._lock:
+            if self._pool is None or not self._pending:
+                return
+            name, effects = self._pending.pop(0)
+            try:
+                future = self._pool.submit(_compile_in_worker, effects)
+            except RuntimeError:          # the pool shut down or broke: compiled here
+                return
+            self._futures[name] = future
+        future.add_done_callback(self._hand_out)
+
+    def _not_handed_out(self, name):
+        """Remove `name` from those not handed out; whether it was there."""
+        with self._lock:
+            for i, (pending, _) in enumerate(self._pending):
+                if pending == name:
+                    del self._pending[i]
+                    return True
+            return False
 
     @property
     def submitted(self):
-        """The names of the variants handed to the workers."""
-        return sorted(self._futures)
+        """The names of the variants for the workers (handed out or still to be)."""
+        return list(self._names)
+
+    def take_back(self, effects):
+        """Compile the variant of `effects` here if no worker has it (True); False if a
+        worker has, None if none was to (loaded already, or never for the workers). Called
+        for the last variants first while the workers take the first ones: the two meet in
+        the middle."""
+        name = variant_name(effects)
+        if self._not_handed_out(name):
+            load(effects)
+            return True
+        return False if name in self._futures else None
 
     def load(self, effects):
-        future = self._futures.pop(variant_name(effects), None)
+        name = variant_name(effects)
+        self._not_handed_out(name)
+        future = self._futures.pop(name, None)
         if future is not None and not future.cancel():
             try:
                 future.result()
@@ -302,6 +345,8 @@ class Precompiling:
 
     def close(self):
         if self._pool is not None:
+            with self._lock:
+                self._pending = []
             for future in self._futures.values():
                 future.cancel()
             # Workers still compiling are stopped: what they leave half-written is a

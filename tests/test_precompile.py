@@ -21,10 +21,13 @@ compiles = []
 with variants.Precompiling(sets[:2], workers=int(sys.argv[1])) as pre:
     submitted = pre.submitted
     # (Only once a worker holds a variant does the caller wait for it rather than compile
-    # it itself: wait for that here, so the counts below do not depend on the race.)
+    # it itself; they are handed out one at a time: wait for both to be in the cache here,
+    # so the counts below do not depend on the race.)
     import time
-    while not all(f.running() or f.done() for f in pre._futures.values()):
-        time.sleep(0.02)
+    deadline = time.monotonic() + 300
+    while pre.submitted and not all(variants.is_cached(s) for s in sets[:2]):
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
     loaded = {}
     for s in sets:
         count = []
@@ -89,3 +92,44 @@ def test_no_workers_where_the_cache_is_not_shared(tmp_path, monkeypatch):
         assert pre.submitted == []
     monkeypatch.setattr(os, "access", real_access)
     assert variants._shared_cache()
+
+
+TAKE_BACK = r"""
+import json, sys
+from renderer import jit, variants
+sets = [["ambient", "diffuse"], ["diffuse", "fog"], ["diffuse", "emission"]]
+with variants.Precompiling(sets, workers=1) as pre:
+    # One worker holds the first; the others are not handed out yet: the caller takes the
+    # last back and compiles it here, and asking again finds it gone.
+    count = []
+    with jit.watching_compiles(lambda: count.append(1), lambda: None):
+        took = pre.take_back(sets[2])
+    again = pre.take_back(sets[2])
+    first = pre.take_back(sets[0])
+    loads = {}
+    for s in sets:
+        n = []
+        with jit.watching_compiles(lambda: n.append(1), lambda: None):
+            pre.load(s)
+        loads[variants.variant_name(s)] = len(n)
+print(json.dumps(dict(took=took, compiled=len(count), again=again, first=first,
+                      cached=[variants.is_cached(s) for s in sets], loads=loads)))
+"""
+
+
+@pytest.mark.slow
+def test_the_caller_takes_back_what_no_worker_holds(tmp_path):
+    env = dict(os.environ, SHADELINE_CACHE_DIR=str(tmp_path / "cache"),
+               NUMBA_CACHE_DIR=str(tmp_path / "cache" / "numba"))
+    done = subprocess.run([sys.executable, "-c", TAKE_BACK], env=env, cwd=REPO,
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    out = json.loads(done.stdout.splitlines()[-1])
+    assert out["took"] is True and out["compiled"] > 0
+    assert out["again"] is None            # nothing left of it to take
+    assert out["first"] is False           # the worker's
+    assert out["cached"] == [True, True, True]
+    # The worker's first and the one taken back load without compiling (the second is the
+    # worker's or the caller's, as the race goes).
+    first_name, _, last_name = list(out["loads"])
+    assert out["loads"][first_name] == 0 and out["loads"][last_name] == 0
