@@ -310,9 +310,11 @@ def object_bounds(scene, meshes=None):
         meshes = [object_shape(obj) for obj in scene.objects]
     boxes = []
     for obj, mesh in zip(scene.objects, meshes):
-        positions = np.asarray(mesh[0], dtype=np.float64).reshape(-1, 3)
-        corners = np.array(list(itertools.product(*zip(positions.min(axis=0),
-                                                       positions.max(axis=0)))))
+        box = getattr(mesh, "box", None)             # a mesh.RenderMesh keeps its own
+        if box is None:
+            positions = np.asarray(mesh[0], dtype=np.float64).reshape(-1, 3)
+            box = positions.min(axis=0), positions.max(axis=0)
+        corners = np.array(list(itertools.product(*zip(*box))))
         world = transform.apply_points(transform.world_from_object(
             obj.translate, obj.rotate_degrees, obj.scale), corners)
         boxes.append((world.min(axis=0), world.max(axis=0)))

@@ -574,6 +574,17 @@ class RenderMesh(tuple):
         # Pickled (a worker process, a Dask cluster) with its tangents, through __new__.
         return (RenderMesh, (*self, self.tangents))
 
+    @property
+    def box(self):
+        """The object-space box of its positions, (lo, hi) float64 (3,) arrays: found once
+        (a render mesh's arrays are not changed once made; meshes are kept and reused by
+        that), not again for each frame of an object that moves."""
+        box = self.__dict__.get("_box")
+        if box is None:
+            positions = np.asarray(self[0], dtype=np.float64).reshape(-1, 3)
+            box = self._box = (positions.min(axis=0), positions.max(axis=0))
+        return box
+
 
 # ---------------------------------------------------------------------------------------------
 # Objects

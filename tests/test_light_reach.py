@@ -336,3 +336,22 @@ def test_explain_says_which_lights_are_dropped_and_why(tmp_path):
     out = CliRunner().invoke(cli, ["explain", str(one)]).stdout
     assert "shadows      off  lights[0]: nothing to shadow: one convex icosphere" in out
     assert "shadows dropped: nothing to shadow" in out
+
+
+def test_a_render_mesh_keeps_its_box_and_the_bounds_are_the_same(tmp_path):
+    # object_bounds on the render meshes (each finds its object-space box once) and on the
+    # shapes read afresh: the same boxes; a mesh pickled to a worker finds its own again.
+    import pickle
+    scene = load_scene(ROOT / "scenes" / "effects.toml")
+    meshes = pipeline.load_meshes(scene)
+    fresh = object_bounds(scene)
+    for _ in range(2):
+        for (lo, hi), (flo, fhi) in zip(object_bounds(scene, meshes), fresh):
+            assert np.array_equal(lo, flo) and np.array_equal(hi, fhi)
+    mesh = meshes[0]
+    assert mesh.box is mesh.box                       # found once
+    positions = np.asarray(mesh[0], dtype=np.float64)
+    assert np.array_equal(mesh.box[0], positions.min(axis=0))
+    assert np.array_equal(mesh.box[1], positions.max(axis=0))
+    again = pickle.loads(pickle.dumps(mesh))
+    assert "_box" not in again.__dict__ and np.array_equal(again.box[1], mesh.box[1])
