@@ -69,7 +69,7 @@ def kernel_sources(path=None):
 def _fingerprint():
     """The digest of the version and the kernels' sources (once per process; from the memo
     of the last process while none of those files changed since)."""
-    memo_path = cache_dir() / "variants" / "sources.json"
+    memo_path = _memo_path()
     digest = _read_memo(memo_path)
     if digest is not None:
         return digest
@@ -86,6 +86,13 @@ def _fingerprint():
 # the test Numba's own cache uses (a file rewritten keeps neither its time stamp nor, when
 # replaced, its inode). Reading and hashing the sources, and finding them by parsing their
 # imports, costs a process 30 ms; a stat of each costs 0.1 ms.
+
+def _memo_path():
+    """The memo of this checkout's template (one per checkout: two checkouts sharing a cache
+    folder keep a memo each rather than overwriting one in turn)."""
+    where = hashlib.sha256(str(TEMPLATE).encode()).hexdigest()[:12]
+    return cache_dir() / "variants" / f"sources-{where}.json"
+
 
 def _stamp(path):
     st = os.stat(path)

@@ -142,7 +142,8 @@ def test_the_digest_is_read_from_the_memo_while_no_source_changed(package_copy, 
     monkeypatch.setenv("SHADELINE_CACHE_DIR", str(tmp_path / "cache"))
     variants._fingerprint.cache_clear()
     real = variants.variant_name(["diffuse"])
-    memo_path = tmp_path / "cache" / "variants" / "sources.json"
+    memo_path = variants._memo_path()
+    assert memo_path.parent == tmp_path / "cache" / "variants"
     memo = json.loads(memo_path.read_text())
     assert {Path(p).name for p, _ in memo["sources"]} == {
         p.name for p in variants.kernel_sources()}
@@ -169,3 +170,17 @@ def test_an_unwritable_cache_only_costs_the_memo(package_copy, tmp_path, monkeyp
     variants._fingerprint.cache_clear()
     assert variants.variant_name(["diffuse"]) == first
     assert blocker.read_text() == "not a folder"
+
+
+def test_each_checkout_keeps_a_memo_of_its_own(package_copy, tmp_path, monkeypatch):
+    # The real package and its copy, one cache folder: two memos, each read back by its own.
+    monkeypatch.setenv("SHADELINE_CACHE_DIR", str(tmp_path / "cache"))
+    copy_name = variants.variant_name(["diffuse"])
+    copy_memo = variants._memo_path()
+    monkeypatch.setattr(variants, "_HERE", PACKAGE)
+    monkeypatch.setattr(variants, "TEMPLATE", PACKAGE / "shade.py")
+    variants._fingerprint.cache_clear()
+    real_name = variants.variant_name(["diffuse"])
+    real_memo = variants._memo_path()
+    assert real_memo != copy_memo and real_memo.is_file() and copy_memo.is_file()
+    assert real_name == copy_name           # the same sources: the same variant
