@@ -12,7 +12,9 @@ a process of its own (`start_if_cold`) that compiles, on that core,
    from the cache;
 2. then the generic kernels that only some scenes need: clipping at the near plane and the
    guard band, and the whole-map raster pass of shadow maps, so that the first scene with
-   shadows, or with geometry across the near plane, pays for its variant alone.
+   shadows, or with geometry across the near plane, pays for its variant alone;
+3. last, the kernels every variant with shadows or reflection shares (shade_once.py: the
+   shadow maps' visibility, the reflection term), through a tiny scene's render.
 
 Nothing is lost if that process fails or is slow: a render that finds it gone compiles the
 variant itself. It is a daemon, stopped at this process's exit if it is not done (Numba
@@ -141,6 +143,7 @@ def _main(argument):
         load(json.loads(argument))
     print("variant", flush=True)
     compile_generic()
+    compile_shared()
 
 
 def compile_generic():
@@ -153,6 +156,37 @@ def compile_generic():
     geometry = pipeline._geometry(scene, None, None)
     packed = pack_scene(scene, None, geometry.packed, bands=3, full=False)
     return shadows.build(scene, packed)
+
+
+# One reflective sphere lit by a light with shadows (kept: render(drop=False); it has no other
+# object to shadow) and nothing else to reflect: its variant calls the kernels every
+# variant with shadows or reflection shares (shade_once.py), with the types any variant gives
+# them.
+_SHARED_SCENE = """
+[render]
+width = 8
+height = 8
+[camera]
+position = [0.0, 0.0, 3.0]
+[materials.mirror]
+reflectivity = 0.5
+[[lights]]
+type = "point"
+position = [1.0, 2.0, 2.0]
+shadows = true
+shadow_map_size = 16
+[[objects]]
+primitive = "sphere"
+material = "mirror"
+"""
+
+
+def compile_shared():
+    """Compile (or load) shade_once.py's kernels: a render of a tiny scene whose variant calls
+    them (compiling that variant as well, which no other scene may need)."""
+    from . import pipeline
+    from .scene_file import parse_scene
+    return pipeline.render(parse_scene(_SHARED_SCENE, "<warm-up>"), reuse=None, drop=False)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
-"""renderer/warmup.py: on a new machine, a process of its own compiles the kernels of clipping
-and shadow maps while the first render compiles its own; a later scene with shadows then
-compiles only its variant."""
+"""renderer/warmup.py: on a new machine, a process of its own compiles the scene's variant,
+the kernels of clipping and shadow maps and those variants share (shade_once.py) while the
+first render compiles its own; a later scene with shadows or reflection then compiles only
+its variant."""
 import json
 import os
 import subprocess
@@ -12,9 +13,10 @@ import pytest
 from renderer import batch, warmup
 
 REPO = Path(__file__).resolve().parents[1]
-#: the generic kernels the warm-up is for (clip.py's and raster.py's whole-map pass)
+#: the generic kernels the warm-up is for (clip.py's and raster.py's whole-map pass), and
+#: those of shade_once.py a scene with shadows calls
 GENERIC = {"_clip_world_faces", "_clip_one", "_clip_polygon", "_project_pieces",
-           "_raster_image"}
+           "_raster_image", "_map_visibility", "shadow_visibility"}
 
 
 @pytest.fixture
@@ -108,10 +110,10 @@ open(sys.argv[2], "w").write(json.dumps(names))
 """
 
 
-def _compiled_by_a_shadow_render(tmp_path, env):
+def _compiled_by_a_shadow_render(tmp_path, env, effect="lights[0].shadows=true"):
     report = tmp_path / "compiled.json"
     args = ["render", str(REPO / "scenes" / "default.toml"), "-q", "-o",
-            str(tmp_path / "shadows.png"), "--set", "lights[0].shadows=true"]
+            str(tmp_path / "shadows.png"), "--set", effect]
     r = subprocess.run([sys.executable, "-c", COUNT, json.dumps(args), str(report)],
                        cwd=tmp_path, env=env, capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr
@@ -129,10 +131,13 @@ def test_after_the_warm_up_a_shadow_scene_compiles_none_of_its_kernels(cold, tmp
     env[warmup.SWITCH] = "0"
     after = _compiled_by_a_shadow_render(tmp_path, env)
     assert after and not after & GENERIC, sorted(after & GENERIC)
-    # The control: on an empty cache the same render compiles every one of them.
+    mirror = "materials.plastic.reflectivity=0.5"
+    assert "_reflect_points" not in _compiled_by_a_shadow_render(tmp_path, env, mirror)
+    # The control: on an empty cache the same renders compile every one of them.
     env["SHADELINE_CACHE_DIR"] = str(tmp_path / "empty")
     env["NUMBA_CACHE_DIR"] = str(tmp_path / "empty" / "numba")
     assert GENERIC <= _compiled_by_a_shadow_render(tmp_path, env)
+    assert "_reflect_points" in _compiled_by_a_shadow_render(tmp_path, env, mirror)
 
 
 @pytest.mark.slow
