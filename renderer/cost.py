@@ -59,9 +59,13 @@ def measure(scene, repeat=3, progress=None, render=None, clock=time.perf_counter
             return pipeline.render(config, meshes=meshes)
 
         # The other configurations' variants compile in processes of their own on the other
-        # cores while this one compiles the kernels and variant of the first.
+        # cores while this one compiles the kernels and variant of the first (and no warm-up
+        # process besides: its work would be done twice).
         precompiling = variants.Precompiling([scene_effects(c) for _, c in configs[1:]],
                                              _spare_cores())
+        if precompiling.submitted:
+            from . import warmup
+            warmup.decline()
     try:
         # Render each configuration once untimed (compiling or loading its variant). After
         # the first, this process compiles the variants no worker has begun, the last first.

@@ -114,6 +114,14 @@ def _stop(process):
         process.wait()
 
 
+def decline():
+    """No warm-up process for this one (a command that compiles its variants in processes of
+    its own already: `cost`)."""
+    global _started
+    if _started is None:
+        _started = False
+
+
 def compiling(effects):
     """Whether the warm-up process was handed the variant of `effects` and has not said it
     is done with it."""

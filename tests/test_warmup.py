@@ -196,3 +196,8 @@ def test_the_band_kernel_compiled_ahead_is_the_one_the_render_calls(monkeypatch)
     again = pipeline.render(scene, reuse=None)
     assert gone.variant_done and set(resolve.render_bands.signatures) == before
     assert np.array_equal(plain.rgba, again.rgba)
+
+
+def test_declined_it_never_starts(cold):
+    warmup.decline()
+    assert warmup.start_if_cold(["ambient"]) is None and warmup._started is False
