@@ -90,15 +90,20 @@ def start_if_cold(effects=None):
     import subprocess
     import sys
     from pathlib import Path
+    # Run from the package's own folder (a `renderer` folder where the user works must not
+    # stand in for this one), with the cache folders made absolute where they were not.
+    home = str(Path(__file__).resolve().parent.parent)
     env = dict(os.environ)
-    env["PYTHONPATH"] = os.pathsep.join(
-        [str(Path(__file__).resolve().parent.parent)]
-        + ([env["PYTHONPATH"]] if env.get("PYTHONPATH") else []))
+    env["PYTHONPATH"] = os.pathsep.join([home] + ([env["PYTHONPATH"]]
+                                                  if env.get("PYTHONPATH") else []))
+    for key in ("SHADELINE_CACHE_DIR", "NUMBA_CACHE_DIR", "XDG_CACHE_HOME"):
+        if env.get(key):
+            env[key] = os.path.abspath(env[key])
     argument = "-" if effects is None else json.dumps(sorted(effects))
     try:
         process = subprocess.Popen([sys.executable, "-m", "renderer.warmup", argument],
                                    stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                   stderr=subprocess.DEVNULL, env=env, text=True)
+                                   stderr=subprocess.DEVNULL, env=env, cwd=home, text=True)
     except OSError:
         return None
     process.effects = None if effects is None else sorted(effects)

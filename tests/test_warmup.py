@@ -22,7 +22,8 @@ GENERIC = {"_clip_world_faces", "_clip_one", "_clip_polygon", "_project_pieces",
 @pytest.fixture
 def cold(tmp_path, monkeypatch):
     """An empty cache of our own, the warm-up switched on, two cores."""
-    monkeypatch.setenv("SHADELINE_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SHADELINE_CACHE_DIR", "cache")          # relative: made absolute
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache" / "numba"))
     monkeypatch.setenv(warmup.SWITCH, "1")
     monkeypatch.setattr(batch, "cores", lambda: 2)
@@ -89,6 +90,8 @@ def test_it_starts_once_per_process_and_stops_at_exit(cold, monkeypatch):
     # A module of its own (never the caller's script again), told the effects in order.
     assert command[1:] == ["-m", "renderer.warmup", '["ambient", "diffuse"]']
     assert str(REPO) in kwargs["env"]["PYTHONPATH"].split(os.pathsep)
+    assert kwargs["cwd"] == str(REPO)            # not the caller's folder
+    assert os.path.isabs(kwargs["env"]["SHADELINE_CACHE_DIR"])
     assert warmup.compiling(["ambient", "diffuse"]) and not warmup.compiling(["ambient"])
     (stop, args), = exits
     stop(*args)
