@@ -459,6 +459,12 @@ def _towards(ax, ay, az, nx, ny, nz):
         tx, ty, tz = ax - d * nx, ay - d * ny, az - d * nz
         length = np.sqrt(tx * tx + ty * ty + tz * tz)
         if length > _PARALLEL:
+            # Once more from the unit result: with a close to N, a - (a.N) N has lost most of
+            # its digits to cancellation, and only a second step leaves it normal to N.
+            tx, ty, tz = tx / length, ty / length, tz / length
+            d = tx * nx + ty * ny + tz * nz
+            tx, ty, tz = tx - d * nx, ty - d * ny, tz - d * nz
+            length = np.sqrt(tx * tx + ty * ty + tz * tz)
             return tx / length, ty / length, tz / length
     return 1.0, 0.0, 0.0
 

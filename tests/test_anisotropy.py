@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, example, given, settings, strategies as st
 
 from renderer import pipeline
 from renderer.effects import analyse, scene_effects, without
@@ -45,6 +45,8 @@ unit_vectors = st.tuples(*[st.floats(-1, 1)] * 3).filter(
 @given(st.lists(unit_vectors, min_size=1, max_size=30),
        st.one_of(st.just("radial"), unit_vectors, st.sampled_from([(0.0, 0.0, 1.0),
                                                                   (0.0, 1.0, 0.0)])))
+# An axis 1.5e-5 rad from N: one Gram-Schmidt step left the tangent normal to N to 7e-12 only.
+@example(normals=[tuple(unit((0.0, 1.5252672553109571e-05, 1.0)))], mode=(0.0, 0.0, 1.0))
 def test_axis_and_radial_tangents_are_the_twins(normals, mode):
     # Normals along the axis (and along Y for "radial") are drawn too: the fallbacks.
     normals = np.array(normals + [(0.0, 0.0, 1.0), (0.0, 1.0, 0.0), (0.0, -1.0, 0.0)])

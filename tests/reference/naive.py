@@ -188,12 +188,16 @@ def illuminate(n, p, v, material, lights, ambient, t=None):
 
 # Tangents of the render mesh (mesh.tangent_frame's kernels) --------------------------------
 def towards(a, n):
-    """normalize(a - (a.N) N); where a is parallel to N (length <= 1e-6), Z's, then X's."""
+    """normalize(a - (a.N) N), twice (the second step from the first's unit result: an axis
+    close to N loses most digits to cancellation in the first); where a is parallel to N
+    (length <= 1e-6), Z's, then X's."""
     for axis in (tuple(a), (0.0, 0.0, 1.0), (1.0, 0.0, 0.0)):
         d = _dot(axis, n)
         t = tuple(x - d * y for x, y in zip(axis, n))
         if math.sqrt(_dot(t, t)) > 1e-6:
-            return _unit(t)
+            u = _unit(t)
+            d = _dot(u, n)
+            return _unit(tuple(x - d * y for x, y in zip(u, n)))
     return (1.0, 0.0, 0.0)
 
 
