@@ -21,6 +21,7 @@ import numba  # noqa: E402  (after the OpenMP policy is set)
 
 from .pack import SHADE_ARGUMENTS  # noqa: E402
 
+
 def _copy_inlined_scopes_once():
     """Make Numba's inlining (inline="always") copy a callee's variable scope once per
     inlined call rather than once per basic block of the callee. Its copy_ir deep-copies each

@@ -145,7 +145,8 @@ def wait_for(effects):
 
 def _main(argument):
     """The warm-up process: the variant of the effects `argument` names (JSON, or "-"),
-    a line on stdout once it is in the cache, then the generic kernels."""
+    a line on stdout once it is in the cache, then the generic kernels, then the shared
+    ones (the module's steps 1 to 3)."""
     import json
     import signal
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # the caller stops it
