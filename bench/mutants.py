@@ -344,7 +344,8 @@ def affected_modules(tree, file):
 
 
 #: decorators that compile a function (renderer/jit.py's, and Numba's own)
-JIT_DECORATORS = {"kernel", "inline_kernel", "parallel_kernel", "shading_entry", "njit", "jit",
+JIT_DECORATORS = {"kernel", "inline_kernel", "linked_inline_kernel", "parallel_kernel",
+                  "shading_entry", "njit", "jit",
                   "cfunc", "vectorize", "guvectorize", "intrinsic", "overload"}
 
 

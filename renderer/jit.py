@@ -112,6 +112,9 @@ kernel = numba.njit(**_FLAGS)
 #: a helper of a hot loop, inlined into its callers at Numba's level (a plain call would pass
 #: every array it takes by value, per sample)
 inline_kernel = numba.njit(inline="always", **_FLAGS)
+#: a helper of several callers, inlined into each by LLVM: compiled once (and cached), so a
+#: caller's compile links its code in instead of typing and lowering a copy at every call
+linked_inline_kernel = numba.njit(forceinline=True, **_FLAGS)
 #: a kernel whose outer loop is `prange`
 parallel_kernel = numba.njit(parallel=True, **_FLAGS)
 #: a C entry point of the shading variants (pack.SHADE_ARGUMENTS: pointers and counts), called

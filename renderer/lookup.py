@@ -8,7 +8,7 @@ import numpy as np
 from .environment import (E_COLOR, E_HEIGHT, E_INTENSITY, E_KIND, E_OFFSET, E_TOP, E_WIDTH,
                           ENV_COLOR, ENV_GRADIENT, R_CLIP_FROM_WORLD, R_KIND, R_OFFSET,
                           R_PLANAR, R_WIDTH, R_HEIGHT)
-from .jit import inline_kernel
+from .jit import inline_kernel, linked_inline_kernel
 
 _F0 = np.float32(0.0)
 _F1 = np.float32(1.0)
@@ -25,7 +25,7 @@ def _bilinear(a, b, p, q, wx, wy):
     return top + wy * (bottom - top)
 
 
-@inline_kernel
+@linked_inline_kernel
 def environment_at(row, texels, dx, dy, dz):
     """E(d) of the environment `row` (a map-table row) for the direction d (any length; a
     zero d reads as +Y), as three float32."""

@@ -41,7 +41,7 @@ from collections import namedtuple
 import numpy as np
 
 from . import clip
-from .jit import inline_kernel, kernel, run_workers, share
+from .jit import inline_kernel, kernel, linked_inline_kernel, run_workers, share
 from .pack import BAND_PIXEL_ROWS, SAMPLE_BYTES
 
 SUBPIXEL = 256                 # 1/256 of a sample
@@ -308,7 +308,7 @@ def _corners(t, faces, vx, vy, vq, perspective_correct, px, py, pattr, psource):
             np.int64(psource[i]))
 
 
-@inline_kernel
+@linked_inline_kernel
 def _edge_bound(ax, ay, dx, dy, top_left, big_y, x_lo, x_hi):
     """Narrow [x_lo, x_hi] to the samples of row big_y (snapped) inside one edge; (1, 0)
     when the row lies wholly outside it."""
@@ -325,7 +325,7 @@ def _edge_bound(ax, ay, dx, dy, top_left, big_y, x_lo, x_hi):
     return x_lo, x_hi
 
 
-@inline_kernel
+@linked_inline_kernel
 def _top_left(dx, dy):
     return 1 if (dy < 0 or (dy == 0 and dx > 0)) else 0
 

@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from .lookup import environment_at
-from .jit import inline_kernel, kernel
+from .jit import inline_kernel, kernel, linked_inline_kernel
 from .pack import (
     B1, B2, CB, CG, CHUNK, CR, FLAT, M_OPACITY, NX, NY, NZ, PHONG, POINT_COLUMNS, PX, PY, PZ,
     TX, TY, TZ, VX, VY, VZ)
@@ -52,7 +52,7 @@ BACKDROP_DOWN = 10
 BACKDROP_LENGTH = 13
 
 
-@inline_kernel
+@linked_inline_kernel
 def _environment_backdrop(background, lighting, sx, sy):
     """The environment along the camera ray through the centre of sample (sx, sy)."""
     sxc = np.float64(sx) + 0.5
@@ -72,7 +72,7 @@ def _view_dir(eye, px, py, pz):
     return normalize(np.float32(eye[0] - px), np.float32(eye[1] - py), np.float32(eye[2] - pz))
 
 
-@inline_kernel
+@linked_inline_kernel
 def _face_normal(positions, faces, f):
     """Unit geometric normal of face f (counter-clockwise = towards its front), float64 maths."""
     a, b, c = faces[f, 0], faces[f, 1], faces[f, 2]
@@ -135,7 +135,7 @@ def _light_both_sides(shade_fn, f, slot, material_of, k, lighting, two_sided, ou
             out[row, side, 2] = f[CB + i]
 
 
-@inline_kernel
+@linked_inline_kernel
 def _aligned(tangents, a, b):
     """Tangent row b of `tangents`, its sign turned to agree with row a's (the highlight
     reads only a tangent's line: corners of opposite sign would cancel when interpolated)."""

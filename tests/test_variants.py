@@ -81,14 +81,16 @@ def test_effects_the_formula_does_not_read_share_its_variant():
 
 
 # A variant's compile time goes mostly into Numba's own passes, and inlining a helper
-# (inline="always") runs that helper's IR through them again at every call site. So code
+# (inline="always") runs that helper's IR through them again at every call site (a helper
+# LLVM inlines, jit.linked_inline_kernel, is compiled once, but each call is still typed and
+# lowered). So code
 # behind a flag the variant turns off must be cut before the inlining, which only a branch on
 # the flag itself does (`if FLAG and x:`): a branch on a value derived from it (`spectral =
 # SPECTRAL and ...; if spectral:`) is cut only later, after every helper in it was inlined
 # (about a second of the plain variant's compile).
 _INLINED = r"""
 import collections, importlib.util, json, sys
-from numba.core import inline_closurecall
+from numba.core import event, inline_closurecall, ir, types
 from renderer import variants
 inlined = collections.Counter()
 original = inline_closurecall.InlineWorker.inline_function
@@ -96,12 +98,31 @@ def counting(self, caller_ir, block, i, function, arg_typs=None):
     inlined[function.__name__] += 1
     return original(self, caller_ir, block, i, function, arg_typs)
 inline_closurecall.InlineWorker.inline_function = counting
+compiled = []
+class Compiled(event.Listener):
+    def on_start(self, _event):
+        pass
+    def on_end(self, ev):
+        compiled.append(ev.data["dispatcher"])
+event.register("numba:compile", Compiled())
 path = sys.argv[1]
 open(path, "w").write(variants.variant_source(sys.argv[2].split(",")))
 spec = importlib.util.spec_from_file_location("variant_under_test", path)
 module = importlib.util.module_from_spec(spec)
 sys.modules[spec.name] = module
 spec.loader.exec_module(module)       # compiles shade_points (a C entry point) and its callees
+# The calls left after inlining, to helpers LLVM inlines (jit.linked_inline_kernel), count
+# as their sites too: each is one more call the variant's code makes.
+for dispatcher in set(compiled):
+    for result in dispatcher.overloads.values():
+        typed = result.type_annotation
+        for block in typed.blocks.values():
+            for statement in block.body:
+                value = getattr(statement, "value", None)
+                if isinstance(value, ir.Expr) and value.op == "call":
+                    callee = typed.typemap.get(value.func.name)
+                    if isinstance(callee, types.Dispatcher):
+                        inlined[callee.dispatcher.py_func.__name__] += 1
 print(json.dumps(inlined))
 """
 
