@@ -24,7 +24,7 @@ from llvmlite import ir
 from numba import config, types
 from numba.extending import intrinsic
 
-from .jit import inline_kernel
+from .jit import inline_kernel, linked_inline_kernel
 
 # log2(1 + t) / t on [sqrt(1/2) - 1, sqrt(2) - 1], lowest degree first.
 LOG2_COEFFICIENTS = (
@@ -98,7 +98,7 @@ else:
     float64_bits, bits_float64 = _float64_bits, _bits_float64
 
 
-@inline_kernel
+@linked_inline_kernel
 def log2(x):
     """log2 of a positive, finite, normal float64 (every float32 is one, subnormal float32s
     too; a subnormal float64 is not split right), to 2.1e-11 relative."""
@@ -114,7 +114,7 @@ def log2(x):
     return np.float64(e) + t * p
 
 
-@inline_kernel
+@linked_inline_kernel
 def exp2(y):
     """2^y for a float64 y (clamped to [-1000, 1000]), to 3.8e-14 relative."""
     y = min(max(y, _Y_MIN), _Y_MAX)
@@ -125,7 +125,7 @@ def exp2(y):
     return (1.0 + f * q) * bits_float64(np.int64(k + 1023) << 52)
 
 
-@inline_kernel
+@linked_inline_kernel
 def power(x, n):
     """x^n for float32 x >= 0 (callers clamp) and n >= 0, as float32; 0^0 = 1, 0^n = 0."""
     xd = np.float64(x)
