@@ -410,6 +410,9 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     check_resources(scene, aovs, (y0, y1), (x0, x1))
     seconds = {}
     t = stage("load")
+    # (A new machine: the other core compiles the band pass's shading-point kernel meanwhile,
+    # then this render's variant, named once the effects are known.)
+    warmup.start_if_cold(warmup.LATER)
     own_geometry = geometry is not None
     if not own_geometry:
         geometry = _geometry(scene, meshes, reuse, meshes_key)
@@ -418,7 +421,7 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
     effects = scene_effects(scene, reach=reach) if effects is None else sorted(effects)
     scene = as_rendered(scene, reach)
     # (A new machine: the other core compiles the variant meanwhile, and what may come next.)
-    warmup.start_if_cold(effects)
+    warmup.hand_over(effects)
     # Bands: the scene's wavelengths when the spectral variant renders it, else RGB.
     spectral = "spectral" in effects
     packed = pack_scene(scene, None, geometry.packed,
@@ -571,15 +574,19 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
 
 def _variant(effects, band_args):
     """The variant of `effects`. Where the warm-up process is compiling it (a new machine),
-    the band kernel is compiled here first, for every variant's entry-point type, with the
-    types of `band_args`; the variant is then waited for and loaded from the cache."""
-    from . import resolve, variants, warmup
+    this process compiles the band kernel's raster pass meanwhile, then, once the warm-up's
+    shading-point kernel is in the cache, the band kernel itself (for every variant's
+    entry-point type, with the types of `band_args`); the variant is then waited for and
+    loaded from the cache."""
+    from . import raster, resolve, variants, warmup
     from .jit import shading_entry_type
     if warmup.compiling(effects):
-        kernel = resolve.render_bands
-        kernel.compile((kernel.typeof_pyval(0), kernel.typeof_pyval(1), shading_entry_type)
-                       + tuple(kernel.typeof_pyval(a) for a in band_args))
-        warmup.wait_for(effects)
+        warmup.compile_with(raster.raster_band,
+                            resolve.callee_arguments(band_args)["raster_band"])
+        warmup.wait_for("chunk")
+        warmup.compile_with(resolve.render_bands, (0, 1, None) + tuple(band_args),
+                            {2: shading_entry_type})
+        warmup.wait_for("variant")
     return variants.load(effects)
 
 

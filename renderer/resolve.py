@@ -661,6 +661,25 @@ def _render_band(shade_fn, band, setup, glass, surfaces, lighting, image, scratc
     return total
 
 
+def callee_arguments(band_args):
+    """Arguments like those render_bands gives the kernels it calls (worker 0's share of
+    the scratch, a chunk of shading points, a row of the image), built as it builds them:
+    for compiling those kernels before it, with the types it will call them with
+    (warmup.compile_chunk, pipeline._variant). `band_args`: render_bands' own arguments
+    after the worker numbers and the entry point; the entry point's place is None."""
+    setup, _, surfaces, lighting, image, scratch, _, _, gain = band_args[:9]
+    sq, sid, sb1, sb2, lstart, lfill, colour, alpha, normal, _ = (a[0] for a in scratch)
+    chunk = (np.zeros(POINT_COLUMNS * CHUNK, np.float32), np.zeros(CHUNK, np.int64),
+             np.zeros(CHUNK, np.int32), np.zeros(CHUNK, np.int32))
+    return {
+        "raster_band": (np.int64(0), np.int64(0), setup, np.int64(OPAQUE),
+                        Samples(sq, sid, sb1, sb2, image.fragments),
+                        Layers(lstart, lfill, sq, sid, sb1, sb2)),
+        "_shade_chunk": (None, np.int64(0), *chunk, colour, alpha, normal, surfaces,
+                         lighting, np.int64(SET), image.rgba[0], image.normal[0], gain),
+    }
+
+
 @kernel
 def render_bands(worker, workers, shade_fn, setup, glass, surfaces, lighting, image, scratch,
                  per_axis, background, gain, want_aovs, layer_capacity, band_status):

@@ -4,16 +4,23 @@ compiled on a spare core while the first render compiles the rest.
 A first render compiles the kernels every scene uses (projection, set-up, the raster and
 resolve passes: most of the 11 s a new machine spent on scenes/default.toml) and the scene's
 variant, one after the other on one core, while the other core idles. The render now starts
-a process of its own (`start_if_cold`) that compiles, on that core,
+a process of its own (`start_if_cold`, as the render begins) that compiles, on that core,
 
-1. the scene's variant, which the render does not wait for until it must call it: the
-   kernels that call a variant are compiled first, with the type every variant's entry
-   point has (jit.shading_entry_type; pipeline._variant), and the variant is then loaded
-   from the cache;
-2. then the generic kernels that only some scenes need: clipping at the near plane and the
+1. the shading-point kernel of the band pass (resolve._shade_chunk: resolving samples into
+   points and handing them to the variant), for the argument types the band kernel will call
+   it with: they are the same for every scene, and come from the render of a tiny scene up
+   to its band kernel, run as plain Python (`band_arguments`: no kernel is compiled for it).
+   The render meanwhile compiles the mesh, set-up and raster kernels, then waits for this
+   one to be in the cache before it compiles the band kernel that calls it;
+2. the scene's variant (its effects handed over on stdin once the render knows them:
+   `hand_over`), which the render does not wait for until it must call it: the band kernel
+   is compiled first, with the type every variant's entry point has
+   (jit.shading_entry_type; pipeline._variant), and the variant is then loaded from the
+   cache;
+3. then the generic kernels that only some scenes need: clipping at the near plane and the
    guard band, and the whole-map raster pass of shadow maps, so that the first scene with
    shadows, or with geometry across the near plane, pays for its variant alone;
-3. last, the kernels every variant with shadows or reflection shares (shade_once.py: the
+4. last, the kernels every variant with shadows or reflection shares (shade_once.py: the
    shadow maps' visibility, the reflection term), through a tiny scene's render.
 
 Nothing is lost if that process fails or is slow: a render that finds it gone compiles the
@@ -23,6 +30,7 @@ where it can help: the render kernels not compiled yet (this process is about to
 seconds compiling), the clipping kernels not either, a cache that other processes share, a
 second core, and not inside a worker process of --jobs or a cluster.
 """
+import json
 import os
 
 #: the environment variable that turns the warm-up off (SHADELINE_WARMUP=0)
@@ -74,11 +82,16 @@ def wanted():
             and _shared_cache())
 
 
+#: start_if_cold's `effects` for a variant named later (hand_over)
+LATER = "later"
+
+
 def start_if_cold(effects=None):
     """Start the warm-up process once per process where `wanted()`, compiling the variant of
-    `effects` (a list, or None for none) and then the generic kernels; returns it (or None).
-    It is `python -m renderer.warmup`, not a multiprocessing child: that would run the
-    caller's own script again in it, where the script has no `if __name__ == "__main__"`."""
+    `effects` (a list; None for none; LATER: the one `hand_over` names) and then the generic
+    kernels; returns it (or None). It is `python -m renderer.warmup`, not a multiprocessing
+    child: that would run the caller's own script again in it, where the script has no
+    `if __name__ == "__main__"`."""
     global _started
     if _started is not None:
         return _started or None
@@ -86,7 +99,6 @@ def start_if_cold(effects=None):
     if not wanted():
         return None
     import atexit
-    import json
     import subprocess
     import sys
     from pathlib import Path
@@ -99,15 +111,20 @@ def start_if_cold(effects=None):
     for key in ("SHADELINE_CACHE_DIR", "NUMBA_CACHE_DIR", "XDG_CACHE_HOME"):
         if env.get(key):
             env[key] = os.path.abspath(env[key])
-    argument = "-" if effects is None else json.dumps(sorted(effects))
+    env[SWITCH] = "0"                 # its own renders start no warm-up process of theirs
+    later = isinstance(effects, str) and effects == LATER
+    argument = ("?" if later else "-" if effects is None else json.dumps(sorted(effects)))
     try:
         process = subprocess.Popen([sys.executable, "-m", "renderer.warmup", argument],
-                                   stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
-                                   stderr=subprocess.DEVNULL, env=env, cwd=home, text=True)
+                                   stdin=subprocess.PIPE if later else subprocess.DEVNULL,
+                                   stdout=subprocess.PIPE, stderr=subprocess.DEVNULL,
+                                   env=env, cwd=home, text=True)
     except OSError:
         return None
-    process.effects = None if effects is None else sorted(effects)
+    process.effects = None if effects is None or later else sorted(effects)
     process.variant_done = effects is None
+    process.awaiting = later
+    process.said = set()
     atexit.register(_stop, process)
     _started = process
     return process
@@ -127,6 +144,21 @@ def decline():
         _started = False
 
 
+def hand_over(effects):
+    """Name the variant to a warm-up process started for one named LATER (once; nothing
+    where there is none, or where it was named already)."""
+    process = _started or None
+    if process is None or not getattr(process, "awaiting", False):
+        return
+    process.awaiting = False
+    process.effects = sorted(effects)
+    try:
+        process.stdin.write(json.dumps(process.effects) + "\n")
+        process.stdin.close()
+    except (OSError, ValueError):
+        process.variant_done = True          # gone: the render compiles its variant itself
+
+
 def compiling(effects):
     """Whether the warm-up process was handed the variant of `effects` and has not said it
     is done with it."""
@@ -135,29 +167,112 @@ def compiling(effects):
             and process.effects == sorted(effects))
 
 
-def wait_for(effects):
-    """Until the warm-up process is done with the variant of `effects` (at once where it is
-    not compiling it; where it ends without, the caller compiles the variant itself)."""
-    if compiling(effects):
-        _started.stdout.readline()           # its line, or "" as it ends
-        _started.variant_done = True
+def wait_for(step):
+    """Until the warm-up process says `step` ("chunk": the shading-point kernel is in the
+    cache; "variant": the variant is) or ends (then the caller compiles it itself); at once
+    where no warm-up process is compiling a variant."""
+    process = _started or None
+    if process is None or process.variant_done:
+        return
+    said = getattr(process, "said", set())
+    while step not in said:
+        line = process.stdout.readline()     # its next line, or "" as it ends
+        if not line:
+            said.update(("chunk", "variant"))
+            break
+        said.add(line.strip())
+    if "variant" in said:
+        process.variant_done = True
 
 
 def _main(argument):
-    """The warm-up process: the variant of the effects `argument` names (JSON, or "-"),
-    a line on stdout once it is in the cache, then the generic kernels, then the shared
-    ones (the module's steps 1 to 3)."""
-    import json
+    """The warm-up process: the shading-point kernel, a line "chunk" on stdout once it is
+    in the cache; the variant of the effects `argument` names (JSON; "-" for none; "?":
+    the JSON line stdin brings), a line "variant"; then the generic kernels, then the shared
+    ones (the module's steps 1 to 4)."""
     import signal
+    import sys
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # the caller stops it
+    decline()                                         # its own renders start none
     from .cache import choose_numba_cache
     choose_numba_cache()
+    compile_chunk()
+    print("chunk", flush=True)
+    if argument == "?":
+        argument = sys.stdin.readline().strip() or "-"
     if argument != "-":
         from .variants import load
         load(json.loads(argument))
     print("variant", flush=True)
     compile_generic()
     compile_shared()
+
+
+#: the modules whose kernels a render up to its band kernel may call
+_KERNEL_MODULES = ("clip", "environment", "lookup", "mesh", "pack", "primitives", "raster",
+                   "reflection", "resolve", "shade_once", "shadows", "srgb", "vmath")
+
+
+class _BandArguments(Exception):
+    """Carries the band kernel's arguments out of a render stopped just before it."""
+
+
+def band_arguments():
+    """The arguments pipeline._render hands the band kernel (resolve.render_bands, after
+    the worker numbers and the entry point) for the warm-up's tiny scene, from its render up
+    to that kernel with every kernel of the renderer run as its Python function: no kernel
+    is compiled, and the arrays and bundles have the types a compiled render gives them."""
+    import importlib
+    import sys
+
+    from numba.core.dispatcher import Dispatcher
+
+    from . import pipeline
+    from .scene_file import parse_scene
+    scene = parse_scene(_SCENE, "<warm-up>")
+    for name in _KERNEL_MODULES:       # (the pipeline imports some only as it needs them)
+        importlib.import_module(f"{__package__}.{name}")
+    swapped = [(module, name, value) for key, module in list(sys.modules.items())
+               if key == "renderer" or key.startswith("renderer.")
+               for name, value in list(vars(module).items()) if isinstance(value, Dispatcher)]
+
+    def stop(_effects, band_args):
+        raise _BandArguments(band_args)
+
+    for module, name, value in swapped:
+        setattr(module, name, value.py_func)
+    swapped.append((pipeline, "_variant", pipeline._variant))
+    pipeline._variant = stop
+    try:
+        pipeline.render(scene, reuse=None)
+    except _BandArguments as got:
+        return got.args[0]
+    finally:
+        for module, name, value in swapped:
+            setattr(module, name, value)
+    raise RuntimeError("the warm-up's render never reached its band kernel")
+
+
+def compile_chunk():
+    """Compile (or load) resolve._shade_chunk for the types the band kernel calls it with
+    (nothing where the tiny scene's plain-Python render fails: the render compiles it)."""
+    from . import resolve
+    from .jit import shading_entry_type
+    try:
+        band_args = band_arguments()
+    except Exception:
+        return None
+    return compile_with(resolve._shade_chunk,
+                        resolve.callee_arguments(band_args)["_shade_chunk"],
+                        {0: shading_entry_type})
+
+
+def compile_with(kernel, arguments, types=None):
+    """Compile (or load) `kernel` for the types of `arguments` (`types`: position -> a
+    Numba type given instead); returns the overload's entry point."""
+    types = types or {}
+    return kernel.compile(tuple(types[i] if i in types else kernel.typeof_pyval(a)
+                                for i, a in enumerate(arguments)))
 
 
 def compile_generic():
@@ -205,4 +320,7 @@ def compile_shared():
 
 if __name__ == "__main__":
     import sys
-    _main(sys.argv[1])
+
+    # The module the pipeline imports, not this copy of it run as __main__: one _started.
+    from renderer import warmup
+    warmup._main(sys.argv[1])

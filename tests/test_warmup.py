@@ -1,5 +1,5 @@
-"""renderer/warmup.py: on a new machine, a process of its own compiles the scene's variant,
-the kernels of clipping and shadow maps and those variants share (shade_once.py) while the
+"""renderer/warmup.py: on a new machine, a process of its own compiles the band pass's
+shading-point kernel and the scene's variant, the kernels of clipping and shadow maps and those variants share (shade_once.py) while the
 first render compiles its own; a later scene with shadows or reflection then compiles only
 its variant."""
 import json
@@ -92,10 +92,108 @@ def test_it_starts_once_per_process_and_stops_at_exit(cold, monkeypatch):
     assert str(REPO) in kwargs["env"]["PYTHONPATH"].split(os.pathsep)
     assert kwargs["cwd"] == str(REPO)            # not the caller's folder
     assert os.path.isabs(kwargs["env"]["SHADELINE_CACHE_DIR"])
+    assert kwargs["env"][warmup.SWITCH] == "0"   # its own renders start no warm-up again
     assert warmup.compiling(["ambient", "diffuse"]) and not warmup.compiling(["ambient"])
     (stop, args), = exits
     stop(*args)
     assert stopped == [first]
+
+
+class _Lines:
+    """A warm-up process's pipes: the lines it says, what it was told."""
+
+    def __init__(self, lines):
+        self.stdout = self
+        self.stdin = self
+        self.lines = list(lines)
+        self.told = []
+        self.closed = False
+
+    def readline(self):
+        return self.lines.pop(0) if self.lines else ""
+
+    def write(self, text):
+        self.told.append(text)
+
+    def close(self):
+        self.closed = True
+
+
+def test_a_variant_named_later_is_handed_over_once_and_waited_for_by_step(monkeypatch):
+    process = _Lines(["chunk\n", "variant\n"])
+    process.effects, process.variant_done, process.awaiting, process.said = (
+        None, False, True, set())
+    monkeypatch.setattr(warmup, "_started", process)
+    assert not warmup.compiling(["ambient"])              # not named yet
+    warmup.hand_over(["diffuse", "ambient"])
+    warmup.hand_over(["fog"])                             # named already: nothing
+    assert process.told == ['["ambient", "diffuse"]\n'] and process.closed
+    assert warmup.compiling(["diffuse", "ambient"])
+    warmup.wait_for("chunk")
+    assert process.lines == ["variant\n"] and warmup.compiling(["ambient", "diffuse"])
+    warmup.wait_for("variant")
+    assert not process.lines and not warmup.compiling(["ambient", "diffuse"])
+
+
+def test_a_warm_up_that_ends_early_leaves_the_render_to_compile_everything(monkeypatch):
+    process = _Lines([])                                  # it said nothing, and ended
+    process.effects, process.variant_done, process.awaiting, process.said = (
+        ["ambient"], False, False, set())
+    monkeypatch.setattr(warmup, "_started", process)
+    warmup.wait_for("chunk")
+    assert process.variant_done and not warmup.compiling(["ambient"])
+    warmup.wait_for("variant")                            # at once
+
+
+BAND_ARGUMENTS = r"""
+import json, sys
+from numba.core import event
+from renderer import resolve, warmup
+with event.install_recorder("numba:compile") as recorder:
+    band_args = warmup.band_arguments()
+compiled = sorted({ev.data["dispatcher"].py_func.__qualname__ for _, ev in recorder.buffer})
+still = [name for name in ("render_bands", "_shade_chunk") if not
+         type(getattr(resolve, name)).__name__.endswith("Dispatcher")]
+print(json.dumps(dict(compiled=compiled, still=still, n=len(band_args))))
+"""
+
+
+def test_the_band_arguments_come_from_python_alone_and_have_a_compiled_renders_types(
+        tmp_path):
+    # On an empty cache: the plain-Python render up to the band kernel compiles nothing and
+    # puts every kernel back.
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env.update({"SHADELINE_CACHE_DIR": str(tmp_path / "c"),
+                "NUMBA_CACHE_DIR": str(tmp_path / "c" / "numba"), warmup.SWITCH: "0"})
+    r = subprocess.run([sys.executable, "-c", BAND_ARGUMENTS], cwd=REPO, env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    got = json.loads(r.stdout.splitlines()[-1])
+    assert got == dict(compiled=[], still=[], n=12)
+    # Here, against the arguments a compiled render of the same scene hands the band kernel.
+    from renderer import pipeline, resolve
+    from renderer.scene_file import parse_scene
+    captured = []
+
+    def capture(effects, band_args):
+        captured.append(band_args)
+        raise warmup._BandArguments(band_args)
+
+    python = warmup.band_arguments()
+    original, pipeline._variant = pipeline._variant, capture
+    try:
+        with pytest.raises(warmup._BandArguments):
+            pipeline.render(parse_scene(warmup._SCENE, "<warm-up>"), reuse=None)
+    finally:
+        pipeline._variant = original
+    typeof = resolve.render_bands.typeof_pyval
+    assert [typeof(a) for a in python] == [typeof(a) for a in captured[0]]
+    for name in ("raster_band", "_shade_chunk"):
+        kernel = getattr(resolve, name)
+        made = resolve.callee_arguments(python)[name]
+        assert [typeof(a) for a in made[1:]] == [typeof(a) for a in
+                                                resolve.callee_arguments(captured[0])[name][1:]]
+        assert len(made) == kernel.py_func.__code__.co_argcount
 
 
 COUNT = r"""
@@ -164,9 +262,12 @@ def test_a_first_render_leaves_its_variant_to_the_warm_up_and_makes_the_same_ima
         assert r.returncode == 0, r.stderr
         compiled[switch] = set(json.loads(report.read_text()))
         images[switch] = oiio.ImageInput.open(str(out)).read_image("uint8")
-    variant = {"_illuminate_points", "_shade_points"}
+    # The shading-point kernel too came from the warm-up (the types it compiled it for are
+    # the ones the band kernel calls it with); the raster pass and the band kernel are the
+    # render's own.
+    variant = {"_illuminate_points", "_shade_points", "_shade_chunk", "_resolve"}
     assert variant <= compiled["0"] and not variant & compiled["1"]
-    assert {"render_bands", "_resolve", "raster_band"} <= compiled["1"]
+    assert {"render_bands", "raster_band"} <= compiled["1"]
     assert np.array_equal(images["0"], images["1"])
 
 
