@@ -24,8 +24,10 @@ a process of its own (`start_if_cold`, as the render begins) that compiles, on t
    shadow maps' visibility, the reflection term), through a tiny scene's render.
 
 Nothing is lost if that process fails or is slow: a render that finds it gone compiles the
-variant itself. It is a daemon, stopped at this process's exit if it is not done (Numba
-writes each cache file whole, so a stopped compile leaves nothing half-made). It starts only
+variant itself. A render that ends before it is done leaves it to finish on its own (a few
+seconds: the first render now ends before the warm-up's last steps, which are for the next
+scene); told no variant by then, it compiles none. Numba writes each cache file whole, so a
+compile stopped midway leaves nothing half-made, and one made twice is the same. It starts only
 where it can help: the render kernels not compiled yet (this process is about to spend
 seconds compiling), the clipping kernels not either, a cache that other processes share, a
 second core, and not inside a worker process of --jobs or a cluster.
@@ -125,15 +127,20 @@ def start_if_cold(effects=None):
     process.variant_done = effects is None
     process.awaiting = later
     process.said = set()
-    atexit.register(_stop, process)
+    atexit.register(_leave, process)
     _started = process
     return process
 
 
-def _stop(process):
-    if process.poll() is None:
-        process.kill()
-        process.wait()
+def _leave(process):
+    """At this process's exit: a warm-up still waiting to be told a variant goes on without
+    one (its later steps are for the next scene's render)."""
+    if getattr(process, "awaiting", False):
+        process.awaiting = False
+        try:
+            process.stdin.close()
+        except OSError:
+            pass
 
 
 def decline():
@@ -197,15 +204,27 @@ def _main(argument):
     from .cache import choose_numba_cache
     choose_numba_cache()
     compile_chunk()
-    print("chunk", flush=True)
+    _say("chunk")
     if argument == "?":
         argument = sys.stdin.readline().strip() or "-"
     if argument != "-":
         from .variants import load
         load(json.loads(argument))
-    print("variant", flush=True)
+    _say("variant")
     compile_generic()
     compile_shared()
+
+
+def _say(step):
+    """Tell the render `step` is done (nothing where it has ended and closed the pipe)."""
+    import sys
+    try:
+        print(step, flush=True)
+    except (BrokenPipeError, OSError, ValueError):
+        try:
+            sys.stdout = open(os.devnull, "w")
+        except OSError:
+            pass
 
 
 #: the modules whose kernels a render up to its band kernel may call

@@ -63,7 +63,7 @@ def test_not_with_a_cache_nobody_else_reads(tmp_path, monkeypatch, cold):
     assert not warmup.wanted()
 
 
-def test_it_starts_once_per_process_and_stops_at_exit(cold, monkeypatch):
+def test_it_starts_once_per_process_and_is_left_to_finish_at_exit(cold, monkeypatch):
     import subprocess
     started, stopped = [], []
 
@@ -94,9 +94,16 @@ def test_it_starts_once_per_process_and_stops_at_exit(cold, monkeypatch):
     assert os.path.isabs(kwargs["env"]["SHADELINE_CACHE_DIR"])
     assert kwargs["env"][warmup.SWITCH] == "0"   # its own renders start no warm-up again
     assert warmup.compiling(["ambient", "diffuse"]) and not warmup.compiling(["ambient"])
-    (stop, args), = exits
-    stop(*args)
-    assert stopped == [first]
+    (leave, args), = exits
+    leave(*args)
+    assert stopped == []                         # its later steps are for the next scene
+
+
+def test_at_exit_a_warm_up_still_waiting_for_its_variant_goes_on_without(monkeypatch):
+    process = _Lines([])
+    process.awaiting = True
+    warmup._leave(process)
+    assert process.closed and not process.awaiting and process.told == []
 
 
 class _Lines:
