@@ -17,8 +17,13 @@ OpenGL twin: where moderngl opens a headless EGL context, one persistent worker 
 thread count (LP_NUM_THREADS = the row's threads) draws each Phong row with the same formula,
 matrices, culling and size into a float32 RGBA framebuffer. Its frame is clear, draw,
 glFinish and the float32 readback; the mesh is uploaded once per row (VBOs made once, not
-timed). Frames alternate, shadeline then GL, round after round (A B A B ...), so the
-machine's drift hits both alike; each figure is the median of the rounds with its min-max.
+timed). The two alternate, shadeline then GL, round after round, so the machine's drift hits
+both alike; a round is a burst of BURST frames of each, back to back as an animation renders
+them, of which the first is not counted: on this kind of machine (a virtual one, two cores) a
+frame that follows 10 ms or more of idling (the other renderer's turn) ran at about one
+core's speed, for either renderer, and would measure that wake-up instead of the frame (the
+uncounted frames are kept in the JSON: wake_frames, gl_wake_frames). Each figure is the
+median of the counted frames with its min-max.
 ratio = shadeline frame / GL frame; GL rmse = the two images' RGB difference.
 
 Whole process: `shadeline render SCENE.toml -o out.png -q` against bench/gl_harness.py (a
@@ -79,6 +84,10 @@ def cases(quick):
                         dict(width=size[0], height=size[1], shading=shading, cull=cull,
                              subdivisions=6)))
     return out
+
+
+#: frames of each renderer per round, back to back; the first of each burst is not counted
+BURST = 3
 
 
 def params_key(params):
@@ -219,7 +228,8 @@ def gl_worker():
                 ctx.front_face, ctx.cull_face = "ccw", "back"
                 reply(first_s=frame())          # llvmpipe compiles the shaders here
             elif op == "frame":
-                reply(s=frame())
+                times = [frame() for _ in range(int(command.get("count", 1)))]
+                reply(s=times[-1], times=times)
             elif op == "save":
                 w, h = held["size"]
                 image = np.frombuffer(held["pixels"], dtype="f4").reshape(h, w, 4)[::-1]
@@ -294,22 +304,28 @@ def measure(params, threads, shadeline, gl, repeat, budget, folder, compare):
     first = shadeline.load(scene_path, threads)
     gl_first = gl.ask(op="load", scene=scene_path)["first_s"] if gl else None
     builds_before = shadeline.builds()
-    times, gl_times, stages = [], [], []
-    rounds = None
-    while rounds is None or len(times) < rounds:
-        times.append(shadeline.frame())
+    times, gl_times, stages, wake, gl_wake = [], [], [], [], []
+    rounds = done = None
+    while rounds is None or done < rounds:
+        t = time.perf_counter()
+        burst = [shadeline.frame() for _ in range(BURST)]
         stages.append(shadeline.result.stats.get("seconds", {}))
         if gl:
-            gl_times.append(gl.ask(op="frame")["s"])
+            gl_burst = gl.ask(op="frame", count=BURST)["times"]
+            gl_wake.append(gl_burst[0])
+            gl_times.extend(gl_burst[1:])
+        wake.append(burst[0])
+        times.extend(burst[1:])
+        done = len(wake)
         if rounds is None:
-            rounds = rounds_for(times[0] + (gl_times[0] if gl else 0.0), repeat, budget)
+            rounds = rounds_for(time.perf_counter() - t, repeat, budget)
     builds_after = shadeline.builds()
     stats = shadeline.result.stats
     row = dict(threads=threads, triangles=icosphere_triangles(params["subdivisions"]),
                drawn=stats.get("triangles"), width=params["width"], height=params["height"],
                pixels_shaded=stats.get("pixels_shaded"), first_s=first,
                frame_s=statistics.median(times), frame_min_s=min(times),
-               frame_max_s=max(times), frames=times,
+               frame_max_s=max(times), frames=times, wake_frames=wake, burst=BURST,
                stages={k: statistics.median(s.get(k, 0.0) for s in stages)
                        for k in stages[-1]},
                variant=stats.get("variant"),
@@ -319,6 +335,7 @@ def measure(params, threads, shadeline, gl, repeat, budget, folder, compare):
     if gl:
         row.update(gl_first_s=gl_first, gl_frame_s=statistics.median(gl_times),
                    gl_min_s=min(gl_times), gl_max_s=max(gl_times), gl_frames=gl_times,
+                   gl_wake_frames=gl_wake,
                    ratio=row["frame_s"] / statistics.median(gl_times))
         if compare:
             path = os.path.join(folder, "gl.npy")

@@ -224,9 +224,13 @@ def section_frames(srcs):
         rmse = next((r["gl_rmse"] for r in by_t.values() if r.get("gl_rmse") is not None), None)
         cells.append(f"{rmse:.1e}" if rmse is not None else "–")
         rows.append(cells)
-    rounds = sorted({len(r["frames"]) for r in d["rows"]})
+    rounds = sorted({len(r.get("wake_frames") or r["frames"]) for r in d["rows"]})
+    burst = d["rows"][0].get("burst", 1) if d["rows"] else 1
+    counted = (f"; each round {burst} frames of each back to back, the first not counted"
+               if burst > 1 else "")
     note = (f"ms, median [min–max] of {rounds[0]}–{rounds[-1]} rounds (at most {d['repeat']}; "
-            f"fewer where a round passes {d['budget_s']:g} s). ratio = shadeline ÷ GL.")
+            f"fewer where a round passes {d['budget_s']:g} s{counted}). "
+            f"ratio = shadeline ÷ GL.")
     return source_line(src, "Frames") + "\n\n" + table(header, rows, right_from=2) + "\n\n" + note
 
 
