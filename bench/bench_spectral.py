@@ -12,8 +12,8 @@ bench/spectral.json (--quick: bench/spectral-quick.json, 960x540, fewer rounds).
    worker processes, PROCESSES importing this tree's renderer and as many the tree of
    BASELINE (main just before spectral rendering landed: the first parent of the commit that
    brought renderer/spectral.py onto main's first-parent line, `git archive`d into the cache
-   folder once), each pair told in turn to render one frame, before now now before before
-   now ...; the same scene, the same settings, the same interpreter and libraries. Several
+   folder once), each pair told in turn to render two frames back to back, the second
+   counted (BURST), before now now before before now ...; the same scene, the same settings, the same interpreter and libraries. Several
    processes a side, because one process's frames share its accidents (where its arrays and
    threads landed): two single processes of the same tree differ by up to 10 % here. Each
    worker also hashes the rgba of its warm-up render: all the images must be the same bytes.
@@ -47,6 +47,10 @@ BANDS = (3, 16)
 RGB_SCENES = ("scenes/default.toml", "scenes/effects.toml")
 #: the workers of part 2, in the order of the even rounds (odd rounds: reversed)
 ORDER = ("before", "now")
+#: frames a worker renders back to back at its turn in part 2; only the last is counted (on
+#: a 2-core virtual machine a frame that follows the other worker's turn, 10 ms or more of
+#: idling, ran at about one core's speed: bench_render.BURST)
+BURST = 2
 #: the file whose first commit is the spectral feature's
 FEATURE_FILE = "renderer/spectral.py"
 
@@ -77,9 +81,12 @@ for line in sys.stdin:
                      renderer=renderer.__file__)
     else:
         scene = scenes[command["path"]]
-        started = time.perf_counter()
-        renderer.render(scene)
-        reply = dict(seconds=time.perf_counter() - started)
+        times = []
+        for _ in range(command.get("count", 1)):
+            started = time.perf_counter()
+            renderer.render(scene)
+            times.append(time.perf_counter() - started)
+        reply = dict(seconds=times[-1], times=times)
     reply_to.write(json.dumps(reply) + "\n")
     reply_to.flush()
 """
@@ -200,7 +207,8 @@ def bench_rgb(args, tree):
             for i in range(args.repeat):
                 for p, mine in zip(pairs, per_process):
                     for k in (ORDER if i % 2 == 0 else ORDER[::-1]):
-                        t = p[k].ask(op="frame", path=full)["seconds"]
+                        # The burst's first frame follows the other worker's turn: not counted.
+                        t = p[k].ask(op="frame", path=full, count=BURST)["times"][-1]
                         frames[k].append(t)
                         mine[k].append(t)
             medians = {k: statistics.median(ts) for k, ts in frames.items()}

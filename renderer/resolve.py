@@ -666,7 +666,8 @@ def callee_arguments(band_args):
     the scratch, a chunk of shading points, a row of the image), built as it builds them:
     for compiling those kernels before it, with the types it will call them with
     (warmup.compile_chunk, pipeline._variant). `band_args`: render_bands' own arguments
-    after the worker numbers and the entry point; the entry point's place is None."""
+    after the worker numbers and the entry point. Returns kernel name -> arguments; the
+    entry point's place among _shade_chunk's is None (its type: jit.shading_entry_type)."""
     setup, _, surfaces, lighting, image, scratch, _, _, gain = band_args[:9]
     sq, sid, sb1, sb2, lstart, lfill, colour, alpha, normal, _ = (a[0] for a in scratch)
     chunk = (np.zeros(POINT_COLUMNS * CHUNK, np.float32), np.zeros(CHUNK, np.int64),
