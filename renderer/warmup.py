@@ -240,7 +240,9 @@ def band_arguments():
     """The arguments pipeline._render hands the band kernel (resolve.render_bands, after
     the worker numbers and the entry point) for the warm-up's tiny scene, from its render up
     to that kernel with every kernel of the renderer run as its Python function: no kernel
-    is compiled, and the arrays and bundles have the types a compiled render gives them."""
+    is compiled, and the arrays and bundles have the types a compiled render gives them.
+    The kernels are swapped in their modules for the call: only where nothing else renders
+    meanwhile (the warm-up process, before its compiles)."""
     import importlib
     import sys
 
