@@ -17,7 +17,8 @@ a process of its own (`start_if_cold`, as the render begins) that compiles, on t
    is compiled first, with the type every variant's entry point has
    (jit.shading_entry_type; pipeline._variant), and the variant is then loaded from the
    cache;
-3. then the generic kernels that only some scenes need: clipping at the near plane and the
+3. then the 8-bit sRGB encoding of a PNG's pixels (the render's last kernel), and the
+   generic kernels that only some scenes need: clipping at the near plane and the
    guard band, and the whole-map raster pass of shadow maps, so that the first scene with
    shadows, or with geometry across the near plane, pays for its variant alone;
 4. last, the kernels every variant with shadows or reflection shares (shade_once.py: the
@@ -195,8 +196,8 @@ def wait_for(step):
 def _main(argument):
     """The warm-up process: the shading-point kernel, a line "chunk" on stdout once it is
     in the cache; the variant of the effects `argument` names (JSON; "-" for none; "?":
-    the JSON line stdin brings), a line "variant"; then the generic kernels, then the shared
-    ones (the module's steps 1 to 4)."""
+    the JSON line stdin brings), a line "variant"; then the sRGB encoding and the generic
+    kernels, then the shared ones (the module's steps 1 to 4)."""
     import signal
     import sys
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # the caller stops it
@@ -211,8 +212,18 @@ def _main(argument):
         from .variants import load
         load(json.loads(argument))
     _say("variant")
+    compile_output()
     compile_generic()
     compile_shared()
+
+
+def compile_output():
+    """Compile (or load) the 8-bit sRGB encoding of a PNG's pixels (srgb._quantize8), which
+    the first render calls last."""
+    import numpy as np
+
+    from . import srgb
+    return srgb.quantize(np.zeros((1, 1, 4), np.float32))
 
 
 def _say(step):
