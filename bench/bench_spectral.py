@@ -13,7 +13,8 @@ bench/spectral.json (--quick: bench/spectral-quick.json, 960x540, fewer rounds).
    BASELINE (main just before spectral rendering landed: the first parent of the commit that
    brought renderer/spectral.py onto main's first-parent line, `git archive`d into the cache
    folder once), each pair told in turn to render two frames back to back, the second
-   counted (BURST), before now now before before now ...; the same scene, the same settings, the same interpreter and libraries. Several
+   counted (BURST), before now now before before now ...; the same scene, the same
+   settings, the same interpreter and libraries. Several
    processes a side, because one process's frames share its accidents (where its arrays and
    threads landed): two single processes of the same tree differ by up to 10 % here. Each
    worker also hashes the rgba of its warm-up render: all the images must be the same bytes.

@@ -1,7 +1,7 @@
 """renderer/warmup.py: on a new machine, a process of its own compiles the band pass's
-shading-point kernel and the scene's variant, the kernels of clipping and shadow maps and those variants share (shade_once.py) while the
-first render compiles its own; a later scene with shadows or reflection then compiles only
-its variant."""
+shading-point kernel and the scene's variant, then the kernels of clipping and shadow maps
+and those variants share (shade_once.py), while the first render compiles its own; a later
+scene with shadows or reflection then compiles only its variant."""
 import json
 import os
 import subprocess
