@@ -247,13 +247,14 @@ class _BandArguments(Exception):
     """Carries the band kernel's arguments out of a render stopped just before it."""
 
 
-def band_arguments():
+def band_arguments(plain_python=True):
     """The arguments pipeline._render hands the band kernel (resolve.render_bands, after
     the worker numbers and the entry point) for the warm-up's tiny scene, from its render up
-    to that kernel with every kernel of the renderer run as its Python function: no kernel
-    is compiled, and the arrays and bundles have the types a compiled render gives them.
-    The kernels are swapped in their modules for the call: only where nothing else renders
-    meanwhile (the warm-up process, before its compiles)."""
+    to that kernel, with every kernel of the renderer run as its Python function (or, with
+    `plain_python` false, compiled as ever: the tests' control): no kernel is compiled, and
+    the arrays and bundles have the types a compiled render gives them. The kernels are
+    swapped in their modules for the call: only where nothing else renders meanwhile (the
+    warm-up process, before its compiles)."""
     import importlib
     import sys
 
@@ -262,11 +263,14 @@ def band_arguments():
     from . import pipeline
     from .scene_file import parse_scene
     scene = parse_scene(_SCENE, "<warm-up>")
-    for name in _KERNEL_MODULES:       # (the pipeline imports some only as it needs them)
-        importlib.import_module(f"{__package__}.{name}")
-    swapped = [(module, name, value) for key, module in list(sys.modules.items())
-               if key == "renderer" or key.startswith("renderer.")
-               for name, value in list(vars(module).items()) if isinstance(value, Dispatcher)]
+    swapped = []
+    if plain_python:
+        for name in _KERNEL_MODULES:   # (the pipeline imports some only as it needs them)
+            importlib.import_module(f"{__package__}.{name}")
+        swapped = [(module, name, value) for key, module in list(sys.modules.items())
+                   if key == "renderer" or key.startswith("renderer.")
+                   for name, value in list(vars(module).items())
+                   if isinstance(value, Dispatcher)]
 
     def stop(_effects, band_args):
         raise _BandArguments(band_args)

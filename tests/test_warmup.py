@@ -179,27 +179,16 @@ def test_the_band_arguments_come_from_python_alone_and_have_a_compiled_renders_t
     assert got == dict(compiled=[], still=[], n=12)
     # Here, against the arguments a compiled render of the same scene hands the band kernel.
     from renderer import pipeline, resolve
-    from renderer.scene_file import parse_scene
-    captured = []
-
-    def capture(effects, band_args):
-        captured.append(band_args)
-        raise warmup._BandArguments(band_args)
-
     python = warmup.band_arguments()
-    original, pipeline._variant = pipeline._variant, capture
-    try:
-        with pytest.raises(warmup._BandArguments):
-            pipeline.render(parse_scene(warmup._SCENE, "<warm-up>"), reuse=None)
-    finally:
-        pipeline._variant = original
+    compiled = warmup.band_arguments(plain_python=False)
+    assert pipeline._variant.__name__ == "_variant"        # put back
     typeof = resolve.render_bands.typeof_pyval
-    assert [typeof(a) for a in python] == [typeof(a) for a in captured[0]]
+    assert [typeof(a) for a in python] == [typeof(a) for a in compiled]
     for name in ("raster_band", "_shade_chunk"):
         kernel = getattr(resolve, name)
         made = resolve.callee_arguments(python)[name]
         assert [typeof(a) for a in made[1:]] == [typeof(a) for a in
-                                                resolve.callee_arguments(captured[0])[name][1:]]
+                                                resolve.callee_arguments(compiled)[name][1:]]
         assert len(made) == kernel.py_func.__code__.co_argcount
 
 
