@@ -71,6 +71,9 @@ class _BeforeFirstCompile(numba.core.event.Listener):
     def on_start(self, _event):
         if self.patched is None:
             type(self).patched = _copy_inlined_scopes_once()
+            # What the compiler's refresh imports, less scipy.linalg (see _without_scipy).
+            with _without_scipy():
+                import numba.np.arraymath  # noqa: F401
 
     def on_end(self, _event):
         pass
@@ -102,8 +105,36 @@ def _without_scipy():
         sys.meta_path.remove(NoScipy)
 
 
-with _without_scipy():
-    import numba.np.arraymath  # noqa: E402,F401  (what the first cached kernel loads anyway)
+def _load_cached_kernels_without_refresh():
+    """Make a kernel's load from Numba's on-disk cache skip the refresh of Numba's compile
+    contexts. Before each load Numba refreshes them, which imports and registers every
+    typing and lowering module it has (the whole numpy and CPython support: 60 ms of a
+    render process's 0.40 s, all of it at the first load) although loading a compiled kernel
+    types and lowers nothing. What a load does need is kept: Numba's runtime (NRT: its symbols
+    are linked into the loaded code) is set up first, and the typing of a C entry point
+    (the shading variants' cfuncs, an argument of the band kernel) is imported here. A kernel
+    not in the cache is compiled as ever: Numba's compiler refreshes both contexts as it
+    starts. Left alone where Numba's cache is not the one this was written against."""
+    from numba.core import caching
+    from numba.core.runtime import nrt
+    cache = getattr(caching, "Cache", None)
+    if (cache is None or not hasattr(cache, "_load_overload")
+            or not hasattr(cache, "_guard_against_spurious_io_errors")
+            or not hasattr(getattr(nrt, "rtsys", None), "initialize")):
+        return False
+    import numba.experimental.function_type  # noqa: F401  (typeof a cfunc: FunctionType)
+
+    def load_overload(self, sig, target_context):
+        nrt.rtsys.initialize(target_context)
+        with self._guard_against_spurious_io_errors():
+            return self._load_overload(sig, target_context)
+
+    cache.load_overload = load_overload
+    return True
+
+
+#: whether a cached kernel's load skips the refresh (False: Numba's own load_overload)
+QUICK_LOADS = _load_cached_kernels_without_refresh()
 
 _FLAGS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 

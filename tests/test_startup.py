@@ -21,16 +21,20 @@ args, report, count = json.loads(sys.argv[1]), sys.argv[2], sys.argv[3] == "coun
 import cli.main                      # picks the kernel cache folder before numba loads
 if count:
     import renderer.jit
-    from numba.core import event
+    from numba.core import base, event
     recording = event.install_recorder("numba:compile")
     recorder = recording.__enter__()
+    refreshes = []
+    refresh = base.BaseContext.refresh
+    base.BaseContext.refresh = lambda self: (refreshes.append(1), refresh(self))[1]
 status = None
 try:
     cli.main.main(args)
 except SystemExit as e:
     status = e.code
-compiled = None
+compiled = refreshed = None
 if count:
+    refreshed = len(refreshes)
     recording.__exit__(None, None, None)
     compiled = sorted({ev.data["dispatcher"].py_func.__qualname__
                        for _, ev in recorder.buffer if ev.is_start})
@@ -38,7 +42,8 @@ heavy = sorted({m.split(".")[0] for m in sys.modules} & set(json.loads(sys.argv[
 jit = sys.modules.get("renderer.jit")
 with open(report, "w") as f:
     json.dump({"status": status, "heavy": heavy, "compiled": compiled,
-               "scipy_linalg": "scipy.linalg" in sys.modules,
+               "scipy_linalg": "scipy.linalg" in sys.modules, "refreshed": refreshed,
+               "arraymath": "numba.np.arraymath" in sys.modules,
                "inliner_patched": jit and jit._BeforeFirstCompile.patched}, f)
 """
 
@@ -105,6 +110,10 @@ def test_a_second_render_process_compiles_nothing_and_never_imports_trimesh(tmp_
     # leaves it alone); Numba's search for a BLAS never imports scipy.linalg.
     assert first["inliner_patched"] is True and second["inliner_patched"] is None
     assert not first["scipy_linalg"] and not second["scipy_linalg"]
+    # Loading a kernel from the cache skips the refresh of Numba's compile contexts (and the
+    # import of its numpy support that comes with it); compiling one refreshes them.
+    assert second["refreshed"] == 0 and not second["arraymath"]
+    assert first["refreshed"] > 0 and first["arraymath"]
     for r in (first, second):
         assert "trimesh" not in r["heavy"] and "matplotlib" not in r["heavy"]
         assert "dask" not in r["heavy"] and "distributed" not in r["heavy"]
