@@ -71,9 +71,6 @@ class _BeforeFirstCompile(numba.core.event.Listener):
     def on_start(self, _event):
         if self.patched is None:
             type(self).patched = _copy_inlined_scopes_once()
-            # What the compiler's refresh imports, less scipy.linalg (see _without_scipy).
-            with _without_scipy():
-                import numba.np.arraymath  # noqa: F401
 
     def on_end(self, _event):
         pass
@@ -135,6 +132,23 @@ def _load_cached_kernels_without_refresh():
 
 #: whether a cached kernel's load skips the refresh (False: Numba's own load_overload)
 QUICK_LOADS = _load_cached_kernels_without_refresh()
+
+
+def _refresh_without_scipy():
+    """Run the CPU context's part of every refresh (the import of Numba's array functions
+    among it: a compile's first, whatever compiles first, a kernel or a cfunc) without
+    scipy.linalg."""
+    from numba.core.cpu import CPUContext
+    load = CPUContext.load_additional_registries
+
+    def load_additional_registries(self):
+        with _without_scipy():
+            load(self)
+
+    CPUContext.load_additional_registries = load_additional_registries
+
+
+_refresh_without_scipy()
 
 _FLAGS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True)
 

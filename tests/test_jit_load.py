@@ -45,6 +45,11 @@ PROBE = textwrap.dedent("""
     compiled_load = sorted({e.data["dispatcher"].py_func.__name__
                             for _, e in recorder.buffer if e.is_start})
 
+    # A compile that begins with a cfunc (as a shading variant's does) refreshes too.
+    @renderer.jit.numba.cfunc("float64(float64)")
+    def twice(x):
+        return 2.0 * x
+
     @renderer.jit.numba.njit
     def sorted_cumulative(a):
         return np.cumsum(np.sort(a))
@@ -52,7 +57,8 @@ PROBE = textwrap.dedent("""
     fresh = sorted_cumulative(np.array([3.0, 1.0, 2.0])).tolist()
     print(json.dumps(dict(quick=renderer.jit.QUICK_LOADS, loaded=loaded,
                           compiled=compiled_load, refreshes_before_compile=before_compile,
-                          refreshes_after_compile=len(refreshes), fresh=fresh)))
+                          refreshes_after_compile=len(refreshes), fresh=fresh,
+                          twice=twice.ctypes(1.5), scipy="scipy.linalg" in sys.modules)))
 """)
 
 
@@ -77,4 +83,6 @@ def test_a_cached_kernel_loads_without_a_refresh_and_a_later_compile_still_works
     assert first["loaded"] == second["loaded"] == [0.0, 2.5, 5.0, 7.5]
     # After a load without it, a compile refreshes and gets numpy's array functions.
     assert second["refreshes_after_compile"] > 0
-    assert second["fresh"] == first["fresh"] == [1.0, 3.0, 6.0]
+    assert second["fresh"] == first["fresh"] == [1.0, 3.0, 6.0] and second["twice"] == 3.0
+    # Numba's array functions come without the scipy.linalg they look for (jit._without_scipy).
+    assert not first["scipy"] and not second["scipy"]
