@@ -176,6 +176,50 @@ shading_entry_type = numba.types.FunctionType(_SHADING_SIGNATURE)
 carray = numba.carray
 
 prange = numba.prange
+
+
+def borrowed(array):
+    """The same array without its reference count: in a kernel, a view that Numba neither
+    increments nor decrements as it is passed on, copied or dropped (each of which is
+    otherwise an atomic add on the array's count: with every array of the band kernel's
+    bundles, 6-14 % of a 640x480 frame). Only for an array that outlives every use of the view
+    (a kernel's argument: its caller holds it). In plain Python, the array itself."""
+    return array
+
+
+@numba.extending.intrinsic
+def _borrowed(typingctx, array):
+    def codegen(context, builder, signature, args):
+        a = context.make_array(array)(context, builder, value=args[0])
+        view = context.make_array(array)(context, builder)
+        view.meminfo = context.get_constant_null(numba.types.MemInfoPointer(array.dtype))
+        view.parent = context.get_constant_null(numba.types.pyobject)
+        view.nitems, view.itemsize, view.data = a.nitems, a.itemsize, a.data
+        view.shape, view.strides = a.shape, a.strides
+        return view._getvalue()
+    return array(array), codegen
+
+
+@numba.extending.overload(borrowed)
+def _borrowed_in_kernels(array):
+    if isinstance(array, numba.types.Array):
+        return lambda array: _borrowed(array)
+
+
+def held(value):
+    """Nothing; in a kernel, `value` (an array, or a tuple of them, that views `borrowed`
+    from it are used in place of) is held up to this point, not freed after its last use."""
+
+
+@numba.extending.intrinsic
+def _held(typingctx, value):
+    return numba.types.none(value), lambda context, builder, signature, args: \
+        context.get_dummy_value()
+
+
+@numba.extending.overload(held)
+def _held_in_kernels(value):
+    return lambda value: _held(value)
 #: inside a parallel loop, the index of the thread running it (for per-thread scratch)
 thread_id = numba.get_thread_id
 
