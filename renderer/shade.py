@@ -53,7 +53,7 @@ from renderer.pack import (
     L_PROFILE_FRONT, L_PROFILE_HORIZONTAL, L_PROFILE_OFFSET, L_PROFILE_SIDE, L_PROFILE_UP,
     L_PROFILE_VERTICAL)
 from renderer.shade_once import (  # noqa: F401  (fresnel, _rgb_spectra: also shade's own names)
-    _reflect_points, _rgb_spectra, fresnel, shadow_visibility)
+    _reflect_points, _rgb_spectra, fresnel, shadow_points)
 from renderer.vmath import exp_neg, normalize, power
 
 # --- effect flags (variants.py replaces this block) ---
@@ -394,11 +394,7 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
                                                  shadow_maps)
         # Shadows: looked up only where the light would add something.
         if SHADOWS and light[L_SHADOW_COUNT] > _ZERO:
-            for i in range(n):
-                if f[ATT + i] != _ZERO and f[NDL + i] > _ZERO:
-                    f[ATT + i] *= shadow_visibility(light, f[PX + i], f[PY + i],
-                                                       f[PZ + i], f[NDL + i], shadow_maps,
-                                                       shadow_info)
+            shadow_points(f, n, light, shadow_maps, shadow_info)
         if SPECULAR and specular:
             # cos of the highlight's angle: R.V, or N.H for Blinn's variant; for the
             # anisotropic one the highlight's power itself, (N.H)^e.

@@ -2,9 +2,9 @@
 variant: Fresnel's W(theta), the shadow maps' visibility, the reflection term k_r F E(R_v),
 the RGB spectra table. shade.py, the template of the variants, imports them, so a variant's
 compile links these compiled kernels in (from Numba's cache) instead of compiling its own
-copies; `_map_visibility`, `shadow_visibility` and `_reflect_points` are calls there already
-(`kernel`, not inlined), so the machine code a variant runs is the same as when each variant
-had them. Knows nothing of pixels.
+copies; `shadow_points` (the shadow maps' lookups for a chunk of points and one light) and
+`_reflect_points` are calls there (`kernel`, not inlined), once per chunk. Knows nothing of
+pixels.
 """
 import math
 
@@ -13,9 +13,9 @@ import numpy as np
 from renderer.jit import inline_kernel, kernel
 from renderer.lookup import reflected_at
 from renderer.pack import (
-    CB, CG, CR, L_POSITION, L_SHADOW_COUNT, L_SHADOW_FIRST, M_BAND_IOR, M_ENV_ROW, M_FRESNEL,
-    M_IOR, M_K, M_KR, M_REFLECT_ROW, M_SPEC_COLOR, NX, NY, NZ, PX, PY, PZ, S_BIAS,
-    S_CLIP_FROM_WORLD, S_FAR, S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC, S_RESOLUTION,
+    ATT, CB, CG, CR, L_POSITION, L_SHADOW_COUNT, L_SHADOW_FIRST, M_BAND_IOR, M_ENV_ROW,
+    M_FRESNEL, M_IOR, M_K, M_KR, M_REFLECT_ROW, M_SPEC_COLOR, NDL, NX, NY, NZ, PX, PY, PZ,
+    S_BIAS, S_CLIP_FROM_WORLD, S_FAR, S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC, S_RESOLUTION,
     S_SCALE, SP_BANDS, SP_TO_RGB, VX, VY, VZ)
 
 _ZERO = np.float32(0.0)
@@ -76,7 +76,7 @@ def _cube_face(light, px, py, pz):
     return 4 if dz > 0 else 5
 
 
-@kernel
+@inline_kernel
 def _map_visibility(info, p_x, p_y, p_z, n_dot_l, shadow_maps):
     """Visibility of p in one shadow map; -1 when p lies outside the map's frustum."""
     px, py, pz = np.float64(p_x), np.float64(p_y), np.float64(p_z)
@@ -118,7 +118,7 @@ def _map_visibility(info, p_x, p_y, p_z, n_dot_l, shadow_maps):
     return np.float32(lit / total)
 
 
-@kernel
+@inline_kernel
 def shadow_visibility(light, px, py, pz, n_dot_l, shadow_maps, shadow_info):
     """The share of the filter's texels from which the light sees p (1 outside its maps)."""
     first = np.int64(light[L_SHADOW_FIRST])
@@ -134,6 +134,18 @@ def shadow_visibility(light, px, py, pz, n_dot_l, shadow_maps, shadow_info):
         if v >= _ZERO:
             return v
     return _ONE
+
+
+@kernel
+def shadow_points(f, n, light, shadow_maps, shadow_info):
+    """f[ATT + i] times the light's shadow_visibility at each point 0..n-1 of the chunk
+    columns `f` the light would add to (A S not 0 and N.L > 0; NDL holds N.L): one call per
+    chunk and light, the lookups inlined into its loop (a call per point cost more than its
+    lookups' arithmetic)."""
+    for i in range(n):
+        if f[ATT + i] != _ZERO and f[NDL + i] > _ZERO:
+            f[ATT + i] *= shadow_visibility(light, f[PX + i], f[PY + i], f[PZ + i],
+                                            f[NDL + i], shadow_maps, shadow_info)
 
 
 # --------------------------------------------------------------------------------------------

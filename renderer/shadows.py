@@ -4,7 +4,8 @@ Directional lights get an orthographic map over the scene's bounding sphere; spo
 perspective map over their cone (a cube map beyond 60 degrees); point lights and every sample
 of an area light a cube map (six 90-degree perspective faces). A map holds, per texel, the
 distance along its view axis to the nearest surface (+inf where nothing is). Lookups
-(`shade_once.shadow_visibility`) compare with a slope-scaled bias and percentage-closer filtering.
+(`shade_once.shadow_points`, per chunk of points) compare with a slope-scaled bias and
+percentage-closer filtering.
 Every object casts shadows, transparent ones included.
 """
 import math

@@ -16,7 +16,7 @@ REPO = Path(__file__).resolve().parents[1]
 #: the generic kernels the warm-up is for (clip.py's and raster.py's whole-map pass, the
 #: PNG's sRGB encoding), and those of shade_once.py a scene with shadows calls
 GENERIC = {"_clip_world_faces", "_clip_one", "_clip_polygon", "_project_pieces",
-           "_raster_image", "_map_visibility", "shadow_visibility", "_quantize8"}
+           "_raster_image", "shadow_points", "_quantize8"}
 
 
 @pytest.fixture
