@@ -105,9 +105,9 @@ def _without_scipy():
 def _load_cached_kernels_without_refresh():
     """Make a kernel's load from Numba's on-disk cache skip the refresh of Numba's compile
     contexts. Before each load Numba refreshes them, which imports and registers every
-    typing and lowering module it has (the whole numpy and CPython support: 60 ms of a
-    render process's 0.40 s, all of it at the first load) although loading a compiled kernel
-    types and lowers nothing. What a load does need is kept: Numba's runtime (NRT: its symbols
+    typing and lowering module it has (the whole numpy and CPython support: some 40-70 ms
+    of a warm render process, all of it at the first load) although loading a compiled
+    kernel types and lowers nothing. What a load does need is kept: Numba's runtime (NRT: its symbols
     are linked into the loaded code) is set up first, and the typing of a C entry point
     (the shading variants' cfuncs, an argument of the band kernel) is imported here. A kernel
     not in the cache is compiled as ever: Numba's compiler refreshes both contexts as it
@@ -135,9 +135,9 @@ QUICK_LOADS = _load_cached_kernels_without_refresh()
 
 
 def _refresh_without_scipy():
-    """Run the CPU context's part of every refresh (the import of Numba's array functions
-    among it: a compile's first, whatever compiles first, a kernel or a cfunc) without
-    scipy.linalg."""
+    """Run the CPU context's part of every refresh without scipy.linalg (see
+    _without_scipy): the first refresh, whichever compile makes it (a kernel's, or a
+    shading variant's cfunc), imports Numba's array functions."""
     from numba.core.cpu import CPUContext
     load = CPUContext.load_additional_registries
 
@@ -177,13 +177,23 @@ carray = numba.carray
 
 prange = numba.prange
 
+#: inside a parallel loop, the index of the thread running it (for per-thread scratch)
+thread_id = numba.get_thread_id
+
 
 def borrowed(array):
     """The same array without its reference count: in a kernel, a view that Numba neither
     increments nor decrements as it is passed on, copied or dropped (each of which is
-    otherwise an atomic add on the array's count: with every array of the band kernel's
-    bundles, 6-14 % of a 640x480 frame). Only for an array that outlives every use of the view
-    (a kernel's argument: its caller holds it). In plain Python, the array itself."""
+    otherwise an atomic add on the array's count: with the band kernel's bundles, 6-14 % of
+    a 640x480 frame). Only for an array that outlives every use of the view (a kernel's
+    argument: its caller holds it). In plain Python, the array itself.
+
+    Write only through a borrowed array held in a variable, never as `bundle.array[i] = v`
+    on a tuple made of borrowed arrays in the kernel: Numba's dead-code pass cannot tell that
+    such an array is the caller's and may drop the write (it did, to the band kernel's
+    per-band counts with its image bundle rebuilt so, in the test suite's process only:
+    whether the pass runs there depends on what was inlined). Inlined at Numba's level, this
+    overload had the pass drop such writes everywhere; it is a call (LLVM inlines it)."""
     return array
 
 
@@ -220,8 +230,6 @@ def _held(typingctx, value):
 @numba.extending.overload(held)
 def _held_in_kernels(value):
     return lambda value: _held(value)
-#: inside a parallel loop, the index of the thread running it (for per-thread scratch)
-thread_id = numba.get_thread_id
 
 
 @contextlib.contextmanager
