@@ -192,28 +192,32 @@ def borrowed(array):
     on a tuple made of borrowed arrays in the kernel: Numba's dead-code pass cannot tell that
     such an array is the caller's and may drop the write (it did, to the band kernel's
     per-band counts with its image bundle rebuilt so, in the test suite's process only:
-    whether the pass runs there depends on what was inlined). Inlined at Numba's level, this
-    overload had the pass drop such writes everywhere; it is a call (LLVM inlines it)."""
+    whether the pass runs there depends on what was inlined). As an overload inlined at
+    Numba's level it had the pass drop such writes everywhere; it is lowered in place, with
+    no function of its own."""
     return array
 
 
-@numba.extending.intrinsic
-def _borrowed(typingctx, array):
-    def codegen(context, builder, signature, args):
-        a = context.make_array(array)(context, builder, value=args[0])
-        view = context.make_array(array)(context, builder)
-        view.meminfo = context.get_constant_null(numba.types.MemInfoPointer(array.dtype))
-        view.parent = context.get_constant_null(numba.types.pyobject)
-        view.nitems, view.itemsize, view.data = a.nitems, a.itemsize, a.data
-        view.shape, view.strides = a.shape, a.strides
-        return view._getvalue()
-    return array(array), codegen
+@numba.extending.type_callable(borrowed)
+def _type_borrowed(context):
+    def typer(array):
+        if isinstance(array, numba.types.Array):
+            return array
+    return typer
 
 
-@numba.extending.overload(borrowed)
-def _borrowed_in_kernels(array):
-    if isinstance(array, numba.types.Array):
-        return lambda array: _borrowed(array)
+@numba.extending.lower_builtin(borrowed, numba.types.Array)
+def _lower_borrowed(context, builder, signature, args):
+    # The array's struct with its meminfo and parent left null (lowered in place: no
+    # function of its own to compile for each array type).
+    array = signature.args[0]
+    a = context.make_array(array)(context, builder, value=args[0])
+    view = context.make_array(array)(context, builder)
+    view.meminfo = context.get_constant_null(numba.types.MemInfoPointer(array.dtype))
+    view.parent = context.get_constant_null(numba.types.pyobject)
+    view.nitems, view.itemsize, view.data = a.nitems, a.itemsize, a.data
+    view.shape, view.strides = a.shape, a.strides
+    return view._getvalue()
 
 
 def held(value):
@@ -221,15 +225,14 @@ def held(value):
     from it are used in place of) is held up to this point, not freed after its last use."""
 
 
-@numba.extending.intrinsic
-def _held(typingctx, value):
-    return numba.types.none(value), lambda context, builder, signature, args: \
-        context.get_dummy_value()
+@numba.extending.type_callable(held)
+def _type_held(context):
+    return lambda value: numba.types.none
 
 
-@numba.extending.overload(held)
-def _held_in_kernels(value):
-    return lambda value: _held(value)
+@numba.extending.lower_builtin(held, numba.types.Any)
+def _lower_held(context, builder, signature, args):
+    return context.get_dummy_value()
 
 
 @contextlib.contextmanager
