@@ -182,11 +182,12 @@ thread_id = numba.get_thread_id
 
 
 def borrowed(array):
-    """The same array without its reference count: in a kernel, a view that Numba neither
-    increments nor decrements as it is passed on, copied or dropped (each of which is
-    otherwise an atomic add on the array's count: with the band kernel's bundles, 6-14 % of
-    a 640x480 frame). Only for an array that outlives every use of the view (a kernel's
-    argument: its caller holds it). In plain Python, the array itself.
+    """The same array (or bundle: every array of a tuple, at any depth) without its
+    reference count: in a kernel, a view that Numba neither increments nor decrements as it
+    is passed on, copied or dropped (each of which is otherwise an atomic add on the array's
+    count: with the band kernel's bundles, 6-14 % of a 640x480 frame). Only for an array
+    that outlives every use of the view (a kernel's argument: its caller holds it). In plain
+    Python, the array itself.
 
     Write only through a borrowed array held in a variable, never as `bundle.array[i] = v`
     on a tuple made of borrowed arrays in the kernel: Numba's dead-code pass cannot tell that
@@ -200,24 +201,37 @@ def borrowed(array):
 
 @numba.extending.type_callable(borrowed)
 def _type_borrowed(context):
-    def typer(array):
-        if isinstance(array, numba.types.Array):
-            return array
+    def typer(value):
+        if isinstance(value, (numba.types.Array, numba.types.BaseTuple)):
+            return value
     return typer
 
 
+def _borrowed_value(context, builder, kind, value):
+    """`value` of Numba type `kind` with every array in it (a tuple's, at any depth) left
+    without its meminfo and parent."""
+    if isinstance(kind, numba.types.Array):
+        a = context.make_array(kind)(context, builder, value=value)
+        view = context.make_array(kind)(context, builder)
+        view.meminfo = context.get_constant_null(numba.types.MemInfoPointer(kind.dtype))
+        view.parent = context.get_constant_null(numba.types.pyobject)
+        view.nitems, view.itemsize, view.data = a.nitems, a.itemsize, a.data
+        view.shape, view.strides = a.shape, a.strides
+        return view._getvalue()
+    if isinstance(kind, numba.types.BaseTuple):
+        out = context.get_constant_undef(kind)
+        for i, item_kind in enumerate(kind):
+            item = _borrowed_value(context, builder, item_kind, builder.extract_value(value, i))
+            out = builder.insert_value(out, item, i)
+        return out
+    return value
+
+
 @numba.extending.lower_builtin(borrowed, numba.types.Array)
+@numba.extending.lower_builtin(borrowed, numba.types.BaseTuple)
 def _lower_borrowed(context, builder, signature, args):
-    # The array's struct with its meminfo and parent left null (lowered in place: no
-    # function of its own to compile for each array type).
-    array = signature.args[0]
-    a = context.make_array(array)(context, builder, value=args[0])
-    view = context.make_array(array)(context, builder)
-    view.meminfo = context.get_constant_null(numba.types.MemInfoPointer(array.dtype))
-    view.parent = context.get_constant_null(numba.types.pyobject)
-    view.nitems, view.itemsize, view.data = a.nitems, a.itemsize, a.data
-    view.shape, view.strides = a.shape, a.strides
-    return view._getvalue()
+    # Lowered in place: no function of its own to compile for each type it is given.
+    return _borrowed_value(context, builder, signature.args[0], args[0])
 
 
 def held(value):

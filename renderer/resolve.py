@@ -25,9 +25,8 @@ from .lookup import environment_at
 from .jit import borrowed, held, inline_kernel, kernel, linked_inline_kernel
 from .pack import (
     B1, B2, CB, CG, CHUNK, CR, FLAT, M_OPACITY, NX, NY, NZ, PHONG, POINT_COLUMNS, PX, PY, PZ,
-    TX, TY, TZ, VX, VY, VZ, Lighting, Scratch, Surfaces)
-from .raster import (COUNT_LAYERS, EMPTY, FILL_LAYERS, OPAQUE, Layers, Pieces, Projected,
-                     Samples, Setup, raster_band)
+    TX, TY, TZ, VX, VY, VZ)
+from .raster import COUNT_LAYERS, EMPTY, FILL_LAYERS, OPAQUE, Layers, Samples, raster_band
 from .vmath import normalize
 
 _ZERO = np.float32(0.0)
@@ -682,36 +681,6 @@ def callee_arguments(band_args):
     }
 
 
-@inline_kernel
-def _borrowed_setup(s):
-    v, p = s.vertices, s.pieces
-    return Setup(borrowed(s.faces),
-                 Projected(borrowed(v.x), borrowed(v.y), borrowed(v.q), borrowed(v.code)),
-                 Pieces(borrowed(p.x), borrowed(p.y), borrowed(p.attr), borrowed(p.source)),
-                 s.perspective_correct, s.band_rows, borrowed(s.band_start),
-                 borrowed(s.band_tris), s.width, s.height)
-
-
-@inline_kernel
-def _borrowed_bundles(setup, glass, surfaces, lighting, scratch):
-    """The bundles of render_bands' arguments that it reads, every array borrowed
-    (jit.borrowed: its caller holds them all until it returns), so that handing them to the
-    band's kernels and making their views counts no references. (Not the image, which it
-    writes: Numba's dead-code pass may drop a write through an array taken out of a bundle
-    made in the kernel, as it cannot tell the bundle's arrays are the caller's.)"""
-    s, g, i, w = surfaces, lighting, scratch, glass
-    return (_borrowed_setup(setup), _borrowed_setup(w),
-            Surfaces(borrowed(s.positions), borrowed(s.positions32), borrowed(s.normals),
-                     borrowed(s.faces), borrowed(s.face_material), borrowed(s.face_mode),
-                     borrowed(s.vertex_colors), borrowed(s.face_colors), borrowed(s.tangents)),
-            Lighting(borrowed(g.materials), borrowed(g.lights), borrowed(g.ambient),
-                     borrowed(g.eye), borrowed(g.shadow_maps), borrowed(g.shadow_info),
-                     borrowed(g.fog), borrowed(g.spectra)),
-            Scratch(borrowed(i.q), borrowed(i.id), borrowed(i.b1), borrowed(i.b2),
-                    borrowed(i.layer_start), borrowed(i.layer_fill), borrowed(i.colour),
-                    borrowed(i.alpha), borrowed(i.normal), borrowed(i.order)))
-
-
 @kernel
 def render_bands(worker, workers, shade_fn, setup, glass, surfaces, lighting, image, scratch,
                  per_axis, background, gain, want_aovs, layer_capacity, band_status):
@@ -719,9 +688,12 @@ def render_bands(worker, workers, shade_fn, setup, glass, surfaces, lighting, im
     workers run at once on threads of their own, each with its share of `scratch`): the
     opaque triangles of `setup`, the transparent ones of `glass`; band_status gets each
     band's transparent fragments (negative: too many, the band undone)."""
-    setup, glass, surfaces, lighting, scratch = _borrowed_bundles(setup, glass, surfaces,
-                                                                  lighting, scratch)
-    background = borrowed(background)
+    # The bundles it reads, borrowed (jit.borrowed: its caller holds them until it returns),
+    # so that handing them to the band's kernels and making their views counts no
+    # references. (Not the image, which it writes: Numba's dead-code pass may drop a write
+    # to an array taken out of a bundle made in the kernel.)
+    setup, glass, surfaces, lighting, scratch, background = borrowed(
+        (setup, glass, surfaces, lighting, scratch, background))
     s_q, s_id, s_b1, s_b2, s_lstart, s_lfill, s_colour, s_alpha, s_normal, s_order = scratch
     mine = (s_q[worker], s_id[worker], s_b1[worker], s_b2[worker], s_lstart[worker],
             s_lfill[worker], s_colour[worker], s_alpha[worker], s_normal[worker],
@@ -729,7 +701,7 @@ def render_bands(worker, workers, shade_fn, setup, glass, surfaces, lighting, im
     # The shading points' arrays (held to the end: the loop uses only their borrowed views).
     owned = (np.zeros(POINT_COLUMNS * CHUNK, np.float32), np.zeros(CHUNK, np.int64),
              np.zeros(CHUNK, np.int32), np.zeros(CHUNK, np.int32))
-    chunk = (borrowed(owned[0]), borrowed(owned[1]), borrowed(owned[2]), borrowed(owned[3]))
+    chunk = borrowed(owned)
     # The bands that hold rows of the part of the image being made.
     first_band = image.first_row * per_axis // setup.band_rows
     last_band = ((image.first_row + image.rgba.shape[0]) * per_axis - 1) // setup.band_rows

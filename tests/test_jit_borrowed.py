@@ -125,3 +125,36 @@ def test_writes_through_a_bundle_of_borrowed_arrays_reach_the_callers_arrays():
     status = np.zeros(4, np.int64)
     count(image, status)
     assert image.covered.tolist() == [5, 6, 7, 8] and status.tolist() == [7, 7, 7, 7]
+
+
+def test_a_borrowed_bundle_is_every_array_of_it_borrowed_at_any_depth():
+    from collections import namedtuple
+    Inner = namedtuple("Inner", "a n")
+    Outer = namedtuple("Outer", "inner b scale")
+
+    @numba.njit
+    def use(bundle, n):
+        mine = jit.borrowed(bundle)
+        a, count = mine.inner
+        b = mine.b
+        s = 0.0
+        for i in range(n):
+            s += _tally(a[1:], i) * mine.scale
+            b[i % b.shape[0]] += 1
+        return s, count
+
+    @numba.njit
+    def use_counted(bundle, n):
+        a, count = bundle.inner
+        b = bundle.b
+        s = 0.0
+        for i in range(n):
+            s += _tally(a[1:], i) * bundle.scale
+            b[i % b.shape[0]] += 1
+        return s, count
+
+    a = np.arange(1.0, 9.0)
+    b, b2 = np.zeros(3, np.int64), np.zeros(3, np.int64)
+    assert use(Outer(Inner(a, 7), b, 2.0), 30) == use_counted(Outer(Inner(a, 7), b2, 2.0), 30)
+    assert b.tolist() == b2.tolist() == [10, 10, 10]
+    assert _refcount_calls(use) < _refcount_calls(use_counted)
