@@ -22,21 +22,25 @@ def _tally(a, i):
     return a[i % a.shape[0]]
 
 
-@numba.njit
-def _sum_counted(a, n):
-    s = 0.0
-    for i in range(n):
-        s += _tally(a[1:], i)
-    return s
+@numba.njit(inline="always")
+def _as_is(value):
+    return value
 
 
-@numba.njit
-def _sum_borrowed(a, n):
-    b = jit.borrowed(a)
-    s = 0.0
-    for i in range(n):
-        s += _tally(b[1:], i)
-    return s
+def _summing(take):
+    """A kernel summing through _tally what take(its array) gives: jit.borrowed, or the
+    control _as_is."""
+    @numba.njit
+    def total(a, n):
+        b = take(a)
+        s = 0.0
+        for i in range(n):
+            s += _tally(b[1:], i)
+        return s
+    return total
+
+
+_sum_counted, _sum_borrowed = _summing(_as_is), _summing(jit.borrowed)
 
 
 def test_a_borrowed_array_is_the_array_in_python_and_held_does_nothing():
@@ -132,26 +136,20 @@ def test_a_borrowed_bundle_is_every_array_of_it_borrowed_at_any_depth():
     Inner = namedtuple("Inner", "a n")
     Outer = namedtuple("Outer", "inner b scale")
 
-    @numba.njit
-    def use(bundle, n):
-        mine = jit.borrowed(bundle)
-        a, count = mine.inner
-        b = mine.b
-        s = 0.0
-        for i in range(n):
-            s += _tally(a[1:], i) * mine.scale
-            b[i % b.shape[0]] += 1
-        return s, count
+    def using(take):
+        @numba.njit
+        def use(bundle, n):
+            mine = take(bundle)
+            a, count = mine.inner
+            b = mine.b
+            s = 0.0
+            for i in range(n):
+                s += _tally(a[1:], i) * mine.scale
+                b[i % b.shape[0]] += 1
+            return s, count
+        return use
 
-    @numba.njit
-    def use_counted(bundle, n):
-        a, count = bundle.inner
-        b = bundle.b
-        s = 0.0
-        for i in range(n):
-            s += _tally(a[1:], i) * bundle.scale
-            b[i % b.shape[0]] += 1
-        return s, count
+    use, use_counted = using(jit.borrowed), using(_as_is)
 
     a = np.arange(1.0, 9.0)
     b, b2 = np.zeros(3, np.int64), np.zeros(3, np.int64)
