@@ -234,21 +234,6 @@ def _lower_borrowed(context, builder, signature, args):
     return _borrowed_value(context, builder, signature.args[0], args[0])
 
 
-def held(value):
-    """Nothing; in a kernel, `value` (an array, or a tuple of them, that views `borrowed`
-    from it are used in place of) is held up to this point, not freed after its last use."""
-
-
-@numba.extending.type_callable(held)
-def _type_held(context):
-    return lambda value: numba.types.none
-
-
-@numba.extending.lower_builtin(held, numba.types.Any)
-def _lower_held(context, builder, signature, args):
-    return context.get_dummy_value()
-
-
 @contextlib.contextmanager
 def watching_compiles(on_start, on_end):
     """Within the block, call on_start() as Numba begins compiling a kernel and on_end() as

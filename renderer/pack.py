@@ -130,8 +130,11 @@ Lighting = namedtuple("Lighting", "materials lights ambient eye shadow_maps shad
 Image = namedtuple("Image", "rgba depth normal fragments covered first_row first_column")
 #: each thread's working memory (first axis: the thread): the band's sample buffer (q, id,
 #: b1, b2), its transparent layers' starts and fill counts, the colour, alpha and normal of
-#: the samples of one row of pixels, and the order of one sample's fragments
-Scratch = namedtuple("Scratch", "q id b1 b2 layer_start layer_fill colour alpha normal order")
+#: the samples of one row of pixels, the order of one sample's fragments, a chunk of shading
+#: points (their float columns, slots, triangles, material rows: see CHUNK) and a one-element
+#: fragment count that counts nothing (the transparent passes')
+Scratch = namedtuple("Scratch", "q id b1 b2 layer_start layer_fill colour alpha normal order "
+                                "points point_slot point_tri point_material no_count")
 # A chunk of shading points keeps its float columns end to end in one array, each CHUNK
 # long, at these offsets (its slots, triangle ids and material rows in arrays of their own): two
 # columns are always a multiple of CHUNK apart, which the compiler can see, so a loop that

@@ -331,7 +331,7 @@ def _geometry(scene, meshes, reuse, meshes_key=None):
 def _scratch(reuse, threads, width, per_axis, transparent, want_aovs, columns):
     """Each thread's working memory (pack.Scratch) for shading `columns` of the `width`
     pixels of a row, kept for the next render of that size."""
-    from .pack import Scratch
+    from .pack import CHUNK, POINT_COLUMNS, Scratch
     from .raster import BAND_PIXEL_ROWS
     from .resolve import MAX_LAYERS
 
@@ -347,7 +347,12 @@ def _scratch(reuse, threads, width, per_axis, transparent, want_aovs, columns):
             colour=np.zeros((threads, row, 3), np.float32),
             alpha=np.zeros((threads, row), np.float32),
             normal=np.zeros((threads, row if want_aovs else 1, 3), np.float32),
-            order=np.zeros((threads, MAX_LAYERS), np.int64))
+            order=np.zeros((threads, MAX_LAYERS), np.int64),
+            points=np.zeros((threads, POINT_COLUMNS * CHUNK), np.float32),
+            point_slot=np.zeros((threads, CHUNK), np.int64),
+            point_tri=np.zeros((threads, CHUNK), np.int32),
+            point_material=np.zeros((threads, CHUNK), np.int32),
+            no_count=np.zeros((threads, 1), np.int32))
     if reuse is None:
         return build()
     return reuse.scratch.get((threads, width, per_axis, transparent, want_aovs, columns),
@@ -575,15 +580,18 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
 def _variant(effects, band_args):
     """The variant of `effects`. Where the warm-up process is compiling it (a new machine),
     this process compiles the band kernel's raster pass meanwhile, then, once the warm-up's
-    shading-point kernel is in the cache, the band kernel itself (for every variant's
-    entry-point type, with the types of `band_args`); the variant is then waited for and
-    loaded from the cache."""
+    shading-point kernel is in the cache, the row kernel that calls it which the warm-up
+    leaves to it, then, once the warm-up's row kernel is in the cache too, the band kernel
+    itself (for every variant's entry-point type, with the types of `band_args`); the
+    variant is then waited for and loaded from the cache."""
     from . import raster, resolve, variants, warmup
     from .jit import shading_entry_type
     if warmup.compiling(effects):
         warmup.compile_with(raster.raster_band,
                             resolve.callee_arguments(band_args)["raster_band"])
         warmup.wait_for("chunk")
+        warmup.compile_callee("_shade_pixel_row_direct", band_args)
+        warmup.wait_for("row")
         warmup.compile_with(resolve.render_bands, (0, 1, None) + tuple(band_args),
                             {2: shading_entry_type})
         warmup.wait_for("variant")

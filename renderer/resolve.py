@@ -22,7 +22,7 @@ import math
 import numpy as np
 
 from .lookup import environment_at
-from .jit import borrowed, held, inline_kernel, kernel, linked_inline_kernel
+from .jit import borrowed, inline_kernel, kernel, linked_inline_kernel
 from .pack import (
     B1, B2, CB, CG, CHUNK, CR, FLAT, M_OPACITY, NX, NY, NZ, PHONG, POINT_COLUMNS, PX, PY, PZ,
     TX, TY, TZ, VX, VY, VZ)
@@ -425,7 +425,7 @@ def _sort_fragments(lq, lid, lo, count, order):
         order[j] = i
 
 
-@inline_kernel
+@linked_inline_kernel
 def _shade_pixel_row(shade_fn, gy, first_row, ws, band, layers, has_layers, chunk, row, order,
                      surfaces, lighting, image, per_axis, background, gain, want_aovs):
     """Row gy of pixels (the image's columns only) from its per_axis rows of samples, rows
@@ -550,7 +550,7 @@ def _shade_pixel_row(shade_fn, gy, first_row, ws, band, layers, has_layers, chun
     return shaded
 
 
-@inline_kernel
+@linked_inline_kernel
 def _shade_pixel_row_direct(shade_fn, gy, first_row, ws, band, chunk, row, surfaces, lighting,
                             image, background, gain, want_aovs):
     """Row gy of pixels (the image's columns only), one sample each and no transparent
@@ -606,13 +606,21 @@ def _shade_pixel_row_direct(shade_fn, gy, first_row, ws, band, chunk, row, surfa
     return shaded
 
 
+@kernel
+def _layer_lists(start, fill, total):
+    """Layers of `total` transparent fragments indexed by `start` and `fill` (a kernel of its
+    own: its arrays' allocation compiled and cached once, not in the band kernel)."""
+    return Layers(start, fill, np.empty(total, np.float32), np.empty(total, np.int32),
+                  np.empty(total, np.float32), np.empty(total, np.float32))
+
+
 @inline_kernel
 def _render_band(shade_fn, band, setup, glass, surfaces, lighting, image, scratch, chunk,
                  per_axis, background, gain, want_aovs, layer_capacity):
     """One band of the image (`scratch`: this thread's share, `chunk` its shading points);
     returns how many transparent fragments it holds, minus that when they pass
     `layer_capacity` (and the band is left undone)."""
-    sq, sid, sb1, sb2, lstart, lfill, colour, alpha, normal, order = scratch
+    sq, sid, sb1, sb2, lstart, lfill, colour, alpha, normal, order, no_count = scratch
     ws = setup.width
     band_lo = band * setup.band_rows
     band_hi = min(band_lo + setup.band_rows, setup.height)
@@ -630,7 +638,7 @@ def _render_band(shade_fn, band, setup, glass, surfaces, lighting, image, scratc
     if glass.band_start[band + 1] > glass.band_start[band]:
         for i in range(n_local + 1):
             lstart[i] = 0
-        front = Samples(sq, sid, sb1, sb2, np.zeros(1, np.int32))
+        front = Samples(sq, sid, sb1, sb2, no_count)
         total = raster_band(band, band_lo, glass, np.int64(COUNT_LAYERS), front, layers)
         if total > layer_capacity:
             return -total
@@ -638,9 +646,7 @@ def _render_band(shade_fn, band, setup, glass, surfaces, lighting, image, scratc
             for i in range(n_local):
                 lstart[i + 1] += lstart[i]
                 lfill[i] = 0
-            layers = Layers(lstart, lfill, np.empty(total, np.float32),
-                            np.empty(total, np.int32), np.empty(total, np.float32),
-                            np.empty(total, np.float32))
+            layers = _layer_lists(lstart, lfill, total)
             raster_band(band, band_lo, glass, np.int64(FILL_LAYERS), front, layers)
             has_layers = True
     # Shade and filter each row of pixels.
@@ -665,19 +671,29 @@ def callee_arguments(band_args):
     """Arguments like those render_bands gives the kernels it calls (worker 0's share of
     the scratch, a chunk of shading points, a row of the image), built as it builds them:
     for compiling those kernels before it, with the types it will call them with
-    (warmup.compile_chunk, pipeline._variant). `band_args`: render_bands' own arguments
+    (warmup.compile_callee, pipeline._variant). `band_args`: render_bands' own arguments
     after the worker numbers and the entry point. Returns kernel name -> arguments; the
-    entry point's place among _shade_chunk's is None (its type: jit.shading_entry_type)."""
-    setup, _, surfaces, lighting, image, scratch, _, _, gain = band_args[:9]
-    sq, sid, sb1, sb2, lstart, lfill, colour, alpha, normal, _ = (a[0] for a in scratch)
-    chunk = (np.zeros(POINT_COLUMNS * CHUNK, np.float32), np.zeros(CHUNK, np.int64),
-             np.zeros(CHUNK, np.int32), np.zeros(CHUNK, np.int32))
+    entry point's place among _shade_chunk's and the row kernels' is None (its type:
+    jit.shading_entry_type)."""
+    (setup, _, surfaces, lighting, image, scratch, per_axis, background, gain,
+     want_aovs) = band_args[:10]
+    sq, sid, sb1, sb2, lstart, lfill, colour, alpha, normal, order = (a[0] for a in scratch[:10])
+    chunk = (scratch.points[0], scratch.point_slot[0], scratch.point_tri[0],
+             scratch.point_material[0])
+    samples = Samples(sq, sid, sb1, sb2, image.fragments)
+    layers = Layers(lstart, lfill, sq, sid, sb1, sb2)
+    row = (colour, alpha, normal)
+    zero = np.int64(0)
     return {
-        "raster_band": (np.int64(0), np.int64(0), setup, np.int64(OPAQUE),
-                        Samples(sq, sid, sb1, sb2, image.fragments),
-                        Layers(lstart, lfill, sq, sid, sb1, sb2)),
-        "_shade_chunk": (None, np.int64(0), *chunk, colour, alpha, normal, surfaces,
+        "raster_band": (zero, zero, setup, np.int64(OPAQUE), samples, layers),
+        "_shade_chunk": (None, zero, *chunk, colour, alpha, normal, surfaces,
                          lighting, np.int64(SET), image.rgba[0], image.normal[0], gain),
+        "_shade_pixel_row": (None, zero, zero, setup.width, samples, layers, False, chunk,
+                             row, order, surfaces, lighting, image, per_axis, background,
+                             gain, want_aovs),
+        "_shade_pixel_row_direct": (None, zero, zero, setup.width, samples, chunk, row,
+                                    surfaces, lighting, image, background, gain, want_aovs),
+        "_layer_lists": (lstart, lfill, zero),
     }
 
 
@@ -694,14 +710,12 @@ def render_bands(worker, workers, shade_fn, setup, glass, surfaces, lighting, im
     # to an array taken out of a bundle made in the kernel.)
     setup, glass, surfaces, lighting, scratch, background = borrowed(
         (setup, glass, surfaces, lighting, scratch, background))
-    s_q, s_id, s_b1, s_b2, s_lstart, s_lfill, s_colour, s_alpha, s_normal, s_order = scratch
+    (s_q, s_id, s_b1, s_b2, s_lstart, s_lfill, s_colour, s_alpha, s_normal, s_order,
+     s_points, s_slot, s_tri, s_material, s_no_count) = scratch
     mine = (s_q[worker], s_id[worker], s_b1[worker], s_b2[worker], s_lstart[worker],
             s_lfill[worker], s_colour[worker], s_alpha[worker], s_normal[worker],
-            s_order[worker])
-    # The shading points' arrays (held to the end: the loop uses only their borrowed views).
-    owned = (np.zeros(POINT_COLUMNS * CHUNK, np.float32), np.zeros(CHUNK, np.int64),
-             np.zeros(CHUNK, np.int32), np.zeros(CHUNK, np.int32))
-    chunk = borrowed(owned)
+            s_order[worker], s_no_count[worker])
+    chunk = (s_points[worker], s_slot[worker], s_tri[worker], s_material[worker])
     # The bands that hold rows of the part of the image being made.
     first_band = image.first_row * per_axis // setup.band_rows
     last_band = ((image.first_row + image.rgba.shape[0]) * per_axis - 1) // setup.band_rows
@@ -709,4 +723,3 @@ def render_bands(worker, workers, shade_fn, setup, glass, surfaces, lighting, im
         band_status[band] = _render_band(shade_fn, band, setup, glass, surfaces, lighting,
                                          image, mine, chunk, per_axis, background, gain,
                                          want_aovs, layer_capacity)
-    held(owned)

@@ -7,11 +7,14 @@ variant, one after the other on one core, while the other core idles. The render
 a process of its own (`start_if_cold`, as the render begins) that compiles, on that core,
 
 1. the shading-point kernel of the band pass (resolve._shade_chunk: resolving samples into
-   points and handing them to the variant), for the argument types the band kernel will call
-   it with: they are the same for every scene, and come from the render of a tiny scene up
-   to its band kernel, run as plain Python (`band_arguments`: no kernel is compiled for it).
-   The render meanwhile compiles the mesh, set-up and raster kernels, then waits for this
-   one to be in the cache before it compiles the band kernel that calls it;
+   points and handing them to the variant), then the kernel of a row of pixels made of
+   several samples or of transparent fragments (resolve._shade_pixel_row, which calls it),
+   for the argument types the band kernel will call them with: they are the same for every
+   scene, and come from the render of a tiny scene up to its band kernel, run as plain
+   Python (`band_arguments`: no kernel is compiled for it). The render meanwhile compiles
+   the mesh, set-up and raster kernels, then, once the shading-point kernel is in the
+   cache, the kernel of a row of one sample per pixel (_shade_pixel_row_direct), then waits
+   for the other row kernel before it compiles the band kernel that calls them both;
 2. the scene's variant (its effects handed over on stdin once the render knows them:
    `hand_over`), which the render does not wait for until it must call it: the band kernel
    is compiled first, with the type every variant's entry point has
@@ -175,10 +178,14 @@ def compiling(effects):
             and process.effects == sorted(effects))
 
 
+#: what the warm-up process says, in this order, as each is in the cache: the shading-point
+#: kernel, the row kernel, the variant
+STEPS = ("chunk", "row", "variant")
+
+
 def wait_for(step):
-    """Until the warm-up process says `step` ("chunk": the shading-point kernel is in the
-    cache; "variant": the variant is) or ends (then the caller compiles it itself); at once
-    where no warm-up process is compiling a variant."""
+    """Until the warm-up process says `step` (one of STEPS) or ends (then the caller compiles
+    it itself); at once where no warm-up process is compiling a variant."""
     process = _started or None
     if process is None or process.variant_done:
         return
@@ -186,7 +193,7 @@ def wait_for(step):
     while step not in said:
         line = process.stdout.readline()     # its next line, or "" as it ends
         if not line:
-            said.update(("chunk", "variant"))
+            said.update(STEPS)
             break
         said.add(line.strip())
     if "variant" in said:
@@ -195,17 +202,24 @@ def wait_for(step):
 
 def _main(argument):
     """The warm-up process: the shading-point kernel, a line "chunk" on stdout once it is
-    in the cache; the variant of the effects `argument` names (JSON; "-" for none; "?":
-    the JSON line stdin brings), a line "variant"; then the sRGB encoding and the generic
-    kernels, then the shared ones (the module's steps 1 to 4)."""
+    in the cache; the row kernel, a line "row"; the variant of the effects `argument` names
+    (JSON; "-" for none; "?": the JSON line stdin brings), a line "variant"; then the sRGB
+    encoding and the generic kernels, then the shared ones (the module's steps 1 to 4)."""
     import signal
     import sys
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # the caller stops it
     decline()                                         # its own renders start none
     from .cache import choose_numba_cache
     choose_numba_cache()
-    compile_chunk()
+    try:
+        band_args = band_arguments()
+    except Exception:                 # (the render compiles them all itself)
+        band_args = None
+    compile_callee("_shade_chunk", band_args)
     _say("chunk")
+    compile_callee("_shade_pixel_row", band_args)
+    compile_callee("_layer_lists", band_args)
+    _say("row")
     if argument == "?":
         argument = sys.stdin.readline().strip() or "-"
     if argument != "-":
@@ -289,18 +303,17 @@ def band_arguments(plain_python=True):
     raise RuntimeError("the warm-up's render never reached its band kernel")
 
 
-def compile_chunk():
-    """Compile (or load) resolve._shade_chunk for the types the band kernel calls it with
-    (nothing where the tiny scene's plain-Python render fails: the render compiles it)."""
+def compile_callee(name, band_args):
+    """Compile (or load) resolve's kernel `name`, one the band kernel calls, for the types it
+    calls it with (`band_args`: the band kernel's arguments, band_arguments(); nothing where
+    they are None)."""
     from . import resolve
     from .jit import shading_entry_type
-    try:
-        band_args = band_arguments()
-    except Exception:
+    if band_args is None:
         return None
-    return compile_with(resolve._shade_chunk,
-                        resolve.callee_arguments(band_args)["_shade_chunk"],
-                        {0: shading_entry_type})
+    arguments = resolve.callee_arguments(band_args)[name]
+    return compile_with(getattr(resolve, name), arguments,
+                        {0: shading_entry_type} if arguments[0] is None else None)
 
 
 def compile_with(kernel, arguments, types=None):

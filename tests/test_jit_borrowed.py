@@ -1,5 +1,5 @@
-"""renderer.jit.borrowed and held: an array's view that counts no references in a kernel
-(the band kernel's bundles), and a kernel's own array held while its views are used."""
+"""renderer.jit.borrowed: an array's view that counts no references in a kernel (the band
+kernel's bundles)."""
 import re
 
 import numba
@@ -43,9 +43,9 @@ def _summing(take):
 _sum_counted, _sum_borrowed = _summing(_as_is), _summing(jit.borrowed)
 
 
-def test_a_borrowed_array_is_the_array_in_python_and_held_does_nothing():
+def test_a_borrowed_array_is_the_array_in_python():
     a = np.arange(3.0)
-    assert jit.borrowed(a) is a and jit.held(a) is None
+    assert jit.borrowed(a) is a
 
 
 def test_a_borrowed_view_reads_and_writes_the_array_and_counts_no_references():
@@ -63,29 +63,6 @@ def test_a_borrowed_view_reads_and_writes_the_array_and_counts_no_references():
     # borrowed view leaves no count to take.
     assert _refcount_calls(_sum_counted) > 0
     assert _refcount_calls(_sum_borrowed) < _refcount_calls(_sum_counted)
-
-
-@numba.njit
-def _fill_through_views(n, rounds):
-    total = 0.0
-    for r in range(rounds):
-        owned = np.zeros(n)
-        view = jit.borrowed(owned)
-        # New arrays meanwhile: had `owned` been freed after its last use above, they would
-        # take its memory and the sums below would read them.
-        others = np.full(n, 7.0) + np.full(n, 5.0)
-        for i in range(n):
-            view[i] = i + r
-        for i in range(n):
-            total += view[i] + 0.0 * others[i]
-        jit.held(owned)
-    return total
-
-
-def test_an_array_held_to_the_end_outlives_its_borrowed_views():
-    n, rounds = 1000, 50
-    expected = sum(i + r for r in range(rounds) for i in range(n))
-    assert _fill_through_views(n, rounds) == expected
 
 
 def test_the_band_kernel_takes_its_bundles_borrowed():

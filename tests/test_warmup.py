@@ -127,7 +127,7 @@ class _Lines:
 
 
 def test_a_variant_named_later_is_handed_over_once_and_waited_for_by_step(monkeypatch):
-    process = _Lines(["chunk\n", "variant\n"])
+    process = _Lines(["chunk\n", "row\n", "variant\n"])
     process.effects, process.variant_done, process.awaiting, process.said = (
         None, False, True, set())
     monkeypatch.setattr(warmup, "_started", process)
@@ -137,6 +137,8 @@ def test_a_variant_named_later_is_handed_over_once_and_waited_for_by_step(monkey
     assert process.told == ['["ambient", "diffuse"]\n'] and process.closed
     assert warmup.compiling(["diffuse", "ambient"])
     warmup.wait_for("chunk")
+    assert process.lines == ["row\n", "variant\n"] and warmup.compiling(["ambient", "diffuse"])
+    warmup.wait_for("row")
     assert process.lines == ["variant\n"] and warmup.compiling(["ambient", "diffuse"])
     warmup.wait_for("variant")
     assert not process.lines and not warmup.compiling(["ambient", "diffuse"])
@@ -184,12 +186,13 @@ def test_the_band_arguments_come_from_python_alone_and_have_a_compiled_renders_t
     assert pipeline._variant.__name__ == "_variant"        # put back
     typeof = resolve.render_bands.typeof_pyval
     assert [typeof(a) for a in python] == [typeof(a) for a in compiled]
-    for name in ("raster_band", "_shade_chunk"):
+    made, expected = resolve.callee_arguments(python), resolve.callee_arguments(compiled)
+    assert set(made) == {"raster_band", "_shade_chunk", "_shade_pixel_row",
+                         "_shade_pixel_row_direct", "_layer_lists"}
+    for name, arguments in made.items():
         kernel = getattr(resolve, name)
-        made = resolve.callee_arguments(python)[name]
-        assert [typeof(a) for a in made[1:]] == [typeof(a) for a in
-                                                resolve.callee_arguments(compiled)[name][1:]]
-        assert len(made) == kernel.py_func.__code__.co_argcount
+        assert [typeof(a) for a in arguments[1:]] == [typeof(a) for a in expected[name][1:]]
+        assert len(arguments) == kernel.py_func.__code__.co_argcount
 
 
 COUNT = r"""
@@ -258,12 +261,13 @@ def test_a_first_render_leaves_its_variant_to_the_warm_up_and_makes_the_same_ima
         assert r.returncode == 0, r.stderr
         compiled[switch] = set(json.loads(report.read_text()))
         images[switch] = oiio.ImageInput.open(str(out)).read_image("uint8")
-    # The shading-point kernel too came from the warm-up (the types it compiled it for are
-    # the ones the band kernel calls it with); the raster pass and the band kernel are the
-    # render's own.
-    variant = {"_illuminate_points", "_shade_points", "_shade_chunk", "_resolve"}
+    # The shading-point kernel, a row kernel and the layers' allocation too came from the
+    # warm-up (the types it compiled them for are the ones the band kernel calls them with);
+    # the raster pass, the other row kernel and the band kernel are the render's own.
+    variant = {"_illuminate_points", "_shade_points", "_shade_chunk", "_resolve",
+               "_shade_pixel_row", "_layer_lists"}
     assert variant <= compiled["0"] and not variant & compiled["1"]
-    assert {"render_bands", "raster_band"} <= compiled["1"]
+    assert {"render_bands", "raster_band", "_shade_pixel_row_direct"} <= compiled["1"]
     assert np.array_equal(images["0"], images["1"])
 
 
