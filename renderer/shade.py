@@ -40,7 +40,8 @@ import math
 
 import numpy as np
 
-from renderer.jit import carray, inline_kernel, kernel, shading_entry
+from renderer import jit
+from renderer.jit import carray, inline_kernel, shading_entry
 from renderer.pack import (
     ATT, CB, CG, CHUNK, COS, CR, FOG_COLOR, FOG_COLUMNS, FOG_DENSITY, FOG_END, FOG_MODE,
     FOG_START, L_ATTENUATION, L_COLUMNS, L_COS_CUTOFF, L_DIRECTION, L_EXPONENT, L_POSITION,
@@ -72,6 +73,10 @@ FOG = True
 REFLECTION = True
 SPECTRAL = True
 # --- end of effect flags ---
+
+# A generated variant's kernels are called from its entry point alone; the template's (this
+# module, all flags on) from Python too: the tests', and the accuracy study's `illuminate`.
+kernel = jit.kernel if __name__ == "renderer.shade" else jit.variant_kernel
 
 _ZERO = np.float32(0.0)
 _ONE = np.float32(1.0)
