@@ -54,7 +54,7 @@ from renderer.pack import (
     L_PROFILE_FRONT, L_PROFILE_HORIZONTAL, L_PROFILE_OFFSET, L_PROFILE_SIDE, L_PROFILE_UP,
     L_PROFILE_VERTICAL)
 from renderer.shade_once import (  # noqa: F401  (fresnel, _rgb_spectra: also shade's own names)
-    _reflect_points, _rgb_spectra, fresnel, shadow_points)
+    _reflect_points, _rgb_spectra, band_highlights, fresnel, shadow_points)
 from renderer.vmath import exp_neg, normalize, power
 
 # --- effect flags (variants.py replaces this block) ---
@@ -202,36 +202,6 @@ def _band_product(spectra, a, b, scale):
         g += np.float64(spectra[SP_TO_RGB + bands + i]) * p
         bl += np.float64(spectra[SP_TO_RGB + 2 * bands + i]) * p
     return np.float32(r * scale), np.float32(g * scale), np.float32(bl * scale)
-
-
-@kernel
-def _band_highlights(f, n, material, light, spectra, model, spectral):
-    """The highlight of one light, band by band, for a material whose ior is tabulated:
-    f[WEIGHT] holds A S V k_s max(cos, 0)^n where the light adds to the point (0 elsewhere);
-    each band adds it times F(theta) at that band's n and k times the band's coefficients
-    (to_rgb's column times Il(l) specular_color(l); with RGB, the channel's Il_c
-    specular_color_c)."""
-    bands = np.int64(spectra[SP_BANDS])
-    ior_at = np.int64(material[M_BAND_IOR])
-    for band in range(bands):
-        ior = spectra[ior_at + band]
-        k_ext = spectra[ior_at + bands + band]
-        if SPECTRAL and spectral:
-            c = spectra[np.int64(light[L_SPECTRUM]) + band] \
-                * spectra[np.int64(material[M_SPECTRUM]) + bands + band]
-            qr = spectra[SP_TO_RGB + band] * c
-            qg = spectra[SP_TO_RGB + bands + band] * c
-            qb = spectra[SP_TO_RGB + 2 * bands + band] * c
-        else:
-            c = light[L_RADIANCE + band] * material[M_SPEC_COLOR + band]
-            qr = c if band == 0 else _ZERO
-            qg = c if band == 1 else _ZERO
-            qb = c if band == 2 else _ZERO
-        for i in range(n):
-            w = f[WEIGHT + i] * fresnel(model, f[NDL + i], ior, k_ext)
-            f[CR + i] += w * qr
-            f[CG + i] += w * qg
-            f[CB + i] += w * qb
 
 
 # --------------------------------------------------------------------------------------------
@@ -477,10 +447,12 @@ def _illuminate_points(f, n, material, lights, ambient, shadow_maps, shadow_info
                 else:
                     h = a_s * ks * power(max(f[COS + i], _ZERO), shininess)
                 f[WEIGHT + i] = h if lit else _ZERO
-            _band_highlights(f, n, material, light, spectra, model, spectral)
+            band_highlights(f, n, material, light, spectra, model, spectral)
 
 
-@kernel
+# Inlined into the entry point at Numba's level: as a kernel of its own, its code (with the
+# formula's linked in) went through LLVM once more for the entry point, in every variant.
+@inline_kernel
 def _shade_points(f, material_of, n, materials, lights, ambient, eye, shadow_maps, shadow_info,
                   fog, spectra, finish):
     """The formula at points 0..n-1 of a chunk, each run of points that share a material at

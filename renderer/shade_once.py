@@ -1,6 +1,6 @@
 """The parts of the illumination formula that no effect flag changes, compiled once for every
-variant: Fresnel's W(theta), the shadow maps' visibility, the reflection term k_r F E(R_v),
-the RGB spectra table. shade.py, the template of the variants, imports them, so a variant's
+variant: Fresnel's W(theta), the highlight of a material with a tabulated ior band by band,
+the shadow maps' visibility, the reflection term k_r F E(R_v), the RGB spectra table. shade.py, the template of the variants, imports them, so a variant's
 compile links these compiled kernels in (from Numba's cache) instead of compiling its own
 copies; `shadow_points` (the shadow maps' lookups for a chunk of points and one light) and
 `_reflect_points` are calls there (`kernel`, not inlined), once per chunk. Knows nothing of
@@ -13,10 +13,11 @@ import numpy as np
 from renderer.jit import inline_kernel, kernel
 from renderer.lookup import reflected_at
 from renderer.pack import (
-    ATT, CB, CG, CR, L_POSITION, L_SHADOW_COUNT, L_SHADOW_FIRST, M_BAND_IOR, M_ENV_ROW,
-    M_FRESNEL, M_IOR, M_K, M_KR, M_REFLECT_ROW, M_SPEC_COLOR, NDL, NX, NY, NZ, PX, PY, PZ,
-    S_BIAS, S_CLIP_FROM_WORLD, S_FAR, S_FILTER, S_NEAR, S_OFFSET, S_ORTHOGRAPHIC, S_RESOLUTION,
-    S_SCALE, SP_BANDS, SP_TO_RGB, VX, VY, VZ)
+    ATT, CB, CG, CR, L_POSITION, L_RADIANCE, L_SHADOW_COUNT, L_SHADOW_FIRST, L_SPECTRUM,
+    M_BAND_IOR, M_ENV_ROW, M_FRESNEL, M_IOR, M_K, M_KR, M_REFLECT_ROW, M_SPEC_COLOR,
+    M_SPECTRUM, NDL, NX, NY, NZ, PX, PY, PZ, S_BIAS, S_CLIP_FROM_WORLD, S_FAR, S_FILTER,
+    S_NEAR, S_OFFSET, S_ORTHOGRAPHIC, S_RESOLUTION, S_SCALE, SP_BANDS, SP_TO_RGB, VX, VY, VZ,
+    WEIGHT)
 
 _ZERO = np.float32(0.0)
 _ONE = np.float32(1.0)
@@ -196,6 +197,36 @@ def _reflect_points(f, n, material, texels, maps, spectra):
 
 # --------------------------------------------------------------------------------------------
 # The spectra table of RGB
+
+@kernel
+def band_highlights(f, n, material, light, spectra, model, spectral):
+    """The highlight of one light, band by band, for a material whose ior is tabulated:
+    f[WEIGHT] holds A S V k_s max(cos, 0)^n where the light adds to the point (0 elsewhere);
+    each band adds it times F(theta) at that band's n and k times the band's coefficients
+    (to_rgb's column times Il(l) specular_color(l); with RGB, the channel's Il_c
+    specular_color_c)."""
+    bands = np.int64(spectra[SP_BANDS])
+    ior_at = np.int64(material[M_BAND_IOR])
+    for band in range(bands):
+        ior = spectra[ior_at + band]
+        k_ext = spectra[ior_at + bands + band]
+        if spectral:
+            c = spectra[np.int64(light[L_SPECTRUM]) + band] \
+                * spectra[np.int64(material[M_SPECTRUM]) + bands + band]
+            qr = spectra[SP_TO_RGB + band] * c
+            qg = spectra[SP_TO_RGB + bands + band] * c
+            qb = spectra[SP_TO_RGB + 2 * bands + band] * c
+        else:
+            c = light[L_RADIANCE + band] * material[M_SPEC_COLOR + band]
+            qr = c if band == 0 else _ZERO
+            qg = c if band == 1 else _ZERO
+            qb = c if band == 2 else _ZERO
+        for i in range(n):
+            w = f[WEIGHT + i] * fresnel(model, f[NDL + i], ior, k_ext)
+            f[CR + i] += w * qr
+            f[CG + i] += w * qg
+            f[CB + i] += w * qb
+
 
 @kernel
 def _rgb_spectra():

@@ -264,7 +264,7 @@ def test_a_first_render_leaves_its_variant_to_the_warm_up_and_makes_the_same_ima
     # The shading-point kernel, a row kernel and the layers' allocation too came from the
     # warm-up (the types it compiled them for are the ones the band kernel calls them with);
     # the raster pass, the other row kernel and the band kernel are the render's own.
-    variant = {"_illuminate_points", "_shade_points", "_shade_chunk", "_resolve",
+    variant = {"_illuminate_points", "_shade_chunk", "_resolve",
                "_shade_pixel_row", "_layer_lists"}
     assert variant <= compiled["0"] and not variant & compiled["1"]
     assert {"render_bands", "raster_band", "_shade_pixel_row_direct"} <= compiled["1"]
