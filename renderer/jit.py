@@ -157,15 +157,18 @@ _FLAGS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True, no_cf
 
 #: a serial kernel or helper (inlined into its callers by LLVM where it pays)
 kernel = numba.njit(**_FLAGS)
-#: a kernel of a generated shading variant (variants.py), called only by the variant's other
-#: kernels and its C entry point, never from Python: no Python wrapper compiled for it
-variant_kernel = numba.njit(no_cpython_wrapper=True, **_FLAGS)
+#: a kernel that only other kernels call, never Python (a generated variant's, the band
+#: kernel's callees): no Python wrapper compiled for it, which for a kernel taking bundles
+#: unboxes every array of every one
+inner_kernel = numba.njit(no_cpython_wrapper=True, **_FLAGS)
 #: a helper of a hot loop, inlined into its callers at Numba's level (a plain call would pass
 #: every array it takes by value, per sample)
 inline_kernel = numba.njit(inline="always", **_FLAGS)
 #: a helper of several callers, inlined into each by LLVM: compiled once (and cached), so a
 #: caller's compile links its code in instead of typing and lowering a copy at every call
 linked_inline_kernel = numba.njit(forceinline=True, **_FLAGS)
+#: the same, that only other kernels call (see inner_kernel)
+inner_linked_kernel = numba.njit(forceinline=True, no_cpython_wrapper=True, **_FLAGS)
 #: a kernel whose outer loop is `prange`
 parallel_kernel = numba.njit(parallel=True, **_FLAGS)
 #: a C entry point of the shading variants (pack.SHADE_ARGUMENTS: pointers and counts), called

@@ -22,7 +22,8 @@ import math
 import numpy as np
 
 from .lookup import environment_at
-from .jit import borrowed, inline_kernel, kernel, linked_inline_kernel
+from .jit import (
+    borrowed, inline_kernel, inner_kernel, inner_linked_kernel, kernel, linked_inline_kernel)
 from .pack import (
     B1, B2, CB, CG, CHUNK, CR, FLAT, M_OPACITY, NX, NY, NZ, PHONG, POINT_COLUMNS, PX, PY, PZ,
     TX, TY, TZ, VX, VY, VZ)
@@ -52,7 +53,7 @@ BACKDROP_DOWN = 10
 BACKDROP_LENGTH = 13
 
 
-@linked_inline_kernel
+@inner_linked_kernel
 def _environment_backdrop(background, lighting, sx, sy):
     """The environment along the camera ray through the centre of sample (sx, sy)."""
     sxc = np.float64(sx) + 0.5
@@ -117,7 +118,7 @@ def _shade(shade_fn, f, material_of, n, lighting, finish):
 # --------------------------------------------------------------------------------------------
 # Gouraud vertices and flat faces
 
-@kernel
+@inner_kernel
 def _light_both_sides(shade_fn, f, slot, material_of, k, lighting, two_sided, out):
     """Light the k gathered points (slot: their rows of `out`), and again with their normals
     flipped when two-sided: out[row, 0] front, out[row, 1] back."""
@@ -218,7 +219,7 @@ def shade_faces(shade_fn, positions, faces, tangents, face_material, face_mode, 
 RUN = 4        # Phong points of one triangle in a row, at least: resolved in one vector loop
 
 
-@kernel
+@inner_kernel
 def _resolve_phong_run(g, count, corners, flip, eye):
     """Points 0..count-1 of the columns `g` (a view of a chunk's, from the run's first
     point), all of one Phong-shaded triangle whose corner positions and normals are
@@ -249,7 +250,7 @@ def _resolve_phong_run(g, count, corners, flip, eye):
                                                     np.float32(ez - pz))
 
 
-@kernel
+@inner_kernel
 def _resolve_tangent_run(g, count, tangent_corners):
     """The tangents of points 0..count-1 of `g` (a run of _resolve_phong_run's, with the
     same clamped barycentrics) interpolated from the corners' `tangent_corners` (9 float32,
@@ -268,7 +269,7 @@ def _resolve_tangent_run(g, count, tangent_corners):
         g[TZ + j] = w0 * t0z + b1 * t1z + b2 * t2z
 
 
-@kernel
+@inner_kernel
 def _resolve(n, f, tri, material_of, surfaces, eye, want_normal):
     """Points 0..n-1 of a chunk from their sample records (tri, the barycentric columns):
     position, and for Phong shading normal (facing the viewer) and vector to the eye, to be
@@ -367,7 +368,7 @@ def _resolve(n, f, tri, material_of, surfaces, eye, want_normal):
         k = end
 
 
-@kernel
+@inner_kernel
 def _shade_chunk(shade_fn, n, f, slot, tri, material_of, colour, alpha, normal, surfaces,
                  lighting, deliver, rgba_row, normal_row, gain):
     """Shade points 0..n-1 of the chunk and deliver them to their samples (slot, in the row
@@ -411,7 +412,7 @@ def _shade_chunk(shade_fn, n, f, slot, tri, material_of, colour, alpha, normal, 
             normal[s, 2] = f[NZ + k]
 
 
-@kernel
+@inner_kernel
 def _sort_fragments(lq, lid, lo, count, order):
     """order[0..count) = the fragments lo.. of one sample, far to near (small 1/w first; at
     equal depth the later-drawn first, so the first-drawn ends on top)."""
@@ -425,7 +426,7 @@ def _sort_fragments(lq, lid, lo, count, order):
         order[j] = i
 
 
-@linked_inline_kernel
+@inner_linked_kernel
 def _shade_pixel_row(shade_fn, gy, first_row, ws, band, layers, has_layers, chunk, row, order,
                      surfaces, lighting, image, per_axis, background, gain, want_aovs):
     """Row gy of pixels (the image's columns only) from its per_axis rows of samples, rows
@@ -550,7 +551,7 @@ def _shade_pixel_row(shade_fn, gy, first_row, ws, band, layers, has_layers, chun
     return shaded
 
 
-@linked_inline_kernel
+@inner_linked_kernel
 def _shade_pixel_row_direct(shade_fn, gy, first_row, ws, band, chunk, row, surfaces, lighting,
                             image, background, gain, want_aovs):
     """Row gy of pixels (the image's columns only), one sample each and no transparent
@@ -606,7 +607,7 @@ def _shade_pixel_row_direct(shade_fn, gy, first_row, ws, band, chunk, row, surfa
     return shaded
 
 
-@kernel
+@inner_kernel
 def _layer_lists(start, fill, total):
     """Layers of `total` transparent fragments indexed by `start` and `fill` (a kernel of its
     own: its arrays' allocation compiled and cached once, not in the band kernel)."""

@@ -76,7 +76,7 @@ SPECTRAL = True
 
 # A generated variant's kernels are called from its entry point alone; the template's (this
 # module, all flags on) from Python too: the tests', and the accuracy study's `illuminate`.
-kernel = jit.kernel if __name__ == "renderer.shade" else jit.variant_kernel
+kernel = jit.kernel if __name__ == "renderer.shade" else jit.inner_kernel
 
 _ZERO = np.float32(0.0)
 _ONE = np.float32(1.0)
