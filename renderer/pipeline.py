@@ -581,7 +581,8 @@ def _variant(effects, band_args):
     """The variant of `effects`. Where the warm-up process is compiling it (a new machine),
     this process compiles the band kernel's raster pass meanwhile, then, once the warm-up's
     shading-point kernel is in the cache, the row kernel that calls it which the warm-up
-    leaves to it, then, once the warm-up's row kernel is in the cache too, the band kernel
+    leaves to it and the layer lists' allocation, then, once the warm-up's row kernel is in
+    the cache too, the band kernel
     itself (for every variant's entry-point type, with the types of `band_args`); the
     variant is then waited for and loaded from the cache."""
     from . import raster, resolve, variants, warmup
@@ -591,6 +592,7 @@ def _variant(effects, band_args):
                             resolve.callee_arguments(band_args)["raster_band"])
         warmup.wait_for("chunk")
         warmup.compile_callee("_shade_pixel_row_direct", band_args)
+        warmup.compile_callee("_layer_lists", band_args)
         warmup.wait_for("row")
         warmup.compile_with(resolve.render_bands, (0, 1, None) + tuple(band_args),
                             {2: shading_entry_type})

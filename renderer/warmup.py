@@ -218,7 +218,6 @@ def _main(argument):
     compile_callee("_shade_chunk", band_args)
     _say("chunk")
     compile_callee("_shade_pixel_row", band_args)
-    compile_callee("_layer_lists", band_args)
     _say("row")
     if argument == "?":
         argument = sys.stdin.readline().strip() or "-"
