@@ -152,7 +152,7 @@ _refresh_without_scipy()
 
 # no_cfunc_wrapper: Numba compiles a C wrapper of every kernel besides, for passing it as a
 # first-class function; ours are called directly (the one C entry point, a variant's, is a
-# cfunc of its own), so none is compiled: 8 % less compiling on a first run.
+# cfunc of its own), so none is compiled (a cold single-process render compiled ~8 % less).
 _FLAGS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True, no_cfunc_wrapper=True)
 
 #: a serial kernel or helper (inlined into its callers by LLVM where it pays)
@@ -167,7 +167,7 @@ inline_kernel = numba.njit(inline="always", **_FLAGS)
 #: a helper of several callers, inlined into each by LLVM: compiled once (and cached), so a
 #: caller's compile links its code in instead of typing and lowering a copy at every call
 linked_inline_kernel = numba.njit(forceinline=True, **_FLAGS)
-#: the same, that only other kernels call (see inner_kernel)
+#: a linked_inline_kernel that only other kernels call (no Python wrapper: see inner_kernel)
 inner_linked_kernel = numba.njit(forceinline=True, no_cpython_wrapper=True, **_FLAGS)
 #: a kernel whose outer loop is `prange`
 parallel_kernel = numba.njit(parallel=True, **_FLAGS)

@@ -580,11 +580,10 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
 def _variant(effects, band_args):
     """The variant of `effects`. Where the warm-up process is compiling it (a new machine),
     this process compiles the band kernel's raster pass meanwhile, then, once the warm-up's
-    shading-point kernel is in the cache, the row kernel that calls it which the warm-up
-    leaves to it and the layer lists' allocation, then, once the warm-up's row kernel is in
-    the cache too, the band kernel
-    itself (for every variant's entry-point type, with the types of `band_args`); the
-    variant is then waited for and loaded from the cache."""
+    shading-point kernel is in the cache, the row kernel the warm-up leaves to it (which
+    calls that one) and the layer lists' allocation, then, once the warm-up's row kernel is
+    in the cache too, the band kernel itself (for every variant's entry-point type, with the
+    types of `band_args`); the variant is then waited for and loaded from the cache."""
     from . import raster, resolve, variants, warmup
     from .jit import shading_entry_type
     if warmup.compiling(effects):
