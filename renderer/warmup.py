@@ -13,8 +13,9 @@ a process of its own (`start_if_cold`, as the render begins) that compiles, on t
    scene, and come from the render of a tiny scene up to its band kernel, run as plain
    Python (`band_arguments`: no kernel is compiled for it). The render meanwhile compiles
    the mesh, set-up and raster kernels, then, once the shading-point kernel is in the
-   cache, the kernel of a row of one sample per pixel (_shade_pixel_row_direct), then waits
-   for the other row kernel before it compiles the band kernel that calls them both;
+   cache, the kernel of a row of one sample per pixel (_shade_pixel_row_direct) and the
+   layer lists' allocation, then waits for the other row kernel before it compiles the band
+   kernel that calls them all;
 2. the scene's variant (its effects handed over on stdin once the render knows them:
    `hand_over`), which the render does not wait for until it must call it: the band kernel
    is compiled first, with the type every variant's entry point has
