@@ -68,6 +68,39 @@ VARIANTS = (
 QUICK_VARIANTS = ("fog", "shadows")
 
 
+def first_run_profile(log, launched, wall_s, wait_s=180):
+    """What each process of the cold run compiled, from the logs its processes wrote to `log`
+    (SHADELINE_COMPILE_LOG): the render's, then the warm-up process it started, waited for
+    (up to `wait_s`: it goes on compiling for later scenes after the render ends). Times in
+    seconds from the command's launch (`launched`, time.time()). None where the render wrote
+    no log."""
+    def read(pid):
+        try:
+            with open(os.path.join(log, f"compiles-{pid}.json")) as f:
+                return json.load(f)
+        except (OSError, ValueError):
+            return None
+    found = [json.load(open(os.path.join(log, name))) for name in sorted(os.listdir(log))]
+    render = next((r for r in found if r.get("argv", [None, None])[1:2] == ["render"]), None)
+    if render is None:
+        return None
+    processes = [("render", render)]
+    if render.get("warmup_pid"):
+        deadline = time.time() + wait_s
+        while (warm := read(render["warmup_pid"])) is None and time.time() < deadline:
+            time.sleep(0.5)
+        if warm is not None:
+            processes.append(("warm-up", warm))
+    out = dict(wall_s=wall_s, processes=[])
+    for role, record in processes:
+        offset = record["began"] - launched
+        out["processes"].append(dict(
+            role=role, ended_s=round(offset + record["ended"], 3),
+            compiles=[[name, round(offset + t0, 3), round(offset + t1, 3)]
+                      for name, depth, t0, t1 in record["compiles"] if depth == 0]))
+    return out
+
+
 def timed(cmd, env, cwd):
     """(wall seconds, stdout) of one process; a failure stops the bench with its stderr."""
     t = time.perf_counter()
@@ -104,14 +137,18 @@ def main():
         print("cold: shadeline render scenes/default.toml, empty caches", file=sys.stderr,
               flush=True)
         render = exe + ["render", DEFAULT, "-o", out_png, "-q"]
-        cold_s, _ = timed(render, env, folder)
+        log = os.path.join(folder, "compile-log")
+        os.mkdir(log)
+        launched = time.time()
+        cold_s, _ = timed(render, dict(env, SHADELINE_COMPILE_LOG=log), folder)
+        profile = first_run_profile(log, launched, cold_s)
         warm = [timed(render, env, folder)[0] for _ in range(warm_runs)]
         _, stats = timed(render + ["--stats"], env, folder)
         base_effects = json.loads(stats)["effects"]
         cold = dict(command="shadeline render scenes/default.toml -q", seconds=cold_s,
                     warm_s=statistics.median(warm), warm_runs=warm,
                     compile_s=cold_s - statistics.median(warm), effects=base_effects,
-                    variant=json.loads(stats).get("variant"))
+                    variant=json.loads(stats).get("variant"), profile=profile)
         print(f"  cold {cold_s:.2f} s, warm {cold['warm_s']:.2f} s", file=sys.stderr)
 
         # 2. One further effect set at a time, the caches warm from the cold run

@@ -359,6 +359,26 @@ def section_normals(srcs):
 # -------------------------------------------------------------------------------------------
 # Compiling
 
+def first_run_profile(profile, shortest=0.1):
+    """The cold run's compiles per process (bench_compile's `profile`), those of `shortest`
+    seconds or more that began before the render ended, as a line and a nested table."""
+    render_end = profile["processes"][0]["ended_s"]
+    rows, sums = [], []
+    for p in profile["processes"]:
+        before = [(name, t0, min(t1, render_end)) for name, t0, t1 in p["compiles"]
+                  if t0 < render_end]
+        sums.append(f"{sum(t1 - t0 for _, t0, t1 in before):.2f} s of the {p['role']} process")
+        rows += [[p["role"], f"`{name}`", f"{t0:.2f}", f"{t1:.2f}", f"{t1 - t0:.2f}"]
+                 for name, t0, t1 in before if t1 - t0 >= shortest]
+    rows.sort(key=lambda r: float(r[2]))
+    head = (f"- Where that first run's time went (each process's compile events, "
+            f"`SHADELINE_COMPILE_LOG`; seconds from the command's start): the render's "
+            f"process ended at {render_end:.2f} s; up to then, compiling took "
+            + " and ".join(sums) + f". The kernels of {shortest} s or more:")
+    table_lines = table(["process", "kernel (with those it called)", "from", "to", "s"], rows)
+    return head + "\n\n" + "\n".join("  " + line for line in table_lines.splitlines()) + "\n"
+
+
 def section_compile(srcs):
     src = srcs.get("compile")
     missing = not_measured(src, "Compiling", "cold")
@@ -370,6 +390,9 @@ def section_compile(srcs):
              f"**{c['seconds']:.2f} s**; warm {s_spread(c['warm_s'], min(c['warm_runs']), max(c['warm_runs']))} s "
              f"(median [min–max] of {len(c['warm_runs'])}): {c['compile_s']:.2f} s of "
              f"compiling and caching. Effects: {', '.join(c['effects'])}."]
+    profile = c.get("profile")
+    if profile:
+        lines.append(first_run_profile(profile))
     cost = d.get("cost_cold")
     if cost:
         warm = f"; warm, right after: {cost['warm_s']:.1f} s" if "warm_s" in cost else ""

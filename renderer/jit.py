@@ -261,6 +261,54 @@ def watching_compiles(on_start, on_end):
         yield
 
 
+#: the environment variable naming a folder where each process that compiles kernels writes,
+#: at its exit, when it began and when each compile began and ended (bench_compile's profile
+#: of a first run: the render's process and the warm-up's)
+COMPILE_LOG = "SHADELINE_COMPILE_LOG"
+
+
+def _log_compiles(folder):
+    """Record this process's compiles (kernel, depth, start, end: seconds since its start)
+    and write them to `folder`/compiles-<pid>.json at its exit, with the pid of the warm-up
+    process it started (if any)."""
+    import atexit
+    import json
+    import time
+
+    from numba.core import event
+    began, start = time.time(), time.perf_counter()
+    events, open_ = [], []
+
+    class Listener(event.Listener):
+        def on_start(self, ev):
+            open_.append((ev.data["dispatcher"].py_func.__qualname__,
+                          time.perf_counter() - start))
+
+        def on_end(self, _ev):
+            name, t = open_.pop()
+            events.append([name, len(open_), round(t, 4),
+                           round(time.perf_counter() - start, 4)])
+
+    event.register("numba:compile", Listener())
+
+    def write():
+        warmup = sys.modules.get(f"{__package__}.warmup")
+        started = getattr(warmup, "_started", None) if warmup else None
+        record = dict(pid=os.getpid(), began=began, argv=sys.argv[:3],
+                      warmup_pid=getattr(started, "pid", None), ended=round(
+                          time.perf_counter() - start, 4), compiles=events)
+        try:
+            path = Path(folder) / f"compiles-{os.getpid()}.json"
+            path.write_text(json.dumps(record))
+        except OSError:
+            pass
+    atexit.register(write)
+
+
+if os.environ.get(COMPILE_LOG):
+    _log_compiles(os.environ[COMPILE_LOG])
+
+
 def set_threads(n):
     """Use `n` worker threads (at most what numba found); returns the number in use."""
     n = max(1, min(int(n), numba.config.NUMBA_NUM_THREADS))

@@ -331,3 +331,23 @@ def test_the_spectral_section_shows_the_run():
     assert "not told from the noise" in report.section_spectral(
         {"spectral": dict(path="bench/spectral.json", quick=False, data=noisy)})
     assert "not measured yet" in report.section_spectral({})
+
+
+def test_the_first_run_profile_lists_what_each_process_compiled_before_the_render_ended():
+    profile = {"wall_s": 6.0, "processes": [
+        {"role": "render", "ended_s": 5.0,
+         "compiles": [["a", 0.5, 1.5], ["tiny", 1.5, 1.55], ["b", 2.0, 4.5]]},
+        {"role": "warm-up", "ended_s": 9.0,
+         "compiles": [["c", 0.8, 3.0], ["d", 4.0, 6.0], ["later", 5.5, 8.0]]}]}
+    text = report.first_run_profile(profile)
+    rows = [line.split("|")[1:-1] for line in text.splitlines()
+            if line.strip().startswith("|") and "`" in line]
+    got = [[cell.strip() for cell in row] for row in rows]
+    # Sorted by start, the warm-up's clipped at the render's end, the short one and the one
+    # begun after the end left out; the sums are of what each compiled up to the end.
+    assert got == [["render", "`a`", "0.50", "1.50", "1.00"],
+                   ["warm-up", "`c`", "0.80", "3.00", "2.20"],
+                   ["render", "`b`", "2.00", "4.50", "2.50"],
+                   ["warm-up", "`d`", "4.00", "5.00", "1.00"]]
+    assert "ended at 5.00 s" in text
+    assert "3.55 s of the render process and 3.20 s of the warm-up process" in text

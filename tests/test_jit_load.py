@@ -86,3 +86,27 @@ def test_a_cached_kernel_loads_without_a_refresh_and_a_later_compile_still_works
     assert second["fresh"] == first["fresh"] == [1.0, 3.0, 6.0] and second["twice"] == 3.0
     # Numba's array functions come without the scipy.linalg they look for (jit._without_scipy).
     assert not first["scipy"] and not second["scipy"]
+
+
+COMPILE = r"""
+import numba
+from renderer import jit
+assert numba.njit(lambda x: x + 1)(1) == 2
+"""
+
+
+def test_the_compile_log_records_each_compile_of_the_process(tmp_path):
+    # SHADELINE_COMPILE_LOG: a process that compiles writes, at its exit, every compile with
+    # its depth and times (what bench_compile's profile of a first run is made of).
+    log = tmp_path / "log"
+    log.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env.update(SHADELINE_COMPILE_LOG=str(log), NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+    r = subprocess.run([sys.executable, "-c", COMPILE], cwd=REPO, env=env,
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    (path,) = log.glob("compiles-*.json")
+    record = json.loads(path.read_text())
+    assert record["warmup_pid"] is None and record["argv"] == ["-c"]
+    ((name, depth, start, end),) = record["compiles"]
+    assert name == "<lambda>" and depth == 0 and 0 <= start < end <= record["ended"]
