@@ -268,9 +268,9 @@ COMPILE_LOG = "SHADELINE_COMPILE_LOG"
 
 
 def _log_compiles(folder):
-    """Record this process's compiles (kernel, depth, start, end: seconds since its start)
-    and write them to `folder`/compiles-<pid>.json at its exit, with the pid of the warm-up
-    process it started (if any)."""
+    """Record this process's compiles (kernel, depth, start, end: seconds since this module
+    was imported, at the wall-clock time `began`) and write them to `folder`/compiles-<pid>.json
+    at its exit, with the pid of the warm-up process it started (if any)."""
     import atexit
     import json
     import time
