@@ -68,30 +68,31 @@ VARIANTS = (
 QUICK_VARIANTS = ("fog", "shadows")
 
 
-def first_run_profile(log, launched, wall_s, wait_s=180):
+def first_run_profile(log, launched, wait_s=180):
     """What each process of the cold run compiled, from the logs its processes wrote to `log`
     (SHADELINE_COMPILE_LOG): the render's, then the warm-up process it started, waited for
     (up to `wait_s`: it goes on compiling for later scenes after the render ends). Times in
     seconds from the command's launch (`launched`, time.time()). None where the render wrote
     no log."""
-    def read(pid):
+    def read(name):
         try:
-            with open(os.path.join(log, f"compiles-{pid}.json")) as f:
+            with open(os.path.join(log, name)) as f:
                 return json.load(f)
         except (OSError, ValueError):
             return None
-    found = [json.load(open(os.path.join(log, name))) for name in sorted(os.listdir(log))]
-    render = next((r for r in found if r.get("argv", [None, None])[1:2] == ["render"]), None)
+    render = next((r for r in map(read, sorted(os.listdir(log)))
+                   if r and r.get("argv", [None, None])[1:2] == ["render"]), None)
     if render is None:
         return None
     processes = [("render", render)]
     if render.get("warmup_pid"):
         deadline = time.time() + wait_s
-        while (warm := read(render["warmup_pid"])) is None and time.time() < deadline:
+        while ((warm := read(f"compiles-{render['warmup_pid']}.json")) is None
+               and time.time() < deadline):
             time.sleep(0.5)
         if warm is not None:
             processes.append(("warm-up", warm))
-    out = dict(wall_s=wall_s, processes=[])
+    out = dict(processes=[])
     for role, record in processes:
         offset = record["began"] - launched
         out["processes"].append(dict(
@@ -141,7 +142,7 @@ def main():
         os.mkdir(log)
         launched = time.time()
         cold_s, _ = timed(render, dict(env, SHADELINE_COMPILE_LOG=log), folder)
-        profile = first_run_profile(log, launched, cold_s)
+        profile = first_run_profile(log, launched)
         warm = [timed(render, env, folder)[0] for _ in range(warm_runs)]
         _, stats = timed(render + ["--stats"], env, folder)
         base_effects = json.loads(stats)["effects"]
