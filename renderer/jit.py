@@ -150,6 +150,108 @@ def _refresh_without_scipy():
 
 _refresh_without_scipy()
 
+
+class StaleCall(Exception):
+    """A cached kernel calls a kernel by a name the cache no longer defines (see
+    _calls_by_name): the caller is compiled again."""
+
+
+def _calls_by_name():
+    """Let a kernel's callers call it by its symbol instead of linking its code into theirs
+    (called_kernel). Numba links every callee's LLVM module into each caller, where LLVM
+    optimizes and generates its machine code again: a kernel under three callers went
+    through LLVM four times. A called kernel's library is tagged with its module, name,
+    argument types and symbol as Numba adds its compiled (or loaded) overload; a caller that
+    would link it only notes the call (and inherits the notes of what it links). The notes
+    go into the caller's cache entry, and loading that entry first loads (or compiles) each
+    kernel it calls, so that its symbol is defined before the caller's machine code is; a
+    callee whose symbol changed since (compiled again, in another process) makes the
+    caller's entry stale (StaleCall: compiled again). Left alone (callees linked, as Numba
+    does) where Numba's code library is not the one this was written against."""
+    import importlib
+
+    from numba.core import caching, codegen
+    library = codegen.CPUCodeLibrary
+    cache = getattr(caching, "Cache", None)
+    if not all(hasattr(library, name) for name in (
+            "add_linking_library", "serialize_using_object_code", "_unserialize")) \
+            or cache is None or not hasattr(cache, "load_overload"):
+        return False
+    link, serialize = library.add_linking_library, library.serialize_using_object_code
+    unserialize = library._unserialize.__func__
+    load_overload = cache.load_overload
+
+    def add_linking_library(self, callee):
+        calls = self.__dict__.setdefault(_CALLS, [])
+        called = getattr(callee, _CALLED, None)
+        for call in ([called] if called else getattr(callee, _CALLS, ())):
+            if call not in calls:
+                calls.append(call)
+        if called:
+            callee._ensure_finalized()
+        else:
+            link(self, callee)
+
+    def serialize_using_object_code(self):
+        name, kind, data = serialize(self)
+        calls = getattr(self, _CALLS, None)
+        return (name, kind, data + (tuple(calls),)) if calls else (name, kind, data)
+
+    def _unserialize(cls, codegen_, state):
+        name, kind, data = state
+        calls = data[2] if kind == "object" and len(data) == 3 else ()
+        for module, qualname, argtypes, symbol in calls:
+            try:
+                callee = importlib.import_module(module)
+                for part in qualname.split("."):
+                    callee = getattr(callee, part)
+                callee.compile(argtypes)
+                defined = callee.overloads[argtypes].fndesc.mangled_name
+            except (ImportError, AttributeError, KeyError) as error:
+                raise StaleCall(f"{module}.{qualname}") from error
+            if defined != symbol:
+                raise StaleCall(f"{module}.{qualname}")
+        lib = unserialize(cls, codegen_, (name, kind, data[:2]) if calls else state)
+        if calls:
+            setattr(lib, _CALLS, list(calls))
+        return lib
+
+    def load_overload_or_stale(self, sig, target_context):
+        try:
+            return load_overload(self, sig, target_context)
+        except StaleCall:
+            return None
+
+    library.add_linking_library = add_linking_library
+    library.serialize_using_object_code = serialize_using_object_code
+    library._unserialize = classmethod(_unserialize)
+    cache.load_overload = load_overload_or_stale
+    return True
+
+
+#: a code library's attributes: the call of a called kernel (module, qualname, argument
+#: types, symbol), and the calls a caller's machine code makes by name
+_CALLED, _CALLS = "_shadeline_called", "_shadeline_calls"
+#: whether callers call a called_kernel by name (False: they link it in, as Numba does)
+CALLS_BY_NAME = _calls_by_name()
+
+
+def _called(dispatcher):
+    """`dispatcher` with each overload's library tagged as a called kernel's (the plain
+    function as it is, under NUMBA_DISABLE_JIT)."""
+    add_overload = getattr(dispatcher, "add_overload", None)
+    if add_overload is None:
+        return dispatcher
+
+    def tagged(cres):
+        if CALLS_BY_NAME:
+            setattr(cres.library, _CALLED, (cres.fndesc.modname, cres.fndesc.qualname,
+                                            tuple(cres.signature.args),
+                                            cres.fndesc.mangled_name))
+        return add_overload(cres)
+    dispatcher.add_overload = tagged
+    return dispatcher
+
 # no_cfunc_wrapper: Numba compiles a C wrapper of every kernel besides, for passing it as a
 # first-class function; ours are called directly (the one C entry point, a variant's, is a
 # cfunc of its own), so none is compiled (a cold single-process render compiled ~8 % less).
@@ -169,6 +271,14 @@ inline_kernel = numba.njit(inline="always", **_FLAGS)
 linked_inline_kernel = numba.njit(forceinline=True, **_FLAGS)
 #: a linked_inline_kernel that only other kernels call (no Python wrapper: see inner_kernel)
 inner_linked_kernel = numba.njit(forceinline=True, no_cpython_wrapper=True, **_FLAGS)
+#: a large kernel that only other kernels call, each call doing much work (a band's raster
+#: pass, a row of pixels, a chunk of shading points): compiled once, its callers' machine
+#: code calls it by its symbol instead of holding a copy (_calls_by_name), so a caller's
+#: compile optimizes and generates only its own code
+def called_kernel(function):
+    return _called(numba.njit(no_cpython_wrapper=True, **_FLAGS)(function))
+
+
 #: a kernel whose outer loop is `prange`
 parallel_kernel = numba.njit(parallel=True, **_FLAGS)
 #: a C entry point of the shading variants (pack.SHADE_ARGUMENTS: pointers and counts), called

@@ -41,7 +41,8 @@ from collections import namedtuple
 import numpy as np
 
 from . import clip
-from .jit import inline_kernel, inner_kernel, kernel, linked_inline_kernel, run_workers, share
+from .jit import (
+    called_kernel, inline_kernel, kernel, linked_inline_kernel, run_workers, share)
 from .pack import BAND_PIXEL_ROWS, SAMPLE_BYTES
 
 SUBPIXEL = 256                 # 1/256 of a sample
@@ -330,7 +331,7 @@ def _top_left(dx, dy):
     return 1 if (dy < 0 or (dy == 0 and dx > 0)) else 0
 
 
-@inner_kernel
+@called_kernel
 def raster_band(band, row0, setup, mode, samples, layers):
     """Rasterize band `band`'s triangles into buffers whose row 0 is sample row `row0` (0 for
     a whole-image buffer, the band's first row for a band of its own); the layer lists are

@@ -23,7 +23,8 @@ import numpy as np
 
 from .lookup import environment_at
 from .jit import (
-    borrowed, inline_kernel, inner_kernel, inner_linked_kernel, kernel, linked_inline_kernel)
+    borrowed, called_kernel, inline_kernel, inner_kernel, inner_linked_kernel, kernel,
+    linked_inline_kernel)
 from .pack import (
     B1, B2, CB, CG, CHUNK, CR, FLAT, M_OPACITY, NX, NY, NZ, PHONG, POINT_COLUMNS, PX, PY, PZ,
     TX, TY, TZ, VX, VY, VZ)
@@ -426,7 +427,7 @@ def _sort_fragments(lq, lid, lo, count, order):
         order[j] = i
 
 
-@inner_linked_kernel
+@called_kernel
 def _shade_pixel_row(shade_fn, gy, first_row, ws, band, layers, has_layers, chunk, row, order,
                      surfaces, lighting, image, per_axis, background, gain, want_aovs):
     """Row gy of pixels (the image's columns only) from its per_axis rows of samples, rows
@@ -551,7 +552,7 @@ def _shade_pixel_row(shade_fn, gy, first_row, ws, band, layers, has_layers, chun
     return shaded
 
 
-@inner_linked_kernel
+@called_kernel
 def _shade_pixel_row_direct(shade_fn, gy, first_row, ws, band, chunk, row, surfaces, lighting,
                             image, background, gain, want_aovs):
     """Row gy of pixels (the image's columns only), one sample each and no transparent
@@ -607,7 +608,7 @@ def _shade_pixel_row_direct(shade_fn, gy, first_row, ws, band, chunk, row, surfa
     return shaded
 
 
-@inner_kernel
+@called_kernel
 def _layer_lists(start, fill, total):
     """Layers of `total` transparent fragments indexed by `start` and `fill` (a kernel of its
     own: its arrays' allocation compiled and cached once, not in the band kernel)."""

@@ -1,16 +1,17 @@
 """The parts of the illumination formula that no effect flag changes, compiled once for every
 variant: Fresnel's W(theta), the highlight of a material with a tabulated ior band by band,
-the shadow maps' visibility, the reflection term k_r F E(R_v), the RGB spectra table. shade.py, the template of the variants, imports them, so a variant's
-compile links these compiled kernels in (from Numba's cache) instead of compiling its own
-copies; `shadow_points` (the shadow maps' lookups for a chunk of points and one light) and
-`_reflect_points` are calls there (`kernel`, not inlined), once per chunk. Knows nothing of
-pixels.
+the shadow maps' visibility, the reflection term k_r F E(R_v), the RGB spectra table.
+shade.py, the template of the variants, imports them, so a variant's compile loads these
+compiled kernels (from Numba's cache) instead of compiling its own copies; `shadow_points`
+(the shadow maps' lookups for a chunk of points and one light), `_reflect_points` and
+`band_highlights` are calls there, once per chunk, by their symbol (`called_kernel`: their
+machine code is not compiled again into each variant's). Knows nothing of pixels.
 """
 import math
 
 import numpy as np
 
-from renderer.jit import inline_kernel, kernel
+from renderer.jit import called_kernel, inline_kernel, kernel
 from renderer.lookup import reflected_at
 from renderer.pack import (
     ATT, CB, CG, CR, L_POSITION, L_RADIANCE, L_SHADOW_COUNT, L_SHADOW_FIRST, L_SPECTRUM,
@@ -137,7 +138,7 @@ def shadow_visibility(light, px, py, pz, n_dot_l, shadow_maps, shadow_info):
     return _ONE
 
 
-@kernel
+@called_kernel
 def shadow_points(f, n, light, shadow_maps, shadow_info):
     """f[ATT + i] times the light's shadow_visibility at each point 0..n-1 of the chunk
     columns `f` the light would add to (A S not 0 and N.L > 0; NDL holds N.L): one call per
@@ -152,7 +153,7 @@ def shadow_points(f, n, light, shadow_maps, shadow_info):
 # --------------------------------------------------------------------------------------------
 # Reflection (renderer/reflection.py makes the maps, environment.py reads them)
 
-@kernel
+@called_kernel
 def _reflect_points(f, n, material, texels, maps, spectra):
     """Add k_r F(theta_v) E(R_v) specular_color at points 0..n-1 of the columns `f`:
     R_v = 2 (N.V) N - V (made unit; where it has no length, the eye is at the point, N
@@ -198,7 +199,7 @@ def _reflect_points(f, n, material, texels, maps, spectra):
 # --------------------------------------------------------------------------------------------
 # The spectra table of RGB
 
-@kernel
+@called_kernel
 def band_highlights(f, n, material, light, spectra, model, spectral):
     """The highlight of one light, band by band, for a material whose ior is tabulated:
     f[WEIGHT] holds A S V k_s max(cos, 0)^n where the light adds to the point (0 elsewhere);

@@ -68,16 +68,21 @@ primitive = "sphere"
 
 
 @pytest.mark.skipif(numba.config.DISABLE_JIT, reason="inspects compiled code")
-def test_the_band_kernel_holds_the_environment_lookup_inlined():
-    # The environment behind the sphere: render_bands reads it at two sites (one sample a
-    # pixel, and supersampled), both through _environment_backdrop and environment_at.
+def test_the_row_kernels_hold_the_environment_lookup_inlined():
+    # The environment behind the sphere: the band kernel's two row kernels (one sample a
+    # pixel, and supersampled) read it through _environment_backdrop and environment_at.
     renderer.render(parse_scene(SKY))
     assert lookup.environment_at.targetoptions.get("forceinline") is True
-    for signature in resolve.render_bands.signatures:
+    rows = (resolve._shade_pixel_row, resolve._shade_pixel_row_direct)
+    assert all(row.signatures for row in rows)
+    for row in rows:
+        for signature in row.signatures:
+            code = _optimized_code(row, signature)
+            assert _calls_to(code, "environment_at") == []
+            assert _calls_to(code, "_environment_backdrop") == []
+    for signature in resolve.render_bands.signatures:     # called by name (jit.called_kernel)
         code = _optimized_code(resolve.render_bands, signature)
-        assert _calls_to(code, "environment_at") == []
-        assert _calls_to(code, "_environment_backdrop") == []
-        assert _calls_to(code, "raster_band")          # a plain kernel: still a call
+        assert _calls_to(code, "raster_band") and _calls_to(code, "_shade_pixel_row")
 
 
 def test_a_kernel_with_linked_helpers_computes_what_its_python_does():
