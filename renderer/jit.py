@@ -164,19 +164,34 @@ def _calls_by_name():
     argument types and symbol as Numba adds its compiled (or loaded) overload; a caller that
     would link it only notes the call (and inherits the notes of what it links). The notes
     go into the caller's cache entry, and loading that entry first loads (or compiles) each
-    kernel it calls, so that its symbol is defined before the caller's machine code is; a
-    callee whose symbol changed since (compiled again, in another process) makes the
-    caller's entry stale (StaleCall: compiled again). Left alone (callees linked, as Numba
-    does) where Numba's code library is not the one this was written against."""
+    kernel it calls, so that its symbol is defined before the caller's machine code is.
+    A called kernel's symbol is the same in every process that compiles it from the same
+    code (Numba numbers each function it compiles in a process, and the number is part of
+    the symbol; a called kernel's is a hash of its code instead), so a callee compiled in
+    another process (the warm-up's, a worker's) serves a caller compiled here; one whose
+    code changed since has another symbol and makes the caller's entry stale (StaleCall:
+    compiled again against it). Left alone (callees linked, as Numba does) where Numba's
+    code library is not the one this was written against."""
     import importlib
 
-    from numba.core import caching, codegen
+    from numba.core import bytecode, caching, codegen
     library = codegen.CPUCodeLibrary
     cache = getattr(caching, "Cache", None)
+    identity = getattr(bytecode, "FunctionIdentity", None)
     if not all(hasattr(library, name) for name in (
             "add_linking_library", "serialize_using_object_code", "_unserialize")) \
-            or cache is None or not hasattr(cache, "load_overload"):
+            or cache is None or not hasattr(cache, "load_overload") \
+            or not hasattr(identity, "from_function"):
         return False
+    from_function = identity.from_function.__func__
+
+    def stable_identity(cls, pyfunc):
+        self = from_function(cls, pyfunc)
+        number = getattr(self.func, _STABLE, None)
+        if number is not None:
+            self.unique_id = number
+            self.unique_name = f"{self.func_qualname}${number}"
+        return self
     link, serialize = library.add_linking_library, library.serialize_using_object_code
     unserialize = library._unserialize.__func__
     load_overload = cache.load_overload
@@ -226,12 +241,33 @@ def _calls_by_name():
     library.serialize_using_object_code = serialize_using_object_code
     library._unserialize = classmethod(_unserialize)
     cache.load_overload = load_overload_or_stale
+    identity.from_function = classmethod(stable_identity)
     return True
 
 
 #: a code library's attributes: the call of a called kernel (module, qualname, argument
-#: types, symbol), and the calls a caller's machine code makes by name
-_CALLED, _CALLS = "_shadeline_called", "_shadeline_calls"
+#: types, symbol), and the calls a caller's machine code makes by name; a called kernel's
+#: Python function's: the number its symbols carry
+_CALLED, _CALLS, _STABLE = "_shadeline_called", "_shadeline_calls", "_shadeline_number"
+
+
+def _code_number(code):
+    """A number for `code` that is the same in every process: a hash of its bytecode, names
+    and constants (nested functions' alike) and where it starts."""
+    import hashlib
+    digest = hashlib.sha1()
+
+    def add(code):
+        digest.update(code.co_code)
+        digest.update(repr((code.co_names, code.co_varnames, code.co_freevars,
+                            code.co_firstlineno, code.co_filename)).encode())
+        for constant in code.co_consts:
+            if hasattr(constant, "co_code"):
+                add(constant)
+            else:
+                digest.update(repr(constant).encode())
+    add(code)
+    return int(digest.hexdigest()[:12], 16)
 #: whether callers call a called_kernel by name (False: they link it in, as Numba does)
 CALLS_BY_NAME = _calls_by_name()
 
@@ -242,6 +278,8 @@ def _called(dispatcher):
     add_overload = getattr(dispatcher, "add_overload", None)
     if add_overload is None:
         return dispatcher
+    if CALLS_BY_NAME:
+        setattr(dispatcher.py_func, _STABLE, _code_number(dispatcher.py_func.__code__))
 
     def tagged(cres):
         if CALLS_BY_NAME:

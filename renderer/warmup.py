@@ -16,13 +16,12 @@ a process of its own (`start_if_cold`, as the render begins) that compiles, on t
    cache, the kernel of a row of one sample per pixel (_shade_pixel_row_direct) and the
    layer lists' allocation, then waits for the other row kernel before it compiles the band
    kernel that calls them all;
-2. the scene's variant (its effects handed over on stdin once the render knows them:
-   `hand_over`), which the render does not wait for until it must call it: the band kernel
-   is compiled first, with the type every variant's entry point has
-   (jit.shading_entry_type; pipeline._variant), and the variant is then loaded from the
-   cache;
-3. then the 8-bit sRGB encoding of a PNG's pixels (the render's last kernel), and the
-   generic kernels that only some scenes need: clipping at the near plane and the
+2. the 8-bit sRGB encoding of a PNG's pixels (the render's last kernel), then the scene's
+   variant (its effects handed over on stdin once the render knows them: `hand_over`),
+   which the render does not wait for until it must call it: the band kernel is compiled
+   first, with the type every variant's entry point has (jit.shading_entry_type;
+   pipeline._variant), and the variant is then loaded from the cache;
+3. then the generic kernels that only some scenes need: clipping at the near plane and the
    guard band, and the whole-map raster pass of shadow maps, so that the first scene with
    shadows, or with geometry across the near plane, pays for its variant alone;
 4. last, the kernels every variant with shadows or reflection shares (shade_once.py: the
@@ -204,8 +203,8 @@ def wait_for(step):
 def _main(argument):
     """The warm-up process: the shading-point kernel, a line "chunk" on stdout once it is
     in the cache; the row kernel, a line "row"; the variant of the effects `argument` names
-    (JSON; "-" for none; "?": the JSON line stdin brings), a line "variant"; then the sRGB
-    encoding and the generic kernels, then the shared ones (the module's steps 1 to 4)."""
+    (JSON; "-" for none; "?": the JSON line stdin brings), after the sRGB encoding, a line
+    "variant"; then the generic kernels, then the shared ones (the module's steps 1 to 4)."""
     import signal
     import sys
     signal.signal(signal.SIGINT, signal.SIG_IGN)      # the caller stops it
@@ -220,13 +219,16 @@ def _main(argument):
     _say("chunk")
     compile_callee("_shade_pixel_row", band_args)
     _say("row")
+    # The render's last kernel, before the variant: the render compiles the band kernel
+    # meanwhile, which takes longer than both, and reached the encoding before the warm-up
+    # had it cached when it came after.
+    compile_output()
     if argument == "?":
         argument = sys.stdin.readline().strip() or "-"
     if argument != "-":
         from .variants import load
         load(json.loads(argument))
     _say("variant")
-    compile_output()
     compile_generic()
     compile_shared()
 

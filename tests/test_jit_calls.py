@@ -1,8 +1,9 @@
 """renderer.jit.called_kernel: a kernel its callers call by its symbol, its code compiled once
 and never linked into theirs. In fresh processes on a cache folder of the test's own: a
 caller loaded from the cache loads the kernel it calls first (a process that calls nothing
-else gets the right result), and a caller whose callee was compiled again since (another
-symbol) is compiled again instead of calling a name nothing defines."""
+else gets the right result); the callee's symbol is the same in every process, so one
+compiled elsewhere serves the cached caller; a callee whose code changed has another
+symbol, and its caller is compiled again instead of calling a name nothing defines."""
 import json
 import os
 import subprocess
@@ -18,7 +19,7 @@ from renderer import jit, resolve
 
 REPO = Path(__file__).resolve().parents[1]
 
-KERNELS = textwrap.dedent("""
+CALLEES = textwrap.dedent("""
     from renderer import jit
 
     @jit.called_kernel
@@ -27,6 +28,11 @@ KERNELS = textwrap.dedent("""
         for i in range(a.shape[0]):
             s += a[i] * (i + k)
         return s
+""")
+
+KERNELS = textwrap.dedent("""
+    from renderer import jit
+    from callees import weighted
 
     @jit.kernel
     def caller(a):
@@ -42,32 +48,38 @@ PROBE = textwrap.dedent("""
     from numba.core import event
     import renderer.jit
     if sys.argv[1:] == ["shift"]:
-        # Compile something else first: this process's next symbols are numbered apart
-        # from the first process's.
+        # Compile something else first: Numba numbers this process's functions apart from
+        # the first process's.
         renderer.jit.numba.njit(lambda x: x + 1)(1)
         renderer.jit.numba.njit(lambda x: x + 2)(1)
-    import kernels
+    import callees, kernels
     with event.install_recorder("numba:compile") as recorder:
         value = kernels.caller(np.arange(5.0))
     compiled = sorted({e.data["dispatcher"].py_func.__name__
                        for _, e in recorder.buffer if e.is_start})
     code = str(kernels.caller.overloads[kernels.caller.signatures[0]]
                .library._get_module_for_linking())
-    symbol = kernels.weighted.overloads[kernels.weighted.signatures[0]].fndesc.mangled_name
+    symbol = callees.weighted.overloads[callees.weighted.signatures[0]].fndesc.mangled_name
     lines = [line for line in code.splitlines() if symbol in line]
     print(json.dumps(dict(value=value, compiled=compiled, calls=renderer.jit.CALLS_BY_NAME,
+                          symbol=symbol,
                           declared=any(line.startswith("declare") for line in lines),
                           defines=[line for line in lines if line.startswith("define")])))
 """)
 
 
-def _expected(a):
-    return sum(float(a[i]) * (i + k) for k in range(3) for i in range(len(a)))
+def _expected(a, offset=0):
+    return sum(float(a[i]) * (i + k + offset) for k in range(3) for i in range(len(a)))
 
 
-def _run(tmp_path, *args):
+def _write(folder, callees=CALLEES):
+    (folder / "callees.py").write_text(callees)
+    (folder / "kernels.py").write_text(KERNELS)
+
+
+def _run(tmp_path, *args, cache="cache"):
     env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
-    env.update(NUMBA_CACHE_DIR=str(tmp_path / "cache"), SHADELINE_WARMUP="0",
+    env.update(NUMBA_CACHE_DIR=str(tmp_path / cache), SHADELINE_WARMUP="0",
                PYTHONPATH=os.pathsep.join([str(tmp_path), str(REPO)]))
     result = subprocess.run([sys.executable, "-c", PROBE, *args], cwd=tmp_path, env=env,
                             capture_output=True, text=True, timeout=600)
@@ -76,7 +88,7 @@ def _run(tmp_path, *args):
 
 
 def test_a_caller_holds_no_copy_of_what_it_calls_and_loads_it_from_the_cache_first(tmp_path):
-    (tmp_path / "kernels.py").write_text(KERNELS)
+    _write(tmp_path)
     expected = _expected(np.arange(5.0))
     first = _run(tmp_path)
     assert first["calls"] is True
@@ -89,17 +101,34 @@ def test_a_caller_holds_no_copy_of_what_it_calls_and_loads_it_from_the_cache_fir
     assert second["value"] == expected and second["compiled"] == []
 
 
-def test_a_caller_whose_callee_was_compiled_again_is_compiled_again(tmp_path):
-    (tmp_path / "kernels.py").write_text(KERNELS)
+def test_a_callee_compiled_in_another_process_serves_the_cached_caller(tmp_path):
+    _write(tmp_path)
     expected = _expected(np.arange(5.0))
-    assert _run(tmp_path)["value"] == expected
-    # Drop the callee's cache entry: the next process compiles it under another symbol, so
-    # the cached caller (which calls the old one) is stale.
-    for path in (tmp_path / "cache").rglob("kernels.weighted-*"):
+    first = _run(tmp_path)
+    # Another process, its functions numbered otherwise, on a cache of its own: the same
+    # symbol.
+    elsewhere = _run(tmp_path, "shift", cache="other")
+    assert elsewhere["compiled"] == ["caller", "weighted"]
+    assert elsewhere["symbol"] == first["symbol"]
+    # Drop the callee's cache entry: compiled again (as a second process would compile it
+    # beside the first), it serves the cached caller, which is not compiled again.
+    for path in (tmp_path / "cache").rglob("callees.weighted-*"):
         path.unlink()
     again = _run(tmp_path, "shift")
-    assert again["value"] == expected
-    assert again["compiled"] == ["caller", "weighted"]
+    assert again["value"] == expected and again["compiled"] == ["weighted"]
+
+
+def test_a_caller_whose_callee_changed_is_compiled_again(tmp_path):
+    _write(tmp_path)
+    first = _run(tmp_path)
+    assert first["value"] == _expected(np.arange(5.0))
+    # The callee's code changes in its own file (the caller's is untouched: Numba would
+    # load the caller's cache entry as it is): the caller is compiled again against it.
+    _write(tmp_path, CALLEES.replace("(i + k)", "(i + k + 1)"))
+    changed = _run(tmp_path, "shift")
+    assert changed["symbol"] != first["symbol"]
+    assert changed["value"] == _expected(np.arange(5.0), offset=1)
+    assert changed["compiled"] == ["caller", "weighted"]
     assert _run(tmp_path)["compiled"] == []       # and the new pair is cached
 
 

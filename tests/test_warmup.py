@@ -262,9 +262,11 @@ def test_a_first_render_leaves_its_variant_to_the_warm_up_and_makes_the_same_ima
         compiled[switch] = set(json.loads(report.read_text()))
         images[switch] = oiio.ImageInput.open(str(out)).read_image("uint8")
     # The shading-point kernel and a row kernel too came from the warm-up (the types it
-    # compiled them for are the ones the band kernel calls them with); the raster pass, the
-    # other row kernel, the layers' allocation and the band kernel are the render's own.
-    variant = {"_illuminate_points", "_shade_chunk", "_resolve", "_shade_pixel_row"}
+    # compiled them for are the ones the band kernel calls them with), and the PNG's
+    # encoding (in the cache before the warm-up says "variant"); the raster pass, the other
+    # row kernel, the layers' allocation and the band kernel are the render's own.
+    variant = {"_illuminate_points", "_shade_chunk", "_resolve", "_shade_pixel_row",
+               "_quantize8"}
     assert variant <= compiled["0"] and not variant & compiled["1"]
     assert {"render_bands", "raster_band", "_shade_pixel_row_direct",
             "_layer_lists"} <= compiled["1"]
