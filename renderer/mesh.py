@@ -34,6 +34,40 @@ _CREASE_SLACK = 1e-12
 _LOCAL_DEGREE = 16
 
 
+#: at most this many faces, a mesh's normals come from the kernels' Python functions where a
+#: warm-up process compiles on a new machine and the kernels are not in the cache yet: their
+#: compile (about 1 s there) costs more than those functions take on a mesh this small (about a
+#: third of a second for the 5,120 faces of scenes/default.toml's sphere), bit for bit the
+#: same normals (tests/test_normal_kernels.py); the warm-up compiles them for the next run
+COLD_PYTHON_FACES = 8192
+
+
+def _kernel(kernel, face_count):
+    """`kernel`, or its Python twin for a small mesh on a new machine (COLD_PYTHON_FACES)."""
+    if face_count <= COLD_PYTHON_FACES and hasattr(kernel, "py_func"):
+        from . import warmup
+        if warmup.started() and not warmup._cached("mesh", kernel.py_func.__name__):
+            return _python_twins()[kernel.py_func.__name__]
+    return kernel
+
+
+_twins = None
+
+
+def _python_twins():
+    """This module's kernels as their Python functions, calling each other's (not the
+    kernels, which a call from Python would compile)."""
+    global _twins
+    if _twins is None:
+        import types
+        scope = dict(globals())
+        _twins = {name: types.FunctionType(value.py_func.__code__, scope, name,
+                                           value.py_func.__defaults__)
+                  for name, value in scope.items() if hasattr(value, "py_func")}
+        scope.update(_twins)
+    return _twins
+
+
 # ---------------------------------------------------------------------------------------------
 # Normals
 
@@ -71,7 +105,7 @@ def face_normals(positions, faces):
     faces = _kernel_faces(_integer_faces(faces), len(positions))
     normals = np.empty((len(faces), 3), dtype=np.float64)
     valid = np.empty(len(faces), dtype=np.bool_)
-    _face_normals_kernel(positions, faces, normals, valid)
+    _kernel(_face_normals_kernel, len(faces))(positions, faces, normals, valid)
     return normals, valid
 
 
@@ -141,7 +175,7 @@ def _merged_corners(positions, faces):
     corner_vertex = np.empty(faces.size, dtype=np.int32)
     corner_start = np.zeros(row_count + 1, dtype=np.int32)
     table = np.full(1 << max(1, (2 * row_count - 1).bit_length()), -1, dtype=np.int32)  # a power of two >= 2 V
-    vertex_count, max_degree = _merge_kernel(canonical, canonical.view(np.uint64), faces.reshape(-1), table,
+    vertex_count, max_degree = _kernel(_merge_kernel, len(faces))(canonical, canonical.view(np.uint64), faces.reshape(-1), table,
                                              np.empty(row_count, dtype=np.int32), np.full(row_count, -1, dtype=np.int32),
                                              corner_vertex, corner_start)
     return _Merged(canonical, faces, corner_vertex, corner_start[:vertex_count + 1], max_degree)
@@ -151,7 +185,7 @@ def _merged_face_normals(merged):
     """Face normals (F, 3) and nonzero area (F,) from the merged positions."""
     normals = np.empty((len(merged.faces), 3), dtype=np.float64)
     valid = np.empty(len(merged.faces), dtype=np.bool_)
-    _face_normals_kernel(merged.canonical, merged.faces, normals, valid)
+    _kernel(_face_normals_kernel, len(merged.faces))(merged.canonical, merged.faces, normals, valid)
     return normals, valid
 
 
@@ -162,7 +196,7 @@ def _corner_clusters(merged, normals, valid, crease_angle_degrees):
     corner_count, vertex_count, max_degree = merged.corner_vertex.size, len(merged.corner_start) - 1, merged.max_degree
     output_of_corner = np.empty(corner_count, dtype=np.int32)
     root_corner = np.empty(corner_count, dtype=np.int32)
-    count = _cluster_corners(merged.corner_vertex, valid, normals, float(cos_limit - _CREASE_SLACK),
+    count = _kernel(_cluster_corners, len(merged.faces))(merged.corner_vertex, valid, normals, float(cos_limit - _CREASE_SLACK),
                              merged.corner_start, np.empty((corner_count, 3), dtype=np.int32),
                              np.empty(vertex_count, dtype=np.int32),
                              np.empty(max_degree, dtype=np.int64), np.empty(2 * max_degree, dtype=np.int64),
@@ -176,7 +210,7 @@ def _cluster_vertices(merged, normals, valid, output_of_corner, root_corner):
     faces' normals (where that has next to no length, its vertex's first face of nonzero area
     gives it), and the faces through the clusters."""
     out_normals = np.empty((len(root_corner), 3), dtype=np.float64)
-    if _cluster_normals(normals, output_of_corner, out_normals):
+    if _kernel(_cluster_normals, len(merged.faces))(normals, output_of_corner, out_normals):
         short = np.isnan(out_normals[:, 0])
         vertex_count = len(merged.corner_start) - 1
         fallback = _first_face_normals(vertex_count, merged.corner_vertex.reshape(-1, 3), normals, valid)

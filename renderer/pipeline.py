@@ -579,7 +579,8 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
 
 def _variant(effects, band_args):
     """The variant of `effects`. Where the warm-up process is compiling it (a new machine),
-    this process compiles the band kernel's raster pass meanwhile, then, once the warm-up's
+    this process compiles the row kernels' environment lookup and the band kernel's raster
+    pass meanwhile, then, once the warm-up's
     shading-point kernel is in the cache, the row kernel the warm-up leaves to it (which
     calls that one) and the layer lists' allocation, then, once the warm-up's row kernel is
     in the cache too, the band kernel itself (for every variant's entry-point type, with the
@@ -587,6 +588,9 @@ def _variant(effects, band_args):
     from . import raster, resolve, variants, warmup
     from .jit import shading_entry_type
     if warmup.compiling(effects):
+        # (The environment lookup of both row kernels first: the warm-up's row kernel then
+        # finds it in the cache.)
+        warmup.compile_callee("_environment_backdrop", band_args)
         warmup.compile_with(raster.raster_band,
                             resolve.callee_arguments(band_args)["raster_band"])
         warmup.wait_for("chunk")

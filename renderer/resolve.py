@@ -696,6 +696,7 @@ def callee_arguments(band_args):
         "_shade_pixel_row_direct": (None, zero, zero, setup.width, samples, chunk, row,
                                     surfaces, lighting, image, background, gain, want_aovs),
         "_layer_lists": (lstart, lfill, zero),
+        "_environment_backdrop": (background, lighting, zero, zero),
     }
 
 

@@ -170,6 +170,12 @@ def hand_over(effects):
         process.variant_done = True          # gone: the render compiles its variant itself
 
 
+def started():
+    """Whether this process started a warm-up process (a new machine: the render kernels
+    were not in the cache as it began)."""
+    return bool(_started)
+
+
 def compiling(effects):
     """Whether the warm-up process was handed the variant of `effects` and has not said it
     is done with it."""
@@ -327,11 +333,14 @@ def compile_with(kernel, arguments, types=None):
 
 
 def compile_generic():
-    """Compile (or load) the kernels of clipping and of shadow maps: what the warm-up process
-    runs, with the argument types a scene's render gives them."""
-    from . import pipeline, shadows
+    """Compile (or load) the kernels of smooth normals (a first render ran their Python
+    functions: mesh.COLD_PYTHON_FACES), of clipping and of shadow maps: what the warm-up
+    process runs, with the argument types a scene's render gives them."""
+    from . import mesh, pipeline, shadows
     from .pack import pack_scene
+    from .primitives import primitive
     from .scene_file import parse_scene
+    mesh.vertex_normals(*primitive("cube", {}), "smooth")
     scene = parse_scene(_SCENE, "<warm-up>")
     geometry = pipeline._geometry(scene, None, None)
     packed = pack_scene(scene, None, geometry.packed, bands=3, full=False)

@@ -284,3 +284,30 @@ def test_plain_python_execution_is_the_twins_too(tmp_path):
     result = subprocess.run([sys.executable, "-W", "error", "-c", PLAIN_PYTHON_CHECK], cwd=REPO, env=env,
                             capture_output=True, text=True, timeout=600)
     assert result.returncode == 0 and result.stdout.strip() == "same", result.stderr[-3000:]
+
+
+def test_a_small_mesh_on_a_new_machine_gets_the_same_normals_from_python(monkeypatch):
+    # While a warm-up process compiles (a new machine) and the kernels are not cached, a mesh
+    # of at most COLD_PYTHON_FACES faces runs the kernels' Python functions, calling each
+    # other's (no kernel called from Python, which would compile it): the same bits.
+    from renderer import warmup
+    small, large = mesh.COLD_PYTHON_FACES, mesh.COLD_PYTHON_FACES + 1
+    assert mesh._kernel(mesh._cluster_corners, small) is mesh._cluster_corners  # no warm-up
+    monkeypatch.setattr(warmup, "_started", True)
+    monkeypatch.setattr(warmup, "_cached", lambda module, name: False)
+    twin = mesh._kernel(mesh._cluster_corners, small)
+    assert twin.__code__ is mesh._cluster_corners.py_func.__code__
+    assert not hasattr(twin, "py_func")
+    assert not hasattr(twin.__globals__["_join_if_smooth"], "py_func")
+    assert not hasattr(twin.__globals__["_root"], "py_func")
+    assert mesh._kernel(mesh._cluster_corners, large) is mesh._cluster_corners
+    rng = np.random.default_rng(5)
+    cases = [primitive("icosphere", {"subdivisions": 2}), primitive("torus", {})]
+    cases += [(rng.integers(-1, 2, (9, 3)) * 0.5, rng.integers(0, 9, (30, 3))) for _ in range(20)]
+    for positions, faces in cases:
+        for mode, crease in (("smooth", 0.0), ("smooth", 60.0), ("smooth", 180.0),
+                             ("faceted", 60.0)):
+            assert_same_as_twin(positions, faces, mode, crease)
+    # Once the warm-up has them in the cache, the kernels.
+    monkeypatch.setattr(warmup, "_cached", lambda module, name: True)
+    assert mesh._kernel(mesh._cluster_corners, small) is mesh._cluster_corners

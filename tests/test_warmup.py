@@ -188,7 +188,7 @@ def test_the_band_arguments_come_from_python_alone_and_have_a_compiled_renders_t
     assert [typeof(a) for a in python] == [typeof(a) for a in compiled]
     made, expected = resolve.callee_arguments(python), resolve.callee_arguments(compiled)
     assert set(made) == {"raster_band", "_shade_chunk", "_shade_pixel_row",
-                         "_shade_pixel_row_direct", "_layer_lists"}
+                         "_shade_pixel_row_direct", "_layer_lists", "_environment_backdrop"}
     for name, arguments in made.items():
         kernel = getattr(resolve, name)
         assert [typeof(a) for a in arguments[1:]] == [typeof(a) for a in expected[name][1:]]
@@ -269,7 +269,12 @@ def test_a_first_render_leaves_its_variant_to_the_warm_up_and_makes_the_same_ima
                "_quantize8"}
     assert variant <= compiled["0"] and not variant & compiled["1"]
     assert {"render_bands", "raster_band", "_shade_pixel_row_direct",
-            "_layer_lists"} <= compiled["1"]
+            "_layer_lists", "_environment_backdrop"} <= compiled["1"]
+    # The sphere's and floor's normals came from the kernels' Python functions (small
+    # meshes: mesh.COLD_PYTHON_FACES); without the warm-up, from the kernels.
+    normals = {"_merge_kernel", "_face_normals_kernel", "_cluster_corners",
+               "_cluster_normals"}
+    assert normals <= compiled["0"] and not normals & compiled["1"]
     assert np.array_equal(images["0"], images["1"])
 
 
