@@ -58,10 +58,10 @@ def measure(scene, repeat=3, progress=None, render=None, clock=time.perf_counter
         def render(config):
             return pipeline.render(config, meshes=meshes)
 
-        # The other configurations' variants compile in processes of their own on the other
-        # cores while this one compiles the kernels and variant of the first (and no warm-up
+        # The configurations' variants compile in processes of their own on the other cores,
+        # the first's first, while this one compiles the render kernels (and no warm-up
         # process besides: its work would be done twice).
-        precompiling = variants.Precompiling([scene_effects(c) for _, c in configs[1:]],
+        precompiling = variants.Precompiling([scene_effects(c) for _, c in configs],
                                              _spare_cores())
         if precompiling.submitted:
             from . import warmup
@@ -73,8 +73,9 @@ def measure(scene, repeat=3, progress=None, render=None, clock=time.perf_counter
         for index, (name, config) in enumerate(configs):
             if progress:
                 progress("all effects" if name == "(all)" else f"without {name}")
-            if precompiling is not None:
+            if precompiling is not None and index > 0:
                 precompiling.load(scene_effects(config))
+            # (The first's: the render waits for it once its kernels are compiled.)
             results[name] = render(config)
             if index == 0 and precompiling is not None:
                 for _, later in reversed(configs[1:]):

@@ -584,7 +584,9 @@ def _variant(effects, band_args):
     shading-point kernel is in the cache, the row kernel the warm-up leaves to it (which
     calls that one) and the layer lists' allocation, then, once the warm-up's row kernel is
     in the cache too, the band kernel itself (for every variant's entry-point type, with the
-    types of `band_args`); the variant is then waited for and loaded from the cache."""
+    types of `band_args`); the variant is then waited for and loaded from the cache. Where a
+    worker of `cost` compiles it (variants.Precompiling), this process compiles the band
+    kernel and all its callees meanwhile."""
     from . import raster, resolve, variants, warmup
     from .jit import shading_entry_type
     if warmup.compiling(effects):
@@ -600,6 +602,16 @@ def _variant(effects, band_args):
         warmup.compile_with(resolve.render_bands, (0, 1, None) + tuple(band_args),
                             {2: shading_entry_type})
         warmup.wait_for("variant")
+    precompiling = variants.compiling_elsewhere(effects)
+    if precompiling is not None:
+        # A worker of `cost` compiles the variant: this process compiles the band kernel
+        # and its callees meanwhile.
+        for name in ("_environment_backdrop", "_shade_chunk", "_shade_pixel_row",
+                     "_shade_pixel_row_direct", "_layer_lists"):
+            warmup.compile_callee(name, band_args)
+        warmup.compile_with(resolve.render_bands, (0, 1, None) + tuple(band_args),
+                            {2: shading_entry_type})
+        return precompiling.load(effects)
     return variants.load(effects)
 
 

@@ -268,6 +268,18 @@ def _ignore_interrupts():
     signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
+#: the Precompiling whose workers are compiling (pipeline._variant compiles the band kernel
+#: while one compiles the variant it waits for)
+_precompiling = None
+
+
+def compiling_elsewhere(effects):
+    """The Precompiling one of whose workers has (or is to have) the variant of `effects`,
+    or None."""
+    precompiling = _precompiling
+    return precompiling if precompiling is not None and precompiling.has(effects) else None
+
+
 class Precompiling:
     """The variants of `effect_sets` that are not cached yet, compiled by `workers` processes
     of their own (each writes Numba's cache) while the caller goes on. They are handed out in
@@ -295,6 +307,8 @@ class Precompiling:
         from concurrent.futures import ProcessPoolExecutor
         self._names = sorted(wanted)
         self._pending = list(wanted.items())
+        global _precompiling
+        _precompiling = self
         self._pool = ProcessPoolExecutor(max_workers=min(workers, len(wanted)),
                                          mp_context=multiprocessing.get_context("spawn"),
                                          initializer=_ignore_interrupts)
@@ -339,6 +353,12 @@ class Precompiling:
             return True
         return False if name in self._futures else None
 
+    def has(self, effects):
+        """Whether a worker has the variant of `effects` or is to have it."""
+        name = variant_name(effects)
+        with self._lock:
+            return name in self._futures or any(n == name for n, _ in self._pending)
+
     def load(self, effects):
         name = variant_name(effects)
         self._not_handed_out(name)
@@ -351,6 +371,9 @@ class Precompiling:
         return load(effects)
 
     def close(self):
+        global _precompiling
+        if _precompiling is self:
+            _precompiling = None
         if self._pool is not None:
             with self._lock:
                 self._pending = []

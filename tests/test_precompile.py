@@ -133,3 +133,50 @@ def test_the_caller_takes_back_what_no_worker_holds(tmp_path):
     # worker's or the caller's, as the race goes).
     first_name, _, last_name = list(out["loads"])
     assert out["loads"][first_name] == 0 and out["loads"][last_name] == 0
+
+
+FIRST_RENDER = r"""
+import json, sys
+from numba.core import event
+import renderer
+from renderer import variants, warmup
+from renderer.effects import scene_effects
+from renderer.scene_file import load_scene
+warmup.decline()
+scene = load_scene(sys.argv[1], overrides=["render.width=64", "render.height=48"])
+effects = scene_effects(scene)
+with variants.Precompiling([effects], workers=1) as pre:
+    submitted = pre.submitted
+    with event.install_recorder("numba:compile") as recorder:
+        image = renderer.render(scene).rgba
+    has = variants.compiling_elsewhere(effects) is not None
+compiled = sorted({e.data["dispatcher"].py_func.__qualname__ for _, e in recorder.buffer})
+print(json.dumps(dict(submitted=submitted, compiled=compiled, has=has,
+                      image=image.tobytes().hex())))
+"""
+
+
+@pytest.mark.slow
+def test_a_render_whose_variant_a_worker_compiles_compiles_its_band_kernel_meanwhile(tmp_path):
+    # cost's first configuration: its variant goes to a worker and the render compiles the
+    # band kernel and its callees (pipeline._variant), then loads the worker's variant; the
+    # same pixels as a render that compiled everything itself.
+    scene = str(REPO / "scenes" / "default.toml")
+    outs = []
+    for workers_cache in ("a", "b"):
+        env = dict(os.environ, SHADELINE_CACHE_DIR=str(tmp_path / workers_cache),
+                   NUMBA_CACHE_DIR=str(tmp_path / workers_cache / "numba"))
+        script = FIRST_RENDER if workers_cache == "a" else FIRST_RENDER.replace(
+            "workers=1", "workers=0")
+        done = subprocess.run([sys.executable, "-c", script, scene], env=env, cwd=REPO,
+                              capture_output=True, text=True, timeout=600)
+        assert done.returncode == 0, done.stderr
+        outs.append(json.loads(done.stdout.splitlines()[-1]))
+    with_worker, alone = outs
+    assert len(with_worker["submitted"]) == 1 and alone["submitted"] == []
+    assert "_illuminate_points" not in with_worker["compiled"]
+    assert {"render_bands", "_shade_chunk", "_shade_pixel_row",
+            "_shade_pixel_row_direct"} <= set(with_worker["compiled"])
+    assert "_illuminate_points" in alone["compiled"]
+    assert with_worker["has"] is False            # loaded: no longer a worker's
+    assert with_worker["image"] == alone["image"]
