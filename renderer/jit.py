@@ -268,6 +268,8 @@ def _code_number(code):
                 digest.update(repr(constant).encode())
     add(code)
     return int(digest.hexdigest()[:12], 16)
+
+
 #: whether callers call a called_kernel by name (False: they link it in, as Numba does)
 CALLS_BY_NAME = _calls_by_name()
 

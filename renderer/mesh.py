@@ -37,7 +37,7 @@ _LOCAL_DEGREE = 16
 #: at most this many faces, a mesh's normals come from the kernels' Python functions where a
 #: warm-up process compiles on a new machine and the kernels are not in the cache yet: their
 #: compile (about 1 s there) costs more than those functions take on a mesh this small (about a
-#: third of a second for the 5,120 faces of scenes/default.toml's sphere), bit for bit the
+#: tenth of a second for the 5,120 faces of scenes/default.toml's sphere), bit for bit the
 #: same normals (tests/test_normal_kernels.py); the warm-up compiles them for the next run
 COLD_PYTHON_FACES = 8192
 

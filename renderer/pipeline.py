@@ -580,39 +580,43 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
 def _variant(effects, band_args):
     """The variant of `effects`. Where the warm-up process is compiling it (a new machine),
     this process compiles the row kernels' environment lookup and the band kernel's raster
-    pass meanwhile, then, once the warm-up's
-    shading-point kernel is in the cache, the row kernel the warm-up leaves to it (which
-    calls that one) and the layer lists' allocation, then, once the warm-up's row kernel is
-    in the cache too, the band kernel itself (for every variant's entry-point type, with the
-    types of `band_args`); the variant is then waited for and loaded from the cache. Where a
-    worker of `cost` compiles it (variants.Precompiling), this process compiles the band
-    kernel and all its callees meanwhile."""
-    from . import raster, resolve, variants, warmup
-    from .jit import shading_entry_type
+    pass meanwhile, then, once the warm-up's shading-point kernel is in the cache, the row
+    kernel the warm-up leaves to it (which calls that one) and the layer lists' allocation,
+    then, once the warm-up's row kernel is in the cache too, the band kernel itself (for
+    every variant's entry-point type, with the types of `band_args`); the variant is then
+    waited for and loaded from the cache. Where a worker of `cost` compiles it
+    (variants.Precompiling), this process compiles the band kernel and all its callees
+    meanwhile."""
+    from . import variants, warmup
     if warmup.compiling(effects):
         # (The environment lookup of both row kernels first: the warm-up's row kernel then
         # finds it in the cache.)
-        warmup.compile_callee("_environment_backdrop", band_args)
-        warmup.compile_with(raster.raster_band,
-                            resolve.callee_arguments(band_args)["raster_band"])
-        warmup.wait_for("chunk")
-        warmup.compile_callee("_shade_pixel_row_direct", band_args)
-        warmup.compile_callee("_layer_lists", band_args)
-        warmup.wait_for("row")
-        warmup.compile_with(resolve.render_bands, (0, 1, None) + tuple(band_args),
-                            {2: shading_entry_type})
+        _band_kernel_ahead(band_args, ("_environment_backdrop", "raster_band", "chunk",
+                                       "_shade_pixel_row_direct", "_layer_lists", "row"))
         warmup.wait_for("variant")
     precompiling = variants.compiling_elsewhere(effects)
     if precompiling is not None:
-        # A worker of `cost` compiles the variant: this process compiles the band kernel
-        # and its callees meanwhile.
-        for name in ("_environment_backdrop", "_shade_chunk", "_shade_pixel_row",
-                     "_shade_pixel_row_direct", "_layer_lists"):
-            warmup.compile_callee(name, band_args)
-        warmup.compile_with(resolve.render_bands, (0, 1, None) + tuple(band_args),
-                            {2: shading_entry_type})
+        # A worker of `cost` compiles the variant: this process compiles all the rest.
+        _band_kernel_ahead(band_args, ("_environment_backdrop", "raster_band", "_shade_chunk",
+                                       "_shade_pixel_row", "_shade_pixel_row_direct",
+                                       "_layer_lists"))
         return precompiling.load(effects)
     return variants.load(effects)
+
+
+def _band_kernel_ahead(band_args, steps):
+    """Compile the band kernel for every variant's entry-point type and the types of
+    `band_args`, after `steps` in order: each a kernel it calls, compiled here
+    (warmup.compile_callee), or one of warmup.STEPS, waited for."""
+    from . import resolve, warmup
+    from .jit import shading_entry_type
+    for step in steps:
+        if step in warmup.STEPS:
+            warmup.wait_for(step)
+        else:
+            warmup.compile_callee(step, band_args)
+    warmup.compile_with(resolve.render_bands, (0, 1, None) + tuple(band_args),
+                        {2: shading_entry_type})
 
 
 def layer_capacity(threads):
