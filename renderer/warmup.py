@@ -21,9 +21,11 @@ a process of its own (`start_if_cold`, as the render begins) that compiles, on t
    which the render does not wait for until it must call it: the band kernel is compiled
    first, with the type every variant's entry point has (jit.shading_entry_type;
    pipeline._variant), and the variant is then loaded from the cache;
-3. then the generic kernels that only some scenes need: clipping at the near plane and the
-   guard band, and the whole-map raster pass of shadow maps, so that the first scene with
-   shadows, or with geometry across the near plane, pays for its variant alone;
+3. then the kernels of smooth normals (the first render ran their Python functions on its
+   small meshes: mesh.COLD_PYTHON_FACES) and the generic kernels that only some scenes
+   need: clipping at the near plane and the guard band, and the whole-map raster pass of
+   shadow maps, so that the first scene with shadows, or with geometry across the near
+   plane, pays for its variant alone;
 4. last, the kernels every variant with shadows or reflection shares (shade_once.py: the
    shadow maps' visibility, the reflection term), through a tiny scene's render.
 
@@ -334,13 +336,12 @@ def compile_with(kernel, arguments, types=None):
 
 def compile_generic():
     """Compile (or load) the kernels of smooth normals (a first render ran their Python
-    functions: mesh.COLD_PYTHON_FACES), of clipping and of shadow maps: what the warm-up
+    functions: mesh.COLD_PYTHON_FACES; the tiny scene's meshes take them, as this process
+    started no warm-up of its own), of clipping and of shadow maps: what the warm-up
     process runs, with the argument types a scene's render gives them."""
-    from . import mesh, pipeline, shadows
+    from . import pipeline, shadows
     from .pack import pack_scene
-    from .primitives import primitive
     from .scene_file import parse_scene
-    mesh.vertex_normals(*primitive("cube", {}), "smooth")
     scene = parse_scene(_SCENE, "<warm-up>")
     geometry = pipeline._geometry(scene, None, None)
     packed = pack_scene(scene, None, geometry.packed, bands=3, full=False)

@@ -14,9 +14,11 @@ from renderer import batch, warmup
 
 REPO = Path(__file__).resolve().parents[1]
 #: the generic kernels the warm-up is for (clip.py's and raster.py's whole-map pass, the
-#: PNG's sRGB encoding), and those of shade_once.py a scene with shadows calls
+#: PNG's sRGB encoding, the smooth normals a first render ran in Python), and those of
+#: shade_once.py a scene with shadows calls
 GENERIC = {"_clip_world_faces", "_clip_one", "_clip_polygon", "_project_pieces",
-           "_raster_image", "shadow_points", "_quantize8"}
+           "_raster_image", "shadow_points", "_quantize8", "_merge_kernel",
+           "_face_normals_kernel", "_cluster_corners", "_cluster_normals"}
 
 
 @pytest.fixture
