@@ -171,7 +171,10 @@ def main():
         faceted = cpu_seconds(lambda: mesh.vertex_normals(positions, faces, "faceted", 60.0), args.repeat)[0]
         row("faceted, whole", faceted)
         obj = SceneObject(index=0, name="ball", key_path="objects[0]", primitive="icosphere", params=params)
+        # (Made every time: the disk cache of render meshes off, as on a mesh's first render)
+        cache_bytes, mesh.MESH_CACHE_BYTES = mesh.MESH_CACHE_BYTES, 0
         row("object_mesh (smooth)", cpu_seconds(lambda: mesh.object_mesh(obj), args.repeat)[0])
+        mesh.MESH_CACHE_BYTES = cache_bytes
         if args.naive:
             repeat = max(1, args.repeat // 2) if subdivisions >= 8 else args.repeat
             times, naive_result = run_steps(naive_steps(positions, faces), repeat)

@@ -184,17 +184,22 @@ def console():
     import os
     import threading
 
+    from renderer.cache import pause_collection, resume_collection
+    pause_collection()
     try:
         main()
         status = 0
     except SystemExit as e:
         status = e.code
+    resume_collection()
     # The kernels' idle worker threads end here; any other thread still running gets the
     # ordinary exit.
     jit = sys.modules.get("renderer.jit")
     if jit is not None:
         jit.stop_workers()
     if threading.active_count() > 1:
+        import gc
+        gc.unfreeze()                # (renderer.cache.resume_collection froze what was made)
         sys.exit(status)
     atexit._run_exitfuncs()
     # The exit status as the interpreter would make it: None 0, a message printed and 1

@@ -1,10 +1,13 @@
-"""The per-user cache folder (kernels, kernel variants, primitive meshes).
+"""The per-user cache folder (kernels, kernel variants, primitive and render meshes), and how a
+process that loads from it starts.
 
 $SHADELINE_CACHE_DIR, else $XDG_CACHE_HOME/shadeline, else ~/.cache/shadeline. Numba's own
 cache goes to $NUMBA_CACHE_DIR, which the CLI sets to `cache_dir() / "numba"` unless it is
 set already. Nothing here imports numba.
 """
+import contextlib
 import os
+import tempfile
 from pathlib import Path
 
 
@@ -18,3 +21,58 @@ def cache_dir() -> Path:
 def choose_numba_cache():
     """Point Numba's cache at our folder unless the user chose one; call before numba loads."""
     os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir() / "numba"))
+
+
+def store(path, write):
+    """Make the file `path` (a Path) by `write(file)` into a temporary beside it, then a
+    rename: a reader sees the whole file or none. Gives up quietly where the folder cannot
+    be written (a cache is an optimisation, never a requirement); returns whether it
+    stored."""
+    temp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, temp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
+        with os.fdopen(fd, "wb") as file:
+            write(file)
+        os.replace(temp, path)
+        temp = None
+        return True
+    except OSError:
+        return False
+    finally:
+        if temp is not None:
+            with contextlib.suppress(OSError):
+                os.unlink(temp)
+
+
+# --------------------------------------------------------------------------------------------
+# A process that loads everything from the cache
+
+_collection_paused = False
+
+
+def pause_collection():
+    """Turn Python's garbage collector off until `resume_collection` (the CLI calls this as
+    it starts). Importing numba and loading cached kernels makes about a million objects and
+    next to no garbage, and the collections they trigger walk all of them: some 10 % of a warm
+    render process. Nothing changes where the collector was off already."""
+    import gc
+    global _collection_paused
+    if gc.isenabled():
+        gc.disable()
+        _collection_paused = True
+
+
+def resume_collection():
+    """Turn the collector back on if `pause_collection` turned it off: called once a frame is
+    rendered, as a compile starts (compiling makes garbage in cycles) and as the command
+    ends. What was made meanwhile is frozen first (`gc.freeze`): all of it is young, and
+    the next collection would walk it all (some 30 ms); frozen, no collection does. A
+    process that ends through the interpreter's teardown unfreezes it there (`gc.unfreeze`),
+    so the teardown collects it as ever."""
+    import gc
+    global _collection_paused
+    if _collection_paused:
+        _collection_paused = False
+        gc.freeze()
+        gc.enable()

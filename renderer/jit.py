@@ -19,6 +19,7 @@ os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 import numba  # noqa: E402  (after the OpenMP policy is set)
 
+from .cache import resume_collection, store  # noqa: E402
 from .pack import SHADE_ARGUMENTS  # noqa: E402
 
 
@@ -71,6 +72,7 @@ class _BeforeFirstCompile(numba.core.event.Listener):
     def on_start(self, _event):
         if self.patched is None:
             type(self).patched = _copy_inlined_scopes_once()
+            resume_collection()
 
     def on_end(self, _event):
         pass
@@ -132,6 +134,116 @@ def _load_cached_kernels_without_refresh():
 
 #: whether a cached kernel's load skips the refresh (False: Numba's own load_overload)
 QUICK_LOADS = _load_cached_kernels_without_refresh()
+
+
+def _typeof_arrays_without_numpy_ma():
+    """Make Numba's type of an ndarray argument skip asking whether it is a
+    numpy.ma.MaskedArray while numpy.ma is not imported. The question imports numpy.ma
+    (NumPy loads it lazily: some 10 ms of a warm render process, at its first kernel call),
+    and until it is imported no array can be one. Otherwise Numba's own function, unchanged.
+    Left alone where Numba's typeof is not the one this was written against."""
+    import numpy as np
+    from numba.core.typing import typeof as module
+    own = getattr(module, "_typeof_ndarray", None)
+    if own is None or module.typeof_impl.dispatch(np.ndarray) is not own \
+            or not all(hasattr(module, name) for name in ("numpy_support", "errors", "types")):
+        return False
+    numpy_support, errors, types = module.numpy_support, module.errors, module.types
+
+    def typeof_ndarray(val, c):
+        if "numpy.ma" in sys.modules:
+            return own(val, c)
+        # Numba's _typeof_ndarray after its MaskedArray check
+        try:
+            dtype = numpy_support.from_dtype(val.dtype)
+        except errors.NumbaNotImplementedError:
+            raise errors.NumbaValueError(f"Unsupported array dtype: {val.dtype}")
+        layout = numpy_support.map_layout(val)
+        readonly = not val.flags.writeable
+        return types.Array(dtype, val.ndim, layout, readonly=readonly)
+
+    module.typeof_impl.register(np.ndarray)(typeof_ndarray)
+    return True
+
+
+def _numba_environments_without_import():
+    """Make a cached kernel's load give an environment of Numba's own code (the one of the
+    `carray` a shading variant calls, in numba.np.arrayobj) its globals without importing
+    that module: nopython code reads only an environment's constants (its globals serve
+    object mode), and the import (numba.np.arrayobj, with Numba's string support under it)
+    is some 10 ms of a warm render process that uses nothing else of it. The environment
+    keeps the module's name, so a kernel compiled later that refers to it is cached as
+    before. Left alone where Numba's environments are not the ones this was written
+    against."""
+    from numba.core import environment
+    rebuild = getattr(environment, "_rebuild_env", None)
+    env_class = getattr(environment, "Environment", None)
+    if rebuild is None or env_class is None or not hasattr(env_class, "_memo") \
+            or not hasattr(environment, "lookup_environment"):
+        return False
+
+    def _rebuild_env(modname, consts, env_name):
+        if (isinstance(modname, str) and modname.startswith("numba.")
+                and modname not in sys.modules
+                and environment.lookup_environment(env_name) is None):
+            env = env_class({"__name__": modname})
+            env.consts[:] = consts
+            env.env_name = env_name
+            env_class._memo[env_name] = env
+            return env
+        return rebuild(modname, consts, env_name)
+
+    # (Pickled by the name of the function it replaces, so cache entries stay Numba's.)
+    _rebuild_env.__module__, _rebuild_env.__qualname__ = rebuild.__module__, rebuild.__qualname__
+    environment._rebuild_env = _rebuild_env
+    return True
+
+
+def _runtime_from_cache():
+    """Make Numba's runtime (NRT) load its small module of reference counting from the
+    kernel cache instead of compiling it through LLVM in every process (some 15 ms of a
+    warm render process). The entry is keyed by Numba's and llvmlite's versions and the
+    machine code's target (as Numba keys its own entries); one that does not load is
+    compiled again and rewritten. Left alone where Numba's runtime is not the one this was
+    written against."""
+    import hashlib
+
+    import llvmlite
+    from numba.core.runtime import nrtdynmod
+    if not all(hasattr(nrtdynmod, name) for name in ("create_nrt_module",
+                                                     "compile_nrt_functions")):
+        return False
+
+    def path_for(codegen_):
+        key = repr((numba.__version__, llvmlite.__version__, codegen_.magic_tuple()))
+        digest = hashlib.sha1(key.encode()).hexdigest()[:16]
+        return Path(cache_folders()[0]) / f"nrt-{digest}.pickle"
+
+    def compile_nrt_functions(ctx):
+        codegen_ = ctx.codegen()
+        path = path_for(codegen_)
+        try:
+            with open(path, "rb") as f:
+                return codegen_.unserialize_library(pickle.load(f))
+        except Exception:            # missing, truncated, another format: compiled below
+            pass
+        # nrtdynmod.compile_nrt_functions, keeping the machine code to store
+        ir_mod, library = nrtdynmod.create_nrt_module(ctx)
+        library.enable_object_caching()
+        library.add_ir_module(ir_mod)
+        library.finalize()
+        state = library.serialize_using_object_code()
+        store(path, lambda f: pickle.dump(state, f, protocol=4))
+        return library
+
+    nrtdynmod.compile_nrt_functions = compile_nrt_functions
+    return True
+
+
+#: each of a warm process's further savings, applied (True) or left alone (False)
+QUICK_START = dict(typeof=_typeof_arrays_without_numpy_ma(),
+                   environments=_numba_environments_without_import(),
+                   runtime=_runtime_from_cache())
 
 
 def _refresh_without_scipy():

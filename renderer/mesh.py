@@ -13,6 +13,7 @@ lists each vertex's corners, a small union-find per vertex joins them across smo
 clusters' normals are summed), bit-identical to the vectorized numpy they replaced
 (tests/reference/naive_normals.py): 1.3M triangles in about a quarter of a second of CPU, not 2-3 s.
 """
+import os
 from typing import NamedTuple
 
 import numpy as np
@@ -638,13 +639,116 @@ def object_mesh(obj, tangents=False):
     shape = object_shape(obj)
     if tangents:
         check_uv(shape, obj)
-    positions, faces, normals = vertex_normals(shape.positions, shape.faces, obj.normals,
-                                               obj.crease_angle_degrees,
-                                               file_normals=shape.file_normals,
-                                               file=shape.source, key_path=shape.key_path)
-    normals = normals.astype(np.float32)
-    normals /= np.linalg.norm(normals, axis=1, keepdims=True)  # unit in float32 too
+    positions, faces, normals = _render_mesh(shape, obj.normals, obj.crease_angle_degrees)
     frame = None
     if tangents:
         frame = tangent_frame(obj.tangent, normals, faces, shape).astype(np.float32)
     return RenderMesh(positions, faces, normals, frame)
+
+
+def _render_mesh(shape, mode, crease_angle_degrees):
+    """`vertex_normals` of a Shape, the normals float32 unit: smooth and faceted ones from
+    the disk cache of render meshes when it holds them, else made and stored there."""
+    key = None
+    if mode in ("smooth", "faceted") and MESH_CACHE_BYTES > 0:
+        key = _mesh_key(shape.positions, shape.faces, mode, crease_angle_degrees)
+        cached = _read_mesh(key)
+        if cached is not None:
+            return cached
+    positions, faces, normals = vertex_normals(shape.positions, shape.faces, mode,
+                                               crease_angle_degrees,
+                                               file_normals=shape.file_normals,
+                                               file=shape.source, key_path=shape.key_path)
+    normals = normals.astype(np.float32)
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)  # unit in float32 too
+    if key is not None:
+        _store_mesh(key, positions, faces, normals)
+    return positions, faces, normals
+
+
+# ---------------------------------------------------------------------------------------------
+# The disk cache of render meshes: a warm process reads an object's normals, not makes them
+
+#: the cache holds at most this many bytes, the least recently used meshes going first; 0: no
+#: render mesh is read from the cache or stored there
+MESH_CACHE_BYTES = 1 << 30
+_code_digest = None
+
+
+def mesh_cache_dir():
+    """Where render meshes are cached: `cache_dir() / "meshes"`."""
+    from .cache import cache_dir
+    return cache_dir() / "meshes"
+
+
+def _mesh_key(positions, faces, mode, crease_angle_degrees):
+    """The file name of a render mesh: a hash of everything it is made of (the positions and
+    faces as `vertex_normals` takes them, the mode, the crease angle of a smooth one) and of
+    the code that makes it (this module and the kernels' flags, NumPy's and Numba's
+    versions), so that nothing stale is ever read."""
+    import hashlib
+    global _code_digest
+    if _code_digest is None:
+        from pathlib import Path
+
+        import numba
+        digest = hashlib.sha1(f"{np.__version__} {numba.__version__}".encode())
+        here = Path(__file__).resolve().parent
+        for name in ("mesh.py", "jit.py"):
+            digest.update((here / name).read_bytes())
+        _code_digest = digest.digest()
+    positions = np.ascontiguousarray(positions, dtype=np.float64).reshape(-1, 3)
+    faces = np.ascontiguousarray(_integer_faces(faces))
+    digest = hashlib.sha256(_code_digest)
+    angle = float(crease_angle_degrees) if mode == "smooth" else 0.0
+    digest.update(f"{mode} {angle!r} {positions.shape} {faces.dtype} {faces.shape}".encode())
+    digest.update(positions.data)
+    digest.update(faces.data)
+    return digest.hexdigest()[:40]
+
+
+def _read_mesh(key):
+    """The cached (positions, faces, normals) of `key`, or None when missing, unreadable or
+    not a render mesh; a hit is marked as used (its time stamp)."""
+    path = mesh_cache_dir() / f"{key}.npz"
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            positions, faces, normals = data["positions"], data["faces"], data["normals"]
+    except Exception:  # missing, truncated, not a zip, wrong keys: made again
+        return None
+    count = len(positions)
+    sound = (positions.dtype == np.float64 and positions.shape == (count, 3)
+             and normals.dtype == np.float32 and normals.shape == (count, 3)
+             and faces.dtype == np.int32 and faces.ndim == 2 and faces.shape[1] == 3
+             and (faces.size == 0 or (faces.min() >= 0 and faces.max() < count)))
+    if not sound:
+        return None
+    try:
+        os.utime(path)
+    except OSError:
+        pass
+    return positions, faces, normals
+
+
+def _store_mesh(key, positions, faces, normals):
+    """Store a render mesh under `key`, then drop the least recently used meshes while the
+    cache holds more than MESH_CACHE_BYTES."""
+    from .cache import store
+    folder = mesh_cache_dir()
+    if not store(folder / f"{key}.npz", lambda file: np.savez(
+            file, positions=positions, faces=np.asarray(faces, np.int32), normals=normals)):
+        return
+    try:
+        entries = [(entry.stat().st_mtime, entry.stat().st_size, entry.path)
+                   for entry in os.scandir(folder) if entry.name.endswith(".npz")]
+    except OSError:
+        return
+    total = sum(size for _, size, _ in entries)
+    for _, size, path in sorted(entries):
+        if total <= MESH_CACHE_BYTES:
+            break
+        try:
+            os.unlink(path)
+            total -= size
+        except OSError:
+            pass

@@ -374,6 +374,7 @@ def render(scene, *, aovs=(), meshes=None, progress=None, effects=None, drop=Tru
     same pixels of the whole: the bands that hold the rows are rasterized whole, and only
     the columns are shaded). A corrupt entry in Numba's on-disk cache is dropped and its
     kernels compiled again."""
+    from .cache import resume_collection
     from .jit import retry_on_corrupt_cache
     width, height = scene.render.width, scene.render.height
     y0, y1 = (0, height) if rows is None else (int(rows[0]), int(rows[1]))
@@ -382,8 +383,11 @@ def render(scene, *, aovs=(), meshes=None, progress=None, effects=None, drop=Tru
     x0, x1 = (0, width) if columns is None else (int(columns[0]), int(columns[1]))
     if not 0 <= x0 < x1 <= width:
         raise ValueError(f"columns {columns} are not a part of columns 0..{width}")
-    return retry_on_corrupt_cache(lambda: _render(scene, aovs, meshes, progress, effects, drop,
-                                                  reuse, y0, y1, x0, x1, meshes_key))
+    result = retry_on_corrupt_cache(lambda: _render(scene, aovs, meshes, progress, effects,
+                                                    drop, reuse, y0, y1, x0, x1, meshes_key))
+    # (The kernels are loaded: a command that paused the garbage collector collects again.)
+    resume_collection()
+    return result
 
 
 def _map_render(scene, packed_geometry, mirrored_lights=False, shared=None):

@@ -14,15 +14,13 @@ of diagonals on the cube (8 shared corners). Everything is numpy. The icosphere 
 arrays bit for bit (tests/test_primitives.py checks it against trimesh), so a scene of
 primitives never imports trimesh (0.2 s, more than a whole fast render); it is cached on disk.
 """
-import os
-import tempfile
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 
 from .scene import PRIMITIVE_PARAMS
-from .cache import cache_dir
+from .cache import cache_dir, store
 
 #: the smallest value each parameter may take (a mesh needs at least this much); lengths > 0
 PARAM_MINIMUMS = {"segments": 3, "rings": 2, "subdivisions": 0, "divisions": 1}
@@ -235,7 +233,7 @@ def _unit_icosphere(subdivisions):
     if cached is not None:
         return cached
     positions, faces = _trimesh_icosphere(subdivisions)
-    _write_atomically(path, positions=positions, faces=faces)
+    store(path, lambda file: np.savez(file, positions=positions, faces=faces))
     return positions, faces
 
 
@@ -283,24 +281,3 @@ def _read_icosphere(path, subdivisions):
              and np.isfinite(positions).all()
              and faces.min() >= 0 and faces.max() < vertex_count)
     return (positions, faces) if sound else None
-
-
-def _write_atomically(path, **arrays):
-    """Write an .npz through a temporary file and os.replace; give up quietly where the folder
-    cannot be written (the cache is an optimisation, never a requirement)."""
-    temp = None
-    try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, temp = tempfile.mkstemp(dir=path.parent, prefix=path.stem + ".", suffix=".tmp")
-        with os.fdopen(fd, "wb") as file:
-            np.savez(file, **arrays)
-        os.replace(temp, path)
-        temp = None
-    except OSError:
-        pass
-    finally:
-        if temp is not None:
-            try:
-                os.unlink(temp)
-            except OSError:
-                pass

@@ -336,12 +336,15 @@ def compile_with(kernel, arguments, types=None):
 
 def compile_generic():
     """Compile (or load) the kernels of smooth normals (a first render ran their Python
-    functions: mesh.COLD_PYTHON_FACES; the tiny scene's meshes take them, as this process
-    started no warm-up of its own), of clipping and of shadow maps: what the warm-up
+    functions: mesh.COLD_PYTHON_FACES; this process starts no warm-up of its own, so they
+    are the kernels), of clipping and of shadow maps: what the warm-up
     process runs, with the argument types a scene's render gives them."""
-    from . import pipeline, shadows
+    from . import mesh, pipeline, primitives, shadows
     from .pack import pack_scene
     from .scene_file import parse_scene
+    # The normals' kernels themselves: a render takes the tiny scene's meshes from the disk
+    # cache of render meshes once they are there, and runs none.
+    mesh.vertex_normals(*primitives.primitive("sphere"), "smooth")
     scene = parse_scene(_SCENE, "<warm-up>")
     geometry = pipeline._geometry(scene, None, None)
     packed = pack_scene(scene, None, geometry.packed, bands=3, full=False)

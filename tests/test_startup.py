@@ -27,6 +27,10 @@ if count:
     refreshes = []
     refresh = base.BaseContext.refresh
     base.BaseContext.refresh = lambda self: (refreshes.append(1), refresh(self))[1]
+    from numba.core.runtime import nrtdynmod
+    runtime_compiles = []
+    create_nrt = nrtdynmod.create_nrt_module
+    nrtdynmod.create_nrt_module = lambda ctx: (runtime_compiles.append(1), create_nrt(ctx))[1]
 status = None
 try:
     cli.main.main(args)
@@ -44,6 +48,12 @@ with open(report, "w") as f:
     json.dump({"status": status, "heavy": heavy, "compiled": compiled,
                "scipy_linalg": "scipy.linalg" in sys.modules, "refreshed": refreshed,
                "arraymath": "numba.np.arraymath" in sys.modules,
+               "numpy_ma": "numpy.ma" in sys.modules,
+               "arrayobj": "numba.np.arrayobj" in sys.modules,
+               "runtime_compiled": len(runtime_compiles) if count else None,
+               "normal_kernels_run": sorted(
+                   k for k, v in vars(sys.modules.get("renderer.mesh", json)).items()
+                   if getattr(v, "overloads", None)),
                "inliner_patched": jit and jit._BeforeFirstCompile.patched}, f)
 """
 
@@ -102,6 +112,7 @@ def test_a_second_render_process_compiles_nothing_and_never_imports_trimesh(tmp_
     first = run(args, cache, tmp_path, count=True)
     assert first["status"] == 0, first["stderr"]
     assert len(first["compiled"]) > 5           # the counter counts: an empty cache compiles
+    stored = sorted((cache / "meshes").glob("*.npz"))
     assert (cache / "numba").is_dir() and (tmp_path / "out.png").exists()
     second = run(args, cache, tmp_path, count=True)
     assert second["status"] == 0, second["stderr"]
@@ -114,6 +125,15 @@ def test_a_second_render_process_compiles_nothing_and_never_imports_trimesh(tmp_
     # import of its numpy support that comes with it); compiling one refreshes them.
     assert second["refreshed"] == 0 and not second["arraymath"]
     assert first["refreshed"] > 0 and first["arraymath"]
+    # Nor does it import numpy.ma (the type of an array argument), nor the module of the
+    # carray a shading variant calls (its environment), nor compile Numba's runtime (read
+    # from the cache the first process wrote); the compiling process does the last two.
+    assert not second["numpy_ma"] and not second["arrayobj"] and second["runtime_compiled"] == 0
+    assert first["arrayobj"] and first["runtime_compiled"] == 1
+    assert list(cache.glob("numba/nrt-*.pickle"))
+    # The objects' render meshes come from the disk cache: no normal kernel runs.
+    assert second["normal_kernels_run"] == [] and "_merge_kernel" in first["normal_kernels_run"]
+    assert stored and sorted((cache / "meshes").glob("*.npz")) == stored
     for r in (first, second):
         assert "trimesh" not in r["heavy"] and "matplotlib" not in r["heavy"]
         assert "dask" not in r["heavy"] and "distributed" not in r["heavy"]

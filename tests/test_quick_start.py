@@ -1,0 +1,289 @@
+"""What makes a warm process start fast, each piece against what it replaces: the garbage
+collector paused while a command loads (renderer/cache.py), Numba's type of an array without
+numpy.ma, environments of Numba's own code without their module, Numba's runtime from the
+cache (renderer/jit.py), and the disk cache of render meshes (renderer/mesh.py).
+tests/test_startup.py checks the whole of it in a real second process."""
+import gc
+import os
+import pickle
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from renderer import cache, jit, mesh, primitives
+from renderer.scene_file import parse_scene
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+# -------------------------------------------------------------------------------------------
+# The garbage collector
+
+@pytest.fixture
+def collector():
+    """The collector on as a test starts, and as it was afterwards, nothing left frozen."""
+    was = gc.isenabled()
+    gc.enable()
+    yield
+    cache._collection_paused = False
+    gc.unfreeze()
+    (gc.enable if was else gc.disable)()
+
+
+def test_a_paused_collector_comes_back_once(collector):
+    cache.pause_collection()
+    assert not gc.isenabled()
+    cache.resume_collection()
+    assert gc.isenabled() and gc.get_freeze_count() > 0
+    gc.disable()
+    cache.resume_collection()          # resumed already: left as it is now
+    assert not gc.isenabled()
+
+
+def test_a_collector_that_was_off_stays_off(collector):
+    gc.disable()
+    cache.pause_collection()
+    cache.resume_collection()
+    assert not gc.isenabled()
+
+
+def test_a_render_turns_a_paused_collector_back_on(collector):
+    from renderer import pipeline
+    scene = parse_scene(textwrap.dedent("""
+        [render]
+        width = 16
+        height = 12
+        [[lights]]
+        type = "directional"
+        direction = [0.0, 0.0, -1.0]
+        [[objects]]
+        primitive = "cube"
+    """), "<test>")
+    cache.pause_collection()
+    rgba = pipeline.render(scene, reuse=None).rgba
+    assert gc.isenabled() and rgba.shape == (12, 16, 4)
+
+
+def test_a_compile_turns_a_paused_collector_back_on(tmp_path):
+    # In a process of its own: the first compile of this process is the one that resumes.
+    probe = textwrap.dedent("""
+        import gc, json
+        from renderer import cache, jit
+        cache.pause_collection()
+        before = gc.isenabled()
+        value = jit.numba.njit(lambda x: x * 3)(2)
+        print(json.dumps([before, gc.isenabled(), value]))
+    """)
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env.update(NUMBA_CACHE_DIR=str(tmp_path / "numba"), PYTHONPATH=str(REPO))
+    result = subprocess.run([sys.executable, "-c", probe], env=env, cwd=tmp_path,
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.split() == ["[false,", "true,", "6]"]
+
+
+# -------------------------------------------------------------------------------------------
+# Numba: the type of an array, environments, the runtime
+
+def _array(draw_dtype, shape, layout, writeable):
+    a = np.arange(int(np.prod(shape)) * 4).astype(draw_dtype).reshape(
+        shape[:-1] + (shape[-1] * 4,))
+    a = {"C": a[..., :shape[-1]].copy(), "F": np.asfortranarray(a[..., :shape[-1]]),
+         "A": a[..., ::4]}[layout]
+    a.flags.writeable = writeable
+    return a
+
+
+@given(dtype=st.sampled_from([np.float32, np.float64, np.int32, np.int64, np.uint8, np.bool_]),
+       shape=st.lists(st.integers(1, 4), min_size=1, max_size=3).map(tuple),
+       layout=st.sampled_from("CFA"), writeable=st.booleans())
+def test_the_type_of_an_array_is_numbas_own(dtype, shape, layout, writeable):
+    from numba.core.typing import typeof as module
+    assert jit.QUICK_START["typeof"]
+    ours = module.typeof_impl.dispatch(np.ndarray)
+    a = _array(dtype, shape, layout, writeable)
+    saved = sys.modules.pop("numpy.ma", None)        # as in a process that never imported it
+    try:
+        assert ours(a, None) == module._typeof_ndarray(a, None)
+    finally:
+        if saved is not None:
+            sys.modules["numpy.ma"] = saved
+
+
+def test_a_masked_array_is_still_refused():
+    from numba.core import errors
+    from numba.core.typing import typeof as module
+    ours = module.typeof_impl.dispatch(np.ndarray)
+    with pytest.raises(errors.NumbaTypeError, match="MaskedArray"):
+        ours(np.ma.masked_array([1.0, 2.0], mask=[False, True]), None)
+
+
+def test_an_environment_of_numbas_own_code_needs_no_import_and_pickles_as_numbas():
+    from numba.core import environment
+    assert jit.QUICK_START["environments"]
+    name = "numba.no_such_module_for_shadeline"        # Numba's own would import it: fails
+    env = environment._rebuild_env(name, [1.5, "x"], "_ZN08NumbaEnvTestShadeline")
+    assert list(env.consts) == [1.5, "x"] and env.globals == {"__name__": name}
+    assert name not in sys.modules
+    data = pickle.dumps(env)
+    assert b"numba.core.environment" in data and b"_rebuild_env" in data
+    assert pickle.loads(data) is env                 # the same one, by its name
+    with pytest.raises(ImportError):                  # the control: a module of ours is imported
+        environment._rebuild_env("renderer.no_such_module", [], "_ZN08NumbaEnvTestOther")
+
+
+RUNTIME_PROBE = textwrap.dedent("""
+    import json, sys
+    import numpy as np
+    from renderer import jit
+
+    @jit.numba.njit
+    def doubled(n):
+        return np.arange(n) * 2          # allocates: calls into the runtime
+
+    print(json.dumps(doubled(4).tolist()))
+""")
+
+
+def test_the_runtime_loads_from_the_cache_and_a_bad_entry_is_made_again(tmp_path):
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env.update(NUMBA_CACHE_DIR=str(tmp_path / "numba"), PYTHONPATH=str(REPO))
+
+    def run():
+        result = subprocess.run([sys.executable, "-c", RUNTIME_PROBE], env=env, cwd=tmp_path,
+                                capture_output=True, text=True, timeout=600)
+        assert result.returncode == 0, result.stderr
+        return result.stdout.strip()
+
+    assert run() == "[0, 2, 4, 6]"
+    (entry,) = (tmp_path / "numba").glob("nrt-*.pickle")
+    stored = entry.read_bytes()
+    assert run() == "[0, 2, 4, 6]"                   # read from the entry
+    assert entry.read_bytes() == stored
+    entry.write_bytes(b"not a pickle")
+    assert run() == "[0, 2, 4, 6]"                   # compiled again, and stored again
+    assert pickle.loads(entry.read_bytes())[1] == "object"
+
+
+# -------------------------------------------------------------------------------------------
+# The disk cache of render meshes
+
+@pytest.fixture
+def meshes(tmp_path, monkeypatch):
+    monkeypatch.setenv("SHADELINE_CACHE_DIR", str(tmp_path / "cache"))
+    return tmp_path / "cache" / "meshes"
+
+
+def _object(text):
+    return parse_scene(textwrap.dedent("""
+        [[objects]]
+    """) + textwrap.dedent(text), "<test>").objects[0]
+
+
+def _same(a, b):
+    for x, y in zip(a, b):
+        assert x.dtype == y.dtype and x.shape == y.shape and x.tobytes() == y.tobytes()
+
+
+@pytest.mark.parametrize("text", [
+    'primitive = "icosphere"\nsubdivisions = 2',
+    'primitive = "cylinder"\nnormals = "faceted"',
+    'primitive = "torus"\ncrease_angle = 20.0',
+])
+def test_a_cached_render_mesh_is_the_one_made(meshes, monkeypatch, text):
+    obj = _object(text)
+    made = mesh.object_mesh(obj)
+    assert len(list(meshes.glob("*.npz"))) == 1
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("normals made again")
+
+    monkeypatch.setattr(mesh, "vertex_normals", refuse)
+    _same(mesh.object_mesh(obj), made)
+
+
+def test_anything_a_render_mesh_is_made_of_changes_its_key():
+    positions, faces = primitives.primitive("icosphere", {"subdivisions": 1})
+    key = mesh._mesh_key(positions, faces, "smooth", 60.0)
+    nudged = positions.copy()
+    nudged[7, 1] = np.nextafter(nudged[7, 1], 2.0)
+    turned = faces.copy()
+    turned[3] = turned[3, [1, 2, 0]]
+    others = {mesh._mesh_key(nudged, faces, "smooth", 60.0),
+              mesh._mesh_key(positions, turned, "smooth", 60.0),
+              mesh._mesh_key(positions, faces, "faceted", 60.0),
+              mesh._mesh_key(positions, faces, "smooth", 59.0),
+              mesh._mesh_key(positions[:-1], faces[:-1], "smooth", 60.0)}
+    assert key not in others and len(others) == 5
+    # The same values in other arrays (a copy, a strided view) are the same mesh; a faceted
+    # one has no crease angle.
+    strided = np.repeat(faces, 2, axis=0)[::2]
+    assert mesh._mesh_key(positions.copy(), strided, "smooth", 60) == key
+    assert mesh._mesh_key(positions, faces, "faceted", 10.0) == \
+        mesh._mesh_key(positions, faces, "faceted", 60.0)
+
+
+def test_a_damaged_entry_is_made_again(meshes):
+    obj = _object('primitive = "sphere"')
+    made = mesh.object_mesh(obj)
+    (entry,) = meshes.glob("*.npz")
+    entry.write_bytes(entry.read_bytes()[:100])
+    _same(mesh.object_mesh(obj), made)
+    _same(mesh._read_mesh(entry.stem), made)        # and stored whole again
+
+
+def test_a_cache_of_no_bytes_is_off(meshes, monkeypatch):
+    obj = _object('primitive = "sphere"')
+    made = mesh.object_mesh(obj)
+    monkeypatch.setattr(mesh, "MESH_CACHE_BYTES", 0)
+    calls = []
+    vertex_normals = mesh.vertex_normals
+    monkeypatch.setattr(mesh, "vertex_normals", lambda *a, **k: (calls.append(1),
+                                                                  vertex_normals(*a, **k))[1])
+    _same(mesh.object_mesh(_object('primitive = "sphere"\nsegments = 12')),
+          mesh.object_mesh(_object('primitive = "sphere"\nsegments = 12')))
+    _same(mesh.object_mesh(obj), made)
+    assert len(calls) == 3 and len(list(meshes.glob("*.npz"))) == 1
+
+
+def test_file_normals_are_not_cached(meshes):
+    from renderer.mesh_file import Shape
+    positions, faces = primitives.primitive("cube", {})
+    shape = Shape(positions, faces, positions * 2.0, "<test>", "objects[0].mesh")
+    made = mesh._render_mesh(shape, "file", 60.0)
+    assert not meshes.exists() or not list(meshes.glob("*.npz"))
+    assert np.allclose(np.linalg.norm(made[2], axis=1), 1.0, atol=1e-6)
+
+
+def test_the_least_recently_used_meshes_go_first(meshes, monkeypatch):
+    # Three meshes of one size (a crease angle wider than any edge's: the same normals)
+    objects = [_object(f'primitive = "icosphere"\nsubdivisions = 2\ncrease_angle = {a}')
+               for a in (30.0, 40.0, 50.0)]
+    mesh.object_mesh(objects[0])
+    (first,) = meshes.glob("*.npz")
+    mesh.object_mesh(objects[1])
+    (second,) = set(meshes.glob("*.npz")) - {first}
+    os.utime(first, (1.1e9, 1.1e9))
+    os.utime(second, (1e9, 1e9))                         # the least recently used
+    monkeypatch.setattr(mesh, "MESH_CACHE_BYTES", 2 * first.stat().st_size + 1)
+    mesh.object_mesh(objects[2])
+    left = set(meshes.glob("*.npz"))
+    assert first in left and second not in left and len(left) == 2
+    assert mesh._read_mesh(first.stem) is not None       # a hit marks it used
+    assert first.stat().st_mtime > 1.5e9
+
+
+def test_a_cache_that_cannot_be_written_changes_nothing(meshes, tmp_path, monkeypatch):
+    obj = _object('primitive = "sphere"')
+    made = mesh.object_mesh(obj)
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("")
+    monkeypatch.setenv("SHADELINE_CACHE_DIR", str(blocker))      # mkdir under a file: refused
+    _same(mesh.object_mesh(obj), made)
+    assert blocker.is_file() and blocker.read_text() == ""
