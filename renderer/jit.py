@@ -240,10 +240,95 @@ def _runtime_from_cache():
     return True
 
 
+def _object_symbols(object_code):
+    """The names an ELF64 little-endian relocatable object defines for others (its global
+    and weak symbols not undefined), or None where it is not such an object."""
+    import struct
+    data = bytes(object_code)
+    if data[:4] != b"\x7fELF" or data[4:6] != b"\x02\x01":
+        return None
+    try:
+        return _elf_defined_names(data, struct)
+    except (struct.error, ValueError, UnicodeDecodeError):   # truncated or damaged
+        return None
+
+
+def _elf_defined_names(data, struct):
+    """_object_symbols of an ELF64 little-endian object's bytes: its symbol tables read."""
+    shoff, = struct.unpack_from("<Q", data, 0x28)
+    shentsize, shnum = struct.unpack_from("<HH", data, 0x3A)
+    names = set()
+    for i in range(shnum):
+        base = shoff + i * shentsize
+        sh_type, = struct.unpack_from("<I", data, base + 4)
+        if sh_type != 2:                                   # SHT_SYMTAB
+            continue
+        offset, size, link, _, _, entsize = struct.unpack_from("<QQIIQQ", data, base + 0x18)
+        str_base, = struct.unpack_from("<Q", data, shoff + link * shentsize + 0x18)
+        for at in range(offset, offset + size, entsize):
+            name, info, _, shndx = struct.unpack_from("<IBBH", data, at)
+            if shndx != 0 and info >> 4 in (1, 2) and name:   # defined; STB_GLOBAL, STB_WEAK
+                end = data.index(b"\0", str_base + name)
+                names.add(data[str_base + name:end].decode())
+    return names
+
+
+_SHARED_BITCODE = "_shadeline_shared_bitcode"
+
+
+def _shared_modules_when_linked():
+    """Make a kernel's load from the cache parse its LLVM IR (the bitcode Numba keeps
+    beside the machine code, for inlining it into a caller compiled later) only when a
+    caller is compiled, not at every load: a warm process runs the machine code and
+    compiles nothing (parsing every kernel's IR, and reading its names from it: some 20 ms of
+    a warm render process).
+    The names the code defines, which Numba read from that IR, are read from the machine
+    code's own symbol table. Left alone where Numba's code libraries are not the ones this
+    was written against."""
+    from numba.core import codegen
+    library = getattr(codegen, "CPUCodeLibrary", None)
+    if library is None or not all(hasattr(library, name) for name in (
+            "_unserialize", "_get_module_for_linking", "_finalize_final_module",
+            "enable_object_caching", "_set_compiled_object")):
+        return False
+    unserialize = library._unserialize.__func__
+    get_module_for_linking = library._get_module_for_linking
+
+    def _unserialize(cls, codegen_, state):
+        name, kind, data = state
+        engine = getattr(codegen_, "_engine", None)
+        symbols = None
+        if kind == "object" and isinstance(data, tuple) and len(data) == 2 \
+                and isinstance(getattr(engine, "_defined_symbols", None), set):
+            symbols = _object_symbols(data[0])
+        if symbols is None:
+            return unserialize(cls, codegen_, state)
+        # CPUCodeLibrary._unserialize of machine code, the IR kept as it came
+        object_code, shared_bitcode = data
+        self = codegen_.create_library(name)
+        self.enable_object_caching()
+        self._set_compiled_object(object_code)
+        self.__dict__[_SHARED_BITCODE] = shared_bitcode
+        self._finalize_final_module()
+        engine._defined_symbols |= symbols
+        return self
+
+    def _get_module_for_linking(self):
+        shared_bitcode = self.__dict__.pop(_SHARED_BITCODE, None)
+        if shared_bitcode is not None:
+            self._shared_module = codegen.ll.parse_bitcode(shared_bitcode)
+        return get_module_for_linking(self)
+
+    library._unserialize = classmethod(_unserialize)
+    library._get_module_for_linking = _get_module_for_linking
+    return True
+
+
 #: each of a warm process's further savings, applied (True) or left alone (False)
 QUICK_START = dict(typeof=_typeof_arrays_without_numpy_ma(),
                    environments=_numba_environments_without_import(),
-                   runtime=_runtime_from_cache())
+                   runtime=_runtime_from_cache(),
+                   shared_modules=_shared_modules_when_linked())
 
 
 def _refresh_without_scipy():

@@ -1,9 +1,11 @@
 """What makes a warm process start fast, each piece against what it replaces: the garbage
 collector paused while a command loads (renderer/cache.py), Numba's type of an array without
 numpy.ma, environments of Numba's own code without their module, Numba's runtime from the
-cache (renderer/jit.py), and the disk cache of render meshes (renderer/mesh.py).
-tests/test_startup.py checks the whole of it in a real second process."""
+cache, a loaded kernel's IR parsed only when a caller links it (renderer/jit.py), and the
+disk cache of render meshes (renderer/mesh.py). tests/test_startup.py checks the whole of it
+in a real second process."""
 import gc
+import json
 import os
 import pickle
 import subprocess
@@ -169,6 +171,82 @@ def test_the_runtime_loads_from_the_cache_and_a_bad_entry_is_made_again(tmp_path
     entry.write_bytes(b"not a pickle")
     assert run() == "[0, 2, 4, 6]"                   # compiled again, and stored again
     assert pickle.loads(entry.read_bytes())[1] == "object"
+
+
+def _library(dispatcher):
+    return dispatcher.overloads[dispatcher.signatures[0]].library
+
+
+def test_the_names_read_from_machine_code_are_those_numba_reads_from_the_ir():
+    import llvmlite.binding as ll
+
+    @jit.numba.njit(parallel=True)
+    def total(a):
+        s = 0.0
+        for i in jit.numba.prange(len(a)):
+            s += a[i] * 2.0
+        return s
+
+    assert total(np.ones(8)) == 16.0
+    _, kind, (object_code, bitcode) = _library(total).serialize_using_object_code()
+    module = ll.parse_bitcode(bitcode)
+    # Numba's engine.is_symbol_defined asks of these: what others can link to
+    linkable = {g.name for values in (module.functions, module.global_variables) for g in values
+                if not g.is_declaration
+                and g.linkage not in (ll.Linkage.internal, ll.Linkage.private)}
+    assert kind == "object" and len(linkable) > 5
+    assert jit._object_symbols(object_code) == linkable
+    assert jit._object_symbols(b"not an object") is None
+    assert jit._object_symbols(bytes(object_code)[:200]) is None      # cut short
+
+
+LINK_PROBE = textwrap.dedent("""
+    import json, sys
+    import llvmlite.binding as ll
+    from renderer import jit
+    sys.path.insert(0, sys.argv[1])
+    import callee_module
+    parsed = []
+    parse = ll.parse_bitcode
+    ll.parse_bitcode = lambda data: (parsed.append(1), parse(data))[1]
+
+    value = callee_module.callee(3.0)
+    library = callee_module.callee.overloads[callee_module.callee.signatures[0]].library
+    from numba.core.runtime import nrt
+    pending = [jit._SHARED_BITCODE in lib.__dict__ for lib in (library, nrt.rtsys.library)]
+    loaded = len(parsed)
+
+    @jit.numba.njit
+    def caller(x):
+        return callee_module.callee(x) + 1.0      # links the loaded kernel's IR in
+
+    print(json.dumps([value, pending, loaded, caller(3.0), len(parsed),
+                      jit._SHARED_BITCODE in library.__dict__]))
+""")
+
+
+def test_a_loaded_kernels_ir_is_parsed_when_a_caller_links_it(tmp_path):
+    (tmp_path / "callee_module.py").write_text(textwrap.dedent("""
+        import numba
+
+        @numba.njit(cache=True)
+        def callee(x):
+            return x * x - 2.0
+    """))
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env.update(NUMBA_CACHE_DIR=str(tmp_path / "numba"), PYTHONPATH=str(REPO))
+
+    def run():
+        result = subprocess.run([sys.executable, "-c", LINK_PROBE, str(tmp_path)], env=env,
+                                cwd=tmp_path, capture_output=True, text=True, timeout=600)
+        assert result.returncode == 0, result.stderr
+        return json.loads(result.stdout)
+
+    # Compiled here (the kernel and Numba's runtime: nothing pending), then loaded from the
+    # cache: the IR of each kept unparsed until the caller's compile links both in, then
+    # parsed once each.
+    assert run() == [7.0, [False, False], 0, 8.0, 0, False]
+    assert run() == [7.0, [True, True], 0, 8.0, 2, False]
 
 
 # -------------------------------------------------------------------------------------------

@@ -31,6 +31,10 @@ if count:
     runtime_compiles = []
     create_nrt = nrtdynmod.create_nrt_module
     nrtdynmod.create_nrt_module = lambda ctx: (runtime_compiles.append(1), create_nrt(ctx))[1]
+    import llvmlite.binding as ll
+    bitcode_parsed = []
+    parse_bitcode = ll.parse_bitcode
+    ll.parse_bitcode = lambda data: (bitcode_parsed.append(1), parse_bitcode(data))[1]
 status = None
 try:
     cli.main.main(args)
@@ -51,6 +55,7 @@ with open(report, "w") as f:
                "numpy_ma": "numpy.ma" in sys.modules,
                "arrayobj": "numba.np.arrayobj" in sys.modules,
                "runtime_compiled": len(runtime_compiles) if count else None,
+               "bitcode_parsed": len(bitcode_parsed) if count else None,
                "normal_kernels_run": sorted(
                    k for k, v in vars(sys.modules.get("renderer.mesh", json)).items()
                    if getattr(v, "overloads", None)),
@@ -130,6 +135,8 @@ def test_a_second_render_process_compiles_nothing_and_never_imports_trimesh(tmp_
     # from the cache the first process wrote); the compiling process does the last two.
     assert not second["numpy_ma"] and not second["arrayobj"] and second["runtime_compiled"] == 0
     assert first["arrayobj"] and first["runtime_compiled"] == 1
+    # Nor parse any loaded kernel's IR: that waits for a compile that links it in.
+    assert second["bitcode_parsed"] == 0
     assert list(cache.glob("numba/nrt-*.pickle"))
     # The objects' render meshes come from the disk cache: no normal kernel runs.
     assert second["normal_kernels_run"] == [] and "_merge_kernel" in first["normal_kernels_run"]
