@@ -7,9 +7,11 @@
 - nogil: kernels release the GIL, so the progress display keeps ticking.
 """
 import contextlib
+import importlib
 import os
 import pickle
 import sys
+import types
 from pathlib import Path
 
 # OpenMP threads that spin at every barrier stall each parallel region for a whole time
@@ -17,7 +19,69 @@ from pathlib import Path
 # measurable on an idle machine. The user's setting wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
-import numba  # noqa: E402  (after the OpenMP policy is set)
+
+class _ImportedWhenUsed(types.ModuleType):
+    """A stand-in for a module not imported yet: the first use of one of its attributes
+    imports the module, and every use goes to it."""
+
+    def __getattr__(self, attribute):
+        if attribute.startswith("__"):
+            raise AttributeError(attribute)
+        if sys.modules.get(self.__name__) is self:
+            del sys.modules[self.__name__]
+        return getattr(importlib.import_module(self.__name__), attribute)
+
+
+class _Refused:
+    """Within `_numba_import_without_extras`: these modules do not import."""
+    names = ()
+
+    @classmethod
+    def find_spec(cls, name, path=None, target=None):
+        if name.split(".")[0] in cls.names:
+            raise ImportError(f"{name}: not while numba loads")
+        return None
+
+
+@contextlib.contextmanager
+def _numba_import_without_extras():
+    """Within the block, importing numba leaves out three modules it does not need to load
+    with (with _extensions_looked_up_once, some 20 ms of a warm render process):
+
+    - scipy, which numba imports only to check its version (a later `import scipy` works);
+    - yaml, for a `.numba_config.yaml` in the working folder: refused only where there is
+      none, and numba's config gets a stand-in that imports it when a later compile finds
+      one (where yaml is installed: numba's own check);
+    - importlib.metadata, for the entry points of Numba's extensions: a stand-in while numba
+      loads, which imports it at its first use (see _extensions_looked_up_once).
+
+    Nothing is left out where numba is imported already."""
+    if "numba" in sys.modules:
+        yield
+        return
+    refused = [name for name in ("scipy", "yaml") if name not in sys.modules]
+    if "yaml" in refused and os.path.exists(".numba_config.yaml"):
+        refused.remove("yaml")
+    stand_in = None
+    if "importlib.metadata" not in sys.modules:
+        stand_in = sys.modules["importlib.metadata"] = _ImportedWhenUsed("importlib.metadata")
+    _Refused.names = tuple(refused)
+    sys.meta_path.insert(0, _Refused)
+    try:
+        yield
+    finally:
+        sys.meta_path.remove(_Refused)
+        if stand_in is not None and sys.modules.get("importlib.metadata") is stand_in:
+            del sys.modules["importlib.metadata"]
+    config = sys.modules.get("numba.core.config")
+    if "yaml" in refused and config is not None and getattr(config, "_HAVE_YAML", True) is False:
+        import importlib.util
+        if importlib.util.find_spec("yaml") is not None:
+            config.yaml, config._HAVE_YAML = _ImportedWhenUsed("yaml"), True
+
+
+with _numba_import_without_extras():
+    import numba  # noqa: E402  (after the OpenMP policy is set)
 
 from .cache import resume_collection, store  # noqa: E402
 from .pack import SHADE_ARGUMENTS  # noqa: E402
@@ -324,11 +388,96 @@ def _shared_modules_when_linked():
     return True
 
 
+def _cache_folders_checked_once():
+    """Make Numba check a kernel's cache folder in full once per folder in a process, not
+    for every kernel as it is defined: the full check makes the folder and writes and
+    removes a temporary file in it (for each of the 90 kernels a render defines: some 4 ms
+    of a warm render process); a folder checked already is asked only whether it can still be
+    written (one system call), and gets the full check again where it cannot. A save still
+    checks its folder first, as ever. Left alone where Numba's cache is not the one this
+    was written against."""
+    from numba.core import caching
+    mixin = getattr(caching, "_SourceFileBackedLocatorMixin", None)
+    if mixin is None or not isinstance(mixin.__dict__.get("from_function"), classmethod):
+        return False
+    checked = set()
+
+    def from_function(cls, py_func, py_file):
+        # _SourceFileBackedLocatorMixin.from_function, the check once per folder
+        if not os.path.exists(py_file):
+            return None
+        self = cls(py_func, py_file)
+        path = self.get_cache_path()
+        if path not in checked or not os.access(path, os.W_OK):
+            try:
+                self.ensure_cache_path()
+            except OSError:
+                return None
+            checked.add(path)
+        return self
+
+    mixin.from_function = classmethod(from_function)
+    return True
+
+
+def _extensions_looked_up_once():
+    """Make Numba's search for its extensions (the `numba_extensions` entry points of every
+    installed package, which it runs before a process's first kernel call: importing
+    importlib.metadata and reading every package's metadata) run once per set of installed
+    packages: where it found none, the sys.path it searched and the time stamps of its
+    folders are remembered (cache_dir()/numba-extensions.txt), and a process with the same
+    ones skips it. Installing or removing a package changes a folder's time stamp: the
+    search runs again. Left alone where Numba's extensions are not the ones this was
+    written against."""
+    from numba.core import entrypoints
+    own = getattr(entrypoints, "init_all", None)
+    if own is None or not isinstance(getattr(entrypoints, "_already_initialized", None), bool):
+        return False
+
+    def installed():
+        # Each sys.path folder's packages (their metadata folders) and those folders' time
+        # stamps, which a package's install, removal or reinstall changes
+        import hashlib
+        stamps = []
+        for entry in sys.path:
+            folder = entry or "."
+            try:
+                names = sorted(n for n in os.listdir(folder)
+                               if n.endswith((".dist-info", ".egg-info")))
+                stamps.append((entry, [(n, os.stat(os.path.join(folder, n)).st_mtime_ns)
+                                       for n in names]))
+            except OSError:
+                stamps.append((entry, None))
+        return hashlib.sha1(repr((sys.version, stamps)).encode()).hexdigest()
+
+    def init_all():
+        if entrypoints._already_initialized:
+            return
+        from .cache import cache_dir, store
+        path, key = cache_dir() / "numba-extensions.txt", installed()
+        try:
+            if path.read_text() == key:
+                entrypoints._already_initialized = True
+                return
+        except (OSError, UnicodeDecodeError):
+            pass
+        own()
+        import importlib.metadata
+        if not list(importlib.metadata.entry_points().select(group="numba_extensions",
+                                                             name="init")):
+            store(path, lambda f: f.write(key.encode()))
+
+    entrypoints.init_all = init_all
+    return True
+
+
 #: each of a warm process's further savings, applied (True) or left alone (False)
 QUICK_START = dict(typeof=_typeof_arrays_without_numpy_ma(),
                    environments=_numba_environments_without_import(),
                    runtime=_runtime_from_cache(),
-                   shared_modules=_shared_modules_when_linked())
+                   shared_modules=_shared_modules_when_linked(),
+                   cache_folders=_cache_folders_checked_once(),
+                   extensions=_extensions_looked_up_once())
 
 
 def _refresh_without_scipy():

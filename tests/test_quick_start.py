@@ -1,9 +1,9 @@
 """What makes a warm process start fast, each piece against what it replaces: the garbage
 collector paused while a command loads (renderer/cache.py), Numba's type of an array without
 numpy.ma, environments of Numba's own code without their module, Numba's runtime from the
-cache, a loaded kernel's IR parsed only when a caller links it (renderer/jit.py), and the
-disk cache of render meshes (renderer/mesh.py). tests/test_startup.py checks the whole of it
-in a real second process."""
+cache, a loaded kernel's IR parsed only when a caller links it, a kernel's cache folder
+checked once (renderer/jit.py), and the disk cache of render meshes (renderer/mesh.py).
+tests/test_startup.py checks the whole of it in a real second process."""
 import gc
 import json
 import os
@@ -247,6 +247,105 @@ def test_a_loaded_kernels_ir_is_parsed_when_a_caller_links_it(tmp_path):
     # parsed once each.
     assert run() == [7.0, [False, False], 0, 8.0, 0, False]
     assert run() == [7.0, [True, True], 0, 8.0, 2, False]
+
+
+def test_a_kernels_cache_folder_is_checked_in_full_once_unless_it_went(tmp_path, monkeypatch):
+    from numba.core import caching, config
+    assert jit.QUICK_START["cache_folders"]
+    monkeypatch.setattr(config, "CACHE_DIR", str(tmp_path / "numba"))
+    checks = []
+    ensure = caching._CacheLocator.ensure_cache_path
+    monkeypatch.setattr(caching._CacheLocator, "ensure_cache_path",
+                        lambda self: (checks.append(self.get_cache_path()), ensure(self))[1])
+    source = tmp_path / "kernels_here.py"
+    source.write_text("def one(x):\n    return x + 1\n\ndef two(x):\n    return x * 2\n")
+    namespace = {}
+    exec(compile(source.read_text(), str(source), "exec"), namespace)
+
+    def define(name):
+        dispatcher = jit.numba.njit(cache=True)(namespace[name])
+        return dispatcher._cache.cache_path
+
+    first = define("one")
+    assert first.startswith(str(tmp_path / "numba")) and checks == [first]
+    assert define("two") == first and len(checks) == 1        # checked already
+    import shutil
+    shutil.rmtree(first)                                        # gone: checked in full again
+    assert define("one") == first and len(checks) == 2 and os.path.isdir(first)
+    two = jit.numba.njit(cache=True)(namespace["two"])
+    assert two(4) == 8 and [p.name.split(".")[0] for p in Path(first).glob("*.nbi")] \
+        == ["kernels_here"]                                     # and saved there
+
+
+IMPORT_PROBE = textwrap.dedent("""
+    import json, os, sys
+    from renderer import jit
+    from numba.core import config
+    left_out = [m for m in ("scipy", "yaml", "importlib.metadata") if m in sys.modules]
+    opt_at_import = config.OPT
+    os.chdir(sys.argv[1])                # a folder with a .numba_config.yaml: read at a reload
+    config.reload_config()
+    import importlib.metadata, scipy
+    print(json.dumps([left_out, jit.QUICK_START["extensions"], opt_at_import, config.OPT,
+                      callable(importlib.metadata.entry_points), hasattr(scipy, "__version__")]))
+""")
+
+
+def test_numba_loads_without_scipy_yaml_or_metadata_and_each_comes_when_asked(tmp_path):
+    (tmp_path / "config").mkdir()
+    (tmp_path / "config" / ".numba_config.yaml").write_text("opt: '1'\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("NUMBA_OPT")}
+    env.update(PYTHONPATH=str(REPO), SHADELINE_CACHE_DIR=str(tmp_path / "cache"))
+
+    def run(cwd):
+        result = subprocess.run([sys.executable, "-c", IMPORT_PROBE, str(tmp_path / "config")],
+                                env=env, cwd=cwd, capture_output=True, text=True, timeout=600)
+        assert result.returncode == 0, result.stderr
+        return json.loads(result.stdout)
+
+    # None of the three loads with numba; yaml, through its stand-in, reads the file found
+    # later; importlib.metadata and scipy import as ever when asked for.
+    assert run(tmp_path) == [[], True, 3, 1, True, True]
+    # The control: started in the folder with the file, numba imports yaml and reads it as
+    # it loads.
+    assert run(tmp_path / "config") == [["yaml"], True, 1, 1, True, True]
+
+
+EXTENSION_PROBE = textwrap.dedent("""
+    import json, sys
+    from renderer import jit
+    value = jit.numba.njit(lambda x: x + 1)(1)       # a first kernel call: extensions first
+    print(json.dumps([value, "importlib.metadata" in sys.modules]))
+""")
+
+
+def test_numbas_extensions_are_searched_once_per_set_of_installed_packages(tmp_path):
+    packages = tmp_path / "packages"
+    packages.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env.update(PYTHONPATH=os.pathsep.join([str(REPO), str(packages)]),
+               SHADELINE_CACHE_DIR=str(tmp_path / "cache"),
+               NUMBA_CACHE_DIR=str(tmp_path / "numba"))
+
+    def run():
+        result = subprocess.run([sys.executable, "-c", EXTENSION_PROBE], env=env, cwd=tmp_path,
+                                capture_output=True, text=True, timeout=600)
+        assert result.returncode == 0, result.stderr
+        return json.loads(result.stdout), result.stderr
+
+    assert run()[0] == [2, True]                       # searched: none found, remembered
+    assert (tmp_path / "cache" / "numba-extensions.txt").is_file()
+    assert run()[0] == [2, False]                      # the same packages: not searched
+    # A Numba extension installed: searched again, and its init runs
+    (packages / "fake_extension.py").write_text(
+        "import sys\ndef init():\n    print('extension initialised', file=sys.stderr)\n")
+    info = packages / "fake_extension-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: fake-extension\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text("[numba_extensions]\ninit = fake_extension:init\n")
+    for _ in range(2):                                 # and every time while it is there
+        (value, metadata), stderr = run()
+        assert value == 2 and metadata and "extension initialised" in stderr
 
 
 # -------------------------------------------------------------------------------------------

@@ -53,6 +53,8 @@ with open(report, "w") as f:
                "scipy_linalg": "scipy.linalg" in sys.modules, "refreshed": refreshed,
                "arraymath": "numba.np.arraymath" in sys.modules,
                "numpy_ma": "numpy.ma" in sys.modules,
+               "left_out": [m for m in ("scipy", "yaml", "importlib.metadata")
+                            if m not in sys.modules],
                "arrayobj": "numba.np.arrayobj" in sys.modules,
                "runtime_compiled": len(runtime_compiles) if count else None,
                "bitcode_parsed": len(bitcode_parsed) if count else None,
@@ -135,8 +137,10 @@ def test_a_second_render_process_compiles_nothing_and_never_imports_trimesh(tmp_
     # from the cache the first process wrote); the compiling process does the last two.
     assert not second["numpy_ma"] and not second["arrayobj"] and second["runtime_compiled"] == 0
     assert first["arrayobj"] and first["runtime_compiled"] == 1
-    # Nor parse any loaded kernel's IR: that waits for a compile that links it in.
+    # Nor parse any loaded kernel's IR: that waits for a compile that links it in. Nor
+    # import scipy, yaml or importlib.metadata (Numba's extensions were searched for once).
     assert second["bitcode_parsed"] == 0
+    assert second["left_out"] == ["scipy", "yaml", "importlib.metadata"]
     assert list(cache.glob("numba/nrt-*.pickle"))
     # The objects' render meshes come from the disk cache: no normal kernel runs.
     assert second["normal_kernels_run"] == [] and "_merge_kernel" in first["normal_kernels_run"]
