@@ -48,6 +48,21 @@ def store(path, write):
 # --------------------------------------------------------------------------------------------
 # A process that loads everything from the cache
 
+#: the environment variable that turns a warm process's short ways to start off
+#: (SHADELINE_QUICK_START=0)
+QUICK_START_SWITCH = "SHADELINE_QUICK_START"
+
+
+def quick_start():
+    """Whether a process takes the short ways to start (the default): the collector paused
+    here, Numba's loads and lookups in renderer/jit.py (QUICK_LOADS, QUICK_START and what
+    numba loads without), render meshes from the disk cache. SHADELINE_QUICK_START=0
+    turns them all off: Numba loads as it does by itself, the collector runs throughout,
+    every render mesh is made (`make bench` times a process both ways; a way out should
+    one of them ever misbehave with a Numba it was not written against)."""
+    return os.environ.get(QUICK_START_SWITCH, "1") != "0"
+
+
 _collection_paused = False
 
 
@@ -58,7 +73,7 @@ def pause_collection():
     render process. Nothing changes where the collector was off already."""
     import gc
     global _collection_paused
-    if gc.isenabled():
+    if gc.isenabled() and quick_start():
         gc.disable()
         _collection_paused = True
 

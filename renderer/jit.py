@@ -19,6 +19,8 @@ from pathlib import Path
 # measurable on an idle machine. The user's setting wins.
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
+from .cache import quick_start, resume_collection, store  # noqa: E402
+
 
 class _ImportedWhenUsed(types.ModuleType):
     """A stand-in for a module not imported yet: the first use of one of its attributes
@@ -55,8 +57,9 @@ def _numba_import_without_extras():
     - importlib.metadata, for the entry points of Numba's extensions: a stand-in while numba
       loads, which imports it at its first use (see _extensions_looked_up_once).
 
-    Nothing is left out where numba is imported already."""
-    if "numba" in sys.modules:
+    Nothing is left out where numba is imported already, or with the quick start off
+    (renderer.cache.quick_start)."""
+    if "numba" in sys.modules or not quick_start():
         yield
         return
     refused = [name for name in ("scipy", "yaml") if name not in sys.modules]
@@ -82,8 +85,6 @@ def _numba_import_without_extras():
 
 with _numba_import_without_extras():
     import numba  # noqa: E402  (after the OpenMP policy is set)
-
-from .cache import resume_collection, store  # noqa: E402
 from .pack import SHADE_ARGUMENTS  # noqa: E402
 
 
@@ -197,7 +198,7 @@ def _load_cached_kernels_without_refresh():
 
 
 #: whether a cached kernel's load skips the refresh (False: Numba's own load_overload)
-QUICK_LOADS = _load_cached_kernels_without_refresh()
+QUICK_LOADS = quick_start() and _load_cached_kernels_without_refresh()
 
 
 def _typeof_arrays_without_numpy_ma():
@@ -471,13 +472,15 @@ def _extensions_looked_up_once():
     return True
 
 
-#: each of a warm process's further savings, applied (True) or left alone (False)
-QUICK_START = dict(typeof=_typeof_arrays_without_numpy_ma(),
-                   environments=_numba_environments_without_import(),
-                   runtime=_runtime_from_cache(),
-                   shared_modules=_shared_modules_when_linked(),
-                   cache_folders=_cache_folders_checked_once(),
-                   extensions=_extensions_looked_up_once())
+#: each of a warm process's further savings, applied (True) or left alone (False; all of
+#: them with the quick start off)
+QUICK_START = {name: quick_start() and save() for name, save in dict(
+    typeof=_typeof_arrays_without_numpy_ma,
+    environments=_numba_environments_without_import,
+    runtime=_runtime_from_cache,
+    shared_modules=_shared_modules_when_linked,
+    cache_folders=_cache_folders_checked_once,
+    extensions=_extensions_looked_up_once).items()}
 
 
 def _refresh_without_scipy():

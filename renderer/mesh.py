@@ -649,8 +649,9 @@ def object_mesh(obj, tangents=False):
 def _render_mesh(shape, mode, crease_angle_degrees):
     """`vertex_normals` of a Shape, the normals float32 unit: smooth and faceted ones from
     the disk cache of render meshes when it holds them, else made and stored there."""
+    from .cache import quick_start
     key = None
-    if mode in ("smooth", "faceted") and MESH_CACHE_BYTES > 0:
+    if mode in ("smooth", "faceted") and MESH_CACHE_BYTES > 0 and quick_start():
         key = _mesh_key(shape.positions, shape.faces, mode, crease_angle_degrees)
         cached = _read_mesh(key)
         if cached is not None:
@@ -669,8 +670,8 @@ def _render_mesh(shape, mode, crease_angle_degrees):
 # ---------------------------------------------------------------------------------------------
 # The disk cache of render meshes: a warm process reads an object's normals, not makes them
 
-#: the cache holds at most this many bytes, the least recently used meshes going first; 0: no
-#: render mesh is read from the cache or stored there
+#: the cache holds at most this many bytes, the least recently used meshes going first; 0 (or
+#: SHADELINE_QUICK_START=0): no render mesh is read from the cache or stored there
 MESH_CACHE_BYTES = 1 << 30
 _code_digest = None
 

@@ -348,6 +348,42 @@ def test_numbas_extensions_are_searched_once_per_set_of_installed_packages(tmp_p
         assert value == 2 and metadata and "extension initialised" in stderr
 
 
+SWITCH_PROBE = textwrap.dedent("""
+    import gc, json, sys
+    from renderer import cache, jit, mesh, primitives
+    from renderer.scene_file import parse_scene
+    loaded_with = [m for m in ("scipy", "yaml", "importlib.metadata") if m in sys.modules]
+    cache.pause_collection()
+    paused = not gc.isenabled()
+    cache.resume_collection()
+    scene = parse_scene('[[objects]]\\nprimitive = "icosphere"\\nsubdivisions = 1\\n', "<t>")
+    mesh.object_mesh(scene.objects[0])
+    print(json.dumps([jit.QUICK_LOADS, jit.QUICK_START, loaded_with, paused,
+                      len(list(mesh.mesh_cache_dir().glob("*.npz")))]))
+""")
+
+
+@pytest.mark.parametrize("switch", ["1", "0"])
+def test_the_quick_start_turns_off_whole(tmp_path, switch):
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_DISABLE_JIT"}
+    env.update(PYTHONPATH=str(REPO), SHADELINE_CACHE_DIR=str(tmp_path / "cache"),
+               NUMBA_CACHE_DIR=str(tmp_path / "numba"), SHADELINE_QUICK_START=switch)
+    result = subprocess.run([sys.executable, "-c", SWITCH_PROBE], env=env, cwd=tmp_path,
+                            capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr
+    quick_loads, quick_start, loaded_with, paused, meshes_stored = json.loads(result.stdout)
+    on = switch == "1"
+    assert quick_loads is on and paused is on and meshes_stored == (1 if on else 0)
+    assert set(quick_start) == {"typeof", "environments", "runtime", "shared_modules",
+                                "cache_folders", "extensions"}
+    assert all(v is on for v in quick_start.values())
+    # Off, numba imports what it imports by itself (those of the three installed here)
+    import importlib.util
+    installed = [m for m in ("scipy", "yaml", "importlib.metadata")
+                 if importlib.util.find_spec(m) is not None]
+    assert loaded_with == ([] if on else installed)
+
+
 # -------------------------------------------------------------------------------------------
 # The disk cache of render meshes
 
