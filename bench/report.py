@@ -340,8 +340,9 @@ def section_process(srcs):
             f"(\"–\": not measured in this run).")
     floor = p.get("floor")
     if floor:
-        stages.append(f"- The floor under any Numba program, `{floor['command']}` and nothing "
-                      f"else, as a whole process: "
+        stages.append(f"- Numba's own import, `{floor['command']}` and nothing else (scipy, "
+                      f"yaml and importlib.metadata with it, which a shadeline process leaves "
+                      f"out), as a whole process: "
                       f"{s_spread(floor['s'], floor['min_s'], floor['max_s'])} s (median "
                       f"[min–max] of {len(floor['runs'])} runs, before the others).")
     return (source_line(src, "Whole process") + "\n\n" + body + "\n\n" + note + "\n\n"
