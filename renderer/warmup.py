@@ -70,10 +70,13 @@ _started = None
 
 
 def _cached(module, qualname):
-    """Whether Numba's on-disk cache holds an index for kernel `qualname` of `module`."""
+    """Whether Numba's on-disk cache holds an index for kernel `qualname` of `module`: in a
+    cache folder itself (__pycache__ beside the sources) or in one of its folders per source
+    folder ($NUMBA_CACHE_DIR), where Numba puts them."""
     from .jit import cache_folders
     pattern = f"{module}.{qualname}-*.nbi"
-    return any(any(folder.rglob(pattern)) for folder in cache_folders() if folder.is_dir())
+    return any(any(folder.glob(pattern)) or any(folder.glob(f"*/{pattern}"))
+               for folder in cache_folders() if folder.is_dir())
 
 
 def wanted():

@@ -51,6 +51,18 @@ def test_wanted_only_where_it_helps(cold, monkeypatch):
     assert not warmup.wanted()                            # compiled already
 
 
+def test_an_index_beside_the_sources_counts_too(cold, monkeypatch, tmp_path):
+    # Without $NUMBA_CACHE_DIR Numba keeps the indexes in __pycache__ itself
+    from renderer import jit
+    folder = tmp_path / "__pycache__"
+    monkeypatch.setattr(jit, "cache_folders", lambda: [folder])
+    assert not warmup._cached("resolve", "render_bands")
+    folder.mkdir()
+    (folder / "resolve.render_bands-703.py311.nbi").write_bytes(b"")
+    assert warmup._cached("resolve", "render_bands")
+    assert not warmup._cached("clip", "_clip_world_faces")
+
+
 def test_not_where_the_render_kernels_are_cached_already(cold):
     # This process would not be compiling for seconds: the warm-up would compete with it.
     _index(cold, "resolve.render_bands")
