@@ -34,15 +34,28 @@ class _ImportedWhenUsed(types.ModuleType):
         return getattr(importlib.import_module(self.__name__), attribute)
 
 
-class _Refused:
-    """Within `_numba_import_without_extras`: these modules do not import."""
-    names = ()
+@contextlib.contextmanager
+def _refusing(names, why):
+    """Within the block, importing one of the modules `names` not imported yet (or one of
+    its submodules) raises ImportError ("... not while `why`"); a later import works as
+    ever."""
+    names = tuple(name for name in names if name not in sys.modules)
 
-    @classmethod
-    def find_spec(cls, name, path=None, target=None):
-        if name.split(".")[0] in cls.names:
-            raise ImportError(f"{name}: not while numba loads")
-        return None
+    class Refuse:
+        @staticmethod
+        def find_spec(name, path=None, target=None):
+            if any(name == n or name.startswith(n + ".") for n in names):
+                raise ImportError(f"{name}: not while {why}")
+            return None
+
+    if not names:
+        yield
+        return
+    sys.meta_path.insert(0, Refuse)
+    try:
+        yield
+    finally:
+        sys.meta_path.remove(Refuse)
 
 
 @contextlib.contextmanager
@@ -68,12 +81,10 @@ def _numba_import_without_extras():
     stand_in = None
     if "importlib.metadata" not in sys.modules:
         stand_in = sys.modules["importlib.metadata"] = _ImportedWhenUsed("importlib.metadata")
-    _Refused.names = tuple(refused)
-    sys.meta_path.insert(0, _Refused)
     try:
-        yield
+        with _refusing(refused, "numba loads"):
+            yield
     finally:
-        sys.meta_path.remove(_Refused)
         if stand_in is not None and sys.modules.get("importlib.metadata") is stand_in:
             del sys.modules["importlib.metadata"]
     config = sys.modules.get("numba.core.config")
@@ -152,21 +163,8 @@ def _without_scipy():
     BLAS through scipy.linalg when they load (60 ms of every process: it imports much of
     scipy), for np.dot and np.linalg inside kernels, which no kernel of ours calls; a later
     `import scipy.linalg` works as ever."""
-    class NoScipy:
-        @staticmethod
-        def find_spec(name, path=None, target=None):
-            if name == "scipy.linalg" or name.startswith("scipy.linalg."):
-                raise ImportError(f"{name}: not while numba loads its array functions")
-            return None
-
-    if "scipy.linalg" in sys.modules:
+    with _refusing(["scipy.linalg"], "numba loads its array functions"):
         yield
-        return
-    sys.meta_path.insert(0, NoScipy)
-    try:
-        yield
-    finally:
-        sys.meta_path.remove(NoScipy)
 
 
 def _load_cached_kernels_without_refresh():
