@@ -23,11 +23,17 @@ def choose_numba_cache():
     os.environ.setdefault("NUMBA_CACHE_DIR", str(cache_dir() / "numba"))
 
 
+#: a temporary of `store` this many seconds old was left by a process killed as it wrote
+STALE_TEMPORARY_SECONDS = 3600
+
+
 def store(path, write):
     """Make the file `path` (a Path) by `write(file)` into a temporary beside it, then a
     rename: a reader sees the whole file or none. Gives up quietly where the folder cannot
     be written (a cache is an optimisation, never a requirement); returns whether it
-    stored."""
+    stored. Once stored, the temporaries of the same file that earlier processes killed
+    while writing left behind go (those older than STALE_TEMPORARY_SECONDS: not one another
+    process is writing now)."""
     temp = None
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -36,6 +42,7 @@ def store(path, write):
             write(file)
         os.replace(temp, path)
         temp = None
+        _remove_stale_temporaries(path)
         return True
     except OSError:
         return False
@@ -43,6 +50,16 @@ def store(path, write):
         if temp is not None:
             with contextlib.suppress(OSError):
                 os.unlink(temp)
+
+
+def _remove_stale_temporaries(path):
+    import glob
+    import time
+    stale = time.time() - STALE_TEMPORARY_SECONDS
+    for other in path.parent.glob(glob.escape(path.name) + ".*.tmp"):
+        with contextlib.suppress(OSError):
+            if other.stat().st_mtime < stale:
+                other.unlink()
 
 
 # --------------------------------------------------------------------------------------------

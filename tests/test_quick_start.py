@@ -492,6 +492,25 @@ def test_the_least_recently_used_meshes_go_first(meshes, monkeypatch):
     assert first.stat().st_mtime > 1.5e9
 
 
+def test_a_store_killed_midway_leaves_nothing_for_long(tmp_path):
+    # The temporaries of processes killed while storing the file: an old one goes once it
+    # is stored, one as new as another process's store in progress stays, another file's
+    # stays
+    path = tmp_path / "entry.npz"
+    old, new, other = (tmp_path / name for name in
+                       ("entry.npz.k1.tmp", "entry.npz.k2.tmp", "other.npz.k3.tmp"))
+    for temporary in (old, new, other):
+        temporary.write_bytes(b"half an entry")
+    long_ago = new.stat().st_mtime - cache.STALE_TEMPORARY_SECONDS - 60
+    for temporary in (old, other):
+        os.utime(temporary, (long_ago, long_ago))
+    assert cache.store(path, lambda file: file.write(b"whole"))
+    assert path.read_bytes() == b"whole"
+    assert not old.exists() and new.exists() and other.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["entry.npz", "entry.npz.k2.tmp",
+                                                          "other.npz.k3.tmp"]
+
+
 def test_a_cache_that_cannot_be_written_changes_nothing(meshes, tmp_path, monkeypatch):
     obj = _object('primitive = "sphere"')
     made = mesh.object_mesh(obj)
