@@ -423,9 +423,10 @@ def _extensions_looked_up_once():
     """Make Numba's search for its extensions (the `numba_extensions` entry points of every
     installed package, which it runs before a process's first kernel call: importing
     importlib.metadata and reading every package's metadata) run once per set of installed
-    packages: where it found none, the sys.path it searched and the time stamps of its
-    folders are remembered (cache_dir()/numba-extensions.txt), and a process with the same
-    ones skips it. Installing or removing a package changes a folder's time stamp: the
+    packages: whether it found any is remembered with the sys.path it searched and the
+    time stamps of its packages (cache_dir()/numba-extensions.txt); a process with the same
+    ones skips the search where there were none, and leaves it to Numba's own (which loads
+    them) where there were. Installing or removing a package changes a time stamp: the
     search runs again. Left alone where Numba's extensions are not the ones this was
     written against."""
     from numba.core import entrypoints
@@ -452,19 +453,23 @@ def _extensions_looked_up_once():
     def init_all():
         if entrypoints._already_initialized:
             return
-        from .cache import cache_dir, store
+        from .cache import cache_dir
         path, key = cache_dir() / "numba-extensions.txt", installed()
         try:
-            if path.read_text() == key:
-                entrypoints._already_initialized = True
-                return
+            known = path.read_text()
         except (OSError, UnicodeDecodeError):
-            pass
+            known = None
+        if known not in (f"{key} none", f"{key} some"):
+            # Searched here, once: Numba's own searches again only where it finds some
+            import importlib.metadata
+            found = "some" if list(importlib.metadata.entry_points().select(
+                group="numba_extensions", name="init")) else "none"
+            known = f"{key} {found}"
+            store(path, lambda f: f.write(known.encode()))
+        if known == f"{key} none":
+            entrypoints._already_initialized = True      # what Numba's does, finding none
+            return
         own()
-        import importlib.metadata
-        if not list(importlib.metadata.entry_points().select(group="numba_extensions",
-                                                             name="init")):
-            store(path, lambda f: f.write(key.encode()))
 
     entrypoints.init_all = init_all
     return True

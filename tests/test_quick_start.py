@@ -334,7 +334,8 @@ def test_numbas_extensions_are_searched_once_per_set_of_installed_packages(tmp_p
         return json.loads(result.stdout), result.stderr
 
     assert run()[0] == [2, True]                       # searched: none found, remembered
-    assert (tmp_path / "cache" / "numba-extensions.txt").is_file()
+    remembered = tmp_path / "cache" / "numba-extensions.txt"
+    assert remembered.read_text().endswith(" none")
     assert run()[0] == [2, False]                      # the same packages: not searched
     # A Numba extension installed: searched again, and its init runs
     (packages / "fake_extension.py").write_text(
@@ -346,6 +347,7 @@ def test_numbas_extensions_are_searched_once_per_set_of_installed_packages(tmp_p
     for _ in range(2):                                 # and every time while it is there
         (value, metadata), stderr = run()
         assert value == 2 and metadata and "extension initialised" in stderr
+        assert remembered.read_text().endswith(" some")
 
 
 SWITCH_PROBE = textwrap.dedent("""
