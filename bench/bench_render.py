@@ -356,6 +356,7 @@ def whole_process(runs, gl_reason, folder):
     import numpy as np
     import OpenImageIO as oiio
     from renderer.cache import QUICK_START_SWITCH
+    from renderer.replay import SWITCH as REPLAY_SWITCH
     from renderer.output import WRITE_SETTINGS
     attributes = [f"--attribute={k}={v}" for k, v in WRITE_SETTINGS.get("png", ())]
     # (Bytecode written as a user's Python writes it: the warm-up run leaves it for the timed ones.)
@@ -396,19 +397,24 @@ def whole_process(runs, gl_reason, folder):
         row = dict(case=name, width=width, height=height, subdivisions=sub,
                    triangles=icosphere_triangles(sub), command=" ".join(sl_cmd[1:]),
                    shadeline_stages=json.loads(stats)["seconds"], threads=os.cpu_count())
-        times, gl_times, slow_times = [], [], []
+        times, gl_times, slow_times, numba_times = [], [], [], []
         if gl_reason is None:
             _, stages = run(gl_cmd + ["--stages"])
             row["gl_stages"] = json.loads(stages)
         # The same command with a warm process's short ways to start turned off (the
         # garbage collector, Numba's loads and lookups, render meshes: renderer.cache.
         # quick_start), alternated with the others: what they gain, in this run.
+        # And with replay alone off (renderer/replay.py: the kernels loaded through Numba,
+        # every other short way kept).
         slow_env = dict(env, **{QUICK_START_SWITCH: "0"})
+        numba_env = dict(env, **{REPLAY_SWITCH: "0"})
         run(sl_cmd, slow_env)
+        run(sl_cmd, numba_env)
         for _ in range(runs):
             times.append(run(sl_cmd)[0])
             if gl_reason is None:
                 gl_times.append(run(gl_cmd)[0])
+            numba_times.append(run(sl_cmd, numba_env)[0])
             slow_times.append(run(sl_cmd, slow_env)[0])
         row.update(shadeline_s=statistics.median(times), shadeline_min_s=min(times),
                    shadeline_max_s=max(times), shadeline_runs=times,
@@ -416,7 +422,11 @@ def whole_process(runs, gl_reason, folder):
                    without_quick_start_s=statistics.median(slow_times),
                    without_quick_start_min_s=min(slow_times),
                    without_quick_start_max_s=max(slow_times),
-                   without_quick_start_runs=slow_times)
+                   without_quick_start_runs=slow_times,
+                   without_replay_s=statistics.median(numba_times),
+                   without_replay_min_s=min(numba_times),
+                   without_replay_max_s=max(numba_times),
+                   without_replay_runs=numba_times)
         if gl_times:
             a = oiio.ImageInput.open(sl_png).read_image("uint8").astype(np.int16)
             b = oiio.ImageInput.open(gl_png).read_image("uint8").astype(np.int16)
@@ -536,7 +546,10 @@ def print_process(process):
         gl = (f"GL harness {c['gl_s']:.2f} [{c['gl_min_s']:.2f}-{c['gl_max_s']:.2f}], ratio "
               f"{c['ratio']:.2f}, PNGs differ by at most {c['png_max_diff']} levels"
               if "gl_s" in c else "no GL harness")
-        slow = (f"; without the quick start {c['without_quick_start_s']:.2f} "
+        slow = (f"; without replay {c['without_replay_s']:.2f} "
+                f"[{c['without_replay_min_s']:.2f}-{c['without_replay_max_s']:.2f}]"
+                if "without_replay_s" in c else "")
+        slow += (f"; without the quick start {c['without_quick_start_s']:.2f} "
                 f"[{c['without_quick_start_min_s']:.2f}-{c['without_quick_start_max_s']:.2f}]"
                 if "without_quick_start_s" in c else "")
         print(f"  {c['case']}: shadeline {c['shadeline_s']:.2f} [{c['shadeline_min_s']:.2f}-"

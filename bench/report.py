@@ -307,15 +307,19 @@ def section_process(srcs):
     for c in p["cases"]:
         gl = "gl_s" in c
         slow = "without_quick_start_s" in c
+        numba_ = "without_replay_s" in c
         rows.append([c["case"].replace("x", "×", 1),
                      s_spread(c["shadeline_s"], c["shadeline_min_s"], c["shadeline_max_s"]),
+                     s_spread(c["without_replay_s"], c["without_replay_min_s"],
+                              c["without_replay_max_s"]) if numba_ else "–",
                      s_spread(c["without_quick_start_s"], c["without_quick_start_min_s"],
                               c["without_quick_start_max_s"]) if slow else "–",
                      s_spread(c["gl_s"], c["gl_min_s"], c["gl_max_s"]) if gl else "–",
                      f"{c['shadeline_s'] / c['gl_s']:.2f}" if gl else "–",
                      f"{c['png_max_diff']} ({c['png_share_differing'] * 100:.1f} % of pixels)"
                      if gl else "–"])
-    body = table(["scene", "`shadeline render … -q`", "the same, quick start off", "GL harness",
+    body = table(["scene", "`shadeline render … -q`", "the same, replay off",
+                  "the same, quick start off", "GL harness",
                   "ratio", "PNGs differ by at most (levels)"], rows)
     stages = []
     for c in p["cases"]:
@@ -335,7 +339,9 @@ def section_process(srcs):
     attrs = ", ".join(f"`{k}` {v}" for k, v in p.get("png_attributes", [])) or "none"
     note = (f"s, median [min–max] of {p['runs']} runs each, alternated; ratio = shadeline ÷ "
             f"GL harness; both at all {src['data']['machine'].get('cpus')} cores (their "
-            f"defaults). PNG attributes on both sides: {attrs}. Quick start off: "
+            f"defaults). PNG attributes on both sides: {attrs}. Replay off: "
+            f"`SHADELINE_REPLAY=0`, the kernels loaded through Numba (renderer/replay.py). "
+            f"Quick start off: "
             f"`SHADELINE_QUICK_START=0`, a warm process's short ways to start turned off "
             f"(\"–\": not measured in this run).")
     floor = p.get("floor")

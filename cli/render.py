@@ -14,6 +14,23 @@ from renderer.progress import Progress  # noqa: F401  (the display, where tests 
 from . import options
 
 
+def _replay():
+    from renderer import replay
+    return replay
+
+
+def _export_for_replay():
+    """Store what this process's kernels compiled or loaded for the next one (a cache: a
+    failure to store loses nothing)."""
+    import sys
+    jit = sys.modules.get("renderer.jit")
+    if jit is not None and not jit.REPLAYING:
+        try:
+            jit.export_for_replay()
+        except Exception:
+            pass
+
+
 @click.command()
 @click.argument("scenes", nargs=-1, required=True, type=click.Path(dir_okay=False),
                 metavar="SCENE...")
@@ -57,6 +74,11 @@ def render(ctx, scenes, output, bits, half, width, height, shading, samples, ove
                       shading=shading, frames=frames, pattern=output, resume=resume,
                       workers=1 if scheduler else jobs)
     debug = (ctx.find_root().obj or {}).get("debug", False)
+    # One image of a scene file: its kernels may come from the replay store, without Numba.
+    single = len(plan.jobs) == 1 and jobs == 1 and not scheduler and "-" not in scenes
+    replaying = single and _replay().engage()
+    if single and not replaying:
+        _replay().want_exports()
 
     with Progress(enabled=not quiet, images=len(plan.jobs)) as progress:
         def on_image(image_stats):
@@ -69,8 +91,15 @@ def render(ctx, scenes, output, bits, half, width, height, shading, samples, ove
                 click.echo(failure.traceback.rstrip(), err=True)
             click.echo(f"error: {failure.job.label}: {failure.message}", err=True)
 
-        failures = batch.run(plan.jobs, plan.options, workers=jobs, threads=threads,
-                             scheduler=scheduler, retries=retries,
-                             events=batch.Events(on_image, on_failure, progress))
+        try:
+            failures = batch.run(plan.jobs, plan.options, workers=jobs, threads=threads,
+                                 scheduler=scheduler, retries=retries,
+                                 events=batch.Events(on_image, on_failure, progress))
+        except _replay().Miss as miss:
+            # Nothing written yet: the same command again, with Numba.
+            progress.clear()
+            _replay().rerun_with_numba(miss)
+    if single and not replaying and not failures:
+        _export_for_replay()
     if failures:
         raise batch.failed_summary(failures, plan.images)

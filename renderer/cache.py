@@ -7,6 +7,7 @@ set already. Nothing here imports numba.
 """
 import contextlib
 import os
+import pickle
 import tempfile
 from pathlib import Path
 
@@ -108,3 +109,51 @@ def resume_collection():
         _collection_paused = False
         gc.freeze()
         gc.enable()
+
+
+# --------------------------------------------------------------------------------------------
+# Numba's on-disk cache of our kernels
+
+# A corrupt on-disk cache entry (a truncated or emptied file) makes Numba raise while loading
+# it, and so does a stale one that names a class a newer shadeline no longer has (its index is
+# unpickled before its time stamp is compared); the remedy is to drop the unreadable files and
+# compile those kernels again.
+CORRUPT_CACHE_ERRORS = (EOFError, pickle.UnpicklingError, AttributeError, ImportError)
+
+
+def cache_folders():
+    """Where Numba keeps our compiled kernels: $NUMBA_CACHE_DIR, or __pycache__ beside the
+    sources (the renderer's and the generated variants')."""
+    if os.environ.get("NUMBA_CACHE_DIR"):
+        return [Path(os.environ["NUMBA_CACHE_DIR"])]
+    return [Path(__file__).resolve().parent / "__pycache__",
+            cache_dir() / "variants" / "__pycache__"]
+
+
+def purge_corrupt_cache():
+    """Delete every cache file that does not unpickle; returns how many were deleted."""
+    removed = 0
+    for folder in cache_folders():
+        for path in folder.rglob("*.nb[ic]") if folder.is_dir() else ():
+            try:
+                with open(path, "rb") as f:
+                    if path.suffix == ".nbi":
+                        pickle.load(f)
+                    pickle.loads(f.read())
+            except Exception:
+                try:
+                    path.unlink()
+                    removed += 1
+                except OSError:
+                    pass
+    return removed
+
+
+def retry_on_corrupt_cache(call):
+    """Run `call()`; if a corrupt cache entry stops it, purge the bad files and run it again."""
+    try:
+        return call()
+    except CORRUPT_CACHE_ERRORS:
+        if not purge_corrupt_cache():
+            raise
+        return call()

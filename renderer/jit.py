@@ -20,6 +20,12 @@ from pathlib import Path
 os.environ.setdefault("OMP_WAIT_POLICY", "passive")
 
 from .cache import quick_start, resume_collection, store  # noqa: E402
+from .cache import (CORRUPT_CACHE_ERRORS, cache_folders, purge_corrupt_cache,  # noqa: E402,F401
+                    retry_on_corrupt_cache)
+from .workers import MIN_ITEMS_PER_WORKER, run_workers, stop_workers  # noqa: E402,F401
+
+#: whether this is the replaying process's renderer.jit (renderer/jit_replayed.py): never here
+REPLAYING = False
 
 
 class _ImportedWhenUsed(types.ModuleType):
@@ -97,6 +103,11 @@ def _numba_import_without_extras():
 with _numba_import_without_extras():
     import numba  # noqa: E402  (after the OpenMP policy is set)
 from .pack import SHADE_ARGUMENTS  # noqa: E402
+from . import replay as _replay  # noqa: E402
+
+#: whether Numba's code libraries keep their object code, for export_for_replay (in a process
+#: that will export: replay.want_exports)
+KEEPS_OBJECT_CODE = _replay.exporting() and _replay.keep_object_code()
 
 
 def _copy_inlined_scopes_once():
@@ -649,37 +660,61 @@ def _called(dispatcher):
 # cfunc of its own), so none is compiled (a cold single-process render compiled ~8 % less).
 _FLAGS = dict(cache=True, fastmath=False, error_model="numpy", nogil=True, no_cfunc_wrapper=True)
 
+#: every dispatcher and C entry point made here, for replay.export
+_DISPATCHERS, _CFUNCS = [], []
+
+
+def _exported(decorator, made=_DISPATCHERS):
+    """`decorator`, each kernel it makes listed in `made` (for replay.export)."""
+    def make(function):
+        compiled = decorator(function)
+        made.append(compiled)
+        return compiled
+    return make
+
+
+def export_for_replay():
+    """Store the machine code this process's kernels compiled or loaded, for a later process
+    that replays it (renderer/replay.py); returns how many entries it added."""
+    from . import replay
+    if not KEEPS_OBJECT_CODE:
+        return 0
+    return replay.export([d for d in _DISPATCHERS if getattr(d, "overloads", None)],
+                         [c for c in _CFUNCS if getattr(c, "_library", None) is not None])
+
+
 #: a serial kernel or helper (inlined into its callers by LLVM where it pays)
-kernel = numba.njit(**_FLAGS)
+kernel = _exported(numba.njit(**_FLAGS))
 #: a kernel that only other kernels call, never Python (a generated variant's, the band
 #: kernel's callees): no Python wrapper compiled for it, which for a kernel taking bundles
 #: unboxes every array of every one
-inner_kernel = numba.njit(no_cpython_wrapper=True, **_FLAGS)
+inner_kernel = _exported(numba.njit(no_cpython_wrapper=True, **_FLAGS))
 #: a helper of a hot loop, inlined into its callers at Numba's level (a plain call would pass
 #: every array it takes by value, per sample)
 inline_kernel = numba.njit(inline="always", **_FLAGS)
 #: a helper of several callers, inlined into each by LLVM: compiled once (and cached), so a
 #: caller's compile links its code in instead of typing and lowering a copy at every call
-linked_inline_kernel = numba.njit(forceinline=True, **_FLAGS)
+linked_inline_kernel = _exported(numba.njit(forceinline=True, **_FLAGS))
 #: a linked_inline_kernel that only other kernels call (no Python wrapper: see inner_kernel)
-inner_linked_kernel = numba.njit(forceinline=True, no_cpython_wrapper=True, **_FLAGS)
+inner_linked_kernel = _exported(numba.njit(forceinline=True, no_cpython_wrapper=True,
+                                                **_FLAGS))
 #: a large kernel that only other kernels call, each call doing much work (a band's raster
 #: pass, a row of pixels, a chunk of shading points): compiled once, its callers' machine
 #: code calls it by its symbol instead of holding a copy (_calls_by_name), so a caller's
 #: compile optimizes and generates only its own code
 def called_kernel(function):
-    return _called(numba.njit(no_cpython_wrapper=True, **_FLAGS)(function))
+    return _called(_exported(numba.njit(no_cpython_wrapper=True, **_FLAGS))(function))
 
 
 #: a kernel whose outer loop is `prange`
-parallel_kernel = numba.njit(parallel=True, **_FLAGS)
+parallel_kernel = _exported(numba.njit(parallel=True, **_FLAGS))
 #: a C entry point of the shading variants (pack.SHADE_ARGUMENTS: pointers and counts), called
 #: through a pointer by kernels that are compiled once for all of them
 _SHADING_SIGNATURE = numba.types.void(*[numba.types.voidptr if kind == "pointer"
                                          else numba.types.int64
                                          for _, kind in SHADE_ARGUMENTS])
-shading_entry = numba.cfunc(_SHADING_SIGNATURE, cache=True, error_model="numpy",
-                            fastmath=False)
+shading_entry = _exported(numba.cfunc(_SHADING_SIGNATURE, cache=True, error_model="numpy",
+                                      fastmath=False), _CFUNCS)
 #: the type the kernels that call an entry point see it as: one for every variant (so they
 #: can be compiled before any variant is: pipeline._variant)
 shading_entry_type = numba.types.FunctionType(_SHADING_SIGNATURE)
@@ -690,6 +725,68 @@ prange = numba.prange
 
 #: inside a parallel loop, the index of the thread running it (for per-thread scratch)
 thread_id = numba.get_thread_id
+
+
+@numba.extending.intrinsic
+def entry_at(typingctx, address):
+    """The C entry point at `address` (an int64: a variant's `shading_entry.address`), as a
+    value of shading_entry_type: a kernel called from Python takes the address, not the
+    entry (whose type Numba's wrapper would work out through Numba's Python)."""
+    if not isinstance(address, numba.types.Integer):
+        return None
+
+    def codegen(context, builder, signature, args):
+        from numba.core import cgutils
+        from llvmlite import ir
+        entry = cgutils.create_struct_proxy(shading_entry_type)(context, builder)
+        null = context.get_constant_null(numba.types.voidptr)
+        entry.c_addr = builder.inttoptr(args[0], ir.IntType(8).as_pointer())
+        entry.py_addr, entry.jit_addr = null, null
+        return entry._getvalue()
+    return shading_entry_type(address), codegen
+
+
+@numba.extending.intrinsic
+def _float64_bits(typingctx, x):
+    """The IEEE 754 bits of a float64, as an int64 (a no-op bit cast)."""
+    if x != numba.types.float64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        from llvmlite import ir
+        return builder.bitcast(args[0], ir.IntType(64))
+    return numba.types.int64(numba.types.float64), codegen
+
+
+@numba.extending.intrinsic
+def _bits_float64(typingctx, x):
+    """The float64 whose IEEE 754 bits are the int64 x."""
+    if x != numba.types.int64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        from llvmlite import ir
+        return builder.bitcast(args[0], ir.DoubleType())
+    return numba.types.float64(numba.types.int64), codegen
+
+
+#: whether kernels run as their Python functions (NUMBA_DISABLE_JIT=1, the suite's twin runs)
+PLAIN_PYTHON = bool(numba.config.DISABLE_JIT)
+
+if PLAIN_PYTHON:
+    # Plain Python: the same casts by numpy.
+    def float64_bits(x):
+        import numpy as np
+        return np.float64(x).view(np.int64)
+
+    def bits_float64(x):
+        import numpy as np
+        return np.int64(x).view(np.float64)
+
+    def entry_at(address):          # noqa: F811  (the entry itself, in plain Python)
+        return address
+else:
+    float64_bits, bits_float64 = _float64_bits, _bits_float64
 
 
 def borrowed(array):
@@ -822,9 +919,6 @@ def get_threads():
     return numba.get_num_threads()
 
 
-_pool = None
-
-
 @inline_kernel
 def share(n, worker, workers):
     """Worker `worker`'s part [first, last) of range(n), cut into `workers` equal parts."""
@@ -832,83 +926,3 @@ def share(n, worker, workers):
     return min(n, worker * per), min(n, (worker + 1) * per)
 
 
-#: `items` below which one more worker costs more than it saves: handing a kernel to a pool
-#: thread takes about 0.1-0.2 ms here, what a serial kernel spends on some 20,000 vertices or
-#: faces (measured with raster.project and _setup_faces at 1 and 2 threads)
-MIN_ITEMS_PER_WORKER = 20_000
-
-
-def run_workers(kernel, *args, items=None):
-    """kernel(worker, workers, *args) for worker = 0 .. workers - 1, at once on threads of
-    their own (kernels release the GIL); `workers` is get_threads(), or fewer for a kernel of
-    only `items` items (one worker per MIN_ITEMS_PER_WORKER). Returns when all are done; the
-    first exception any of them raised is raised here. The kernels' results do not depend on
-    `workers`."""
-    global _pool
-    workers = get_threads()
-    if items is not None:
-        workers = max(1, min(workers, items // MIN_ITEMS_PER_WORKER))
-    if workers == 1:
-        kernel(0, 1, *args)
-        return
-    from concurrent.futures import ThreadPoolExecutor
-    if _pool is None or _pool._max_workers < workers:
-        _pool = ThreadPoolExecutor(max_workers=workers, thread_name_prefix="shadeline")
-    futures = [_pool.submit(kernel, w, workers, *args) for w in range(1, workers)]
-    kernel(0, workers, *args)
-    for f in futures:
-        f.result()
-
-
-def stop_workers():
-    """End run_workers' idle threads (a later call starts new ones)."""
-    global _pool
-    if _pool is not None:
-        _pool.shutdown(wait=True)
-        _pool = None
-
-
-# A corrupt on-disk cache entry (a truncated or emptied file) makes Numba raise while loading
-# it, and so does a stale one that names a class a newer shadeline no longer has (its index is
-# unpickled before its time stamp is compared); the remedy is to drop the unreadable files and
-# compile those kernels again.
-CORRUPT_CACHE_ERRORS = (EOFError, pickle.UnpicklingError, AttributeError, ImportError)
-
-
-def cache_folders():
-    """Where Numba keeps our compiled kernels: $NUMBA_CACHE_DIR, or __pycache__ beside the
-    sources (the renderer's and the generated variants')."""
-    from .cache import cache_dir
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return [Path(os.environ["NUMBA_CACHE_DIR"])]
-    return [Path(__file__).resolve().parent / "__pycache__",
-            cache_dir() / "variants" / "__pycache__"]
-
-
-def purge_corrupt_cache():
-    """Delete every cache file that does not unpickle; returns how many were deleted."""
-    removed = 0
-    for folder in cache_folders():
-        for path in folder.rglob("*.nb[ic]") if folder.is_dir() else ():
-            try:
-                with open(path, "rb") as f:
-                    if path.suffix == ".nbi":
-                        pickle.load(f)
-                    pickle.loads(f.read())
-            except Exception:
-                try:
-                    path.unlink()
-                    removed += 1
-                except OSError:
-                    pass
-    return removed
-
-
-def retry_on_corrupt_cache(call):
-    """Run `call()`; if a corrupt cache entry stops it, purge the bad files and run it again."""
-    try:
-        return call()
-    except CORRUPT_CACHE_ERRORS:
-        if not purge_corrupt_cache():
-            raise
-        return call()

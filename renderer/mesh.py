@@ -685,15 +685,15 @@ def mesh_cache_dir():
 def _mesh_key(positions, faces, mode, crease_angle_degrees):
     """The file name of a render mesh: a hash of everything it is made of (the positions and
     faces as `vertex_normals` takes them, the mode, the crease angle of a smooth one) and of
-    the code that makes it (this module and the kernels' flags, NumPy's and Numba's
-    versions), so that nothing stale is ever read."""
+    the code that makes it (this module and the kernels' flags, NumPy's version and Numba's
+    install, found without importing it), so that nothing stale is ever read."""
     import hashlib
     global _code_digest
     if _code_digest is None:
         from pathlib import Path
 
-        import numba
-        digest = hashlib.sha1(f"{np.__version__} {numba.__version__}".encode())
+        from .replay import _installed
+        digest = hashlib.sha1(f"{np.__version__} {_installed('numba')}".encode())
         here = Path(__file__).resolve().parent
         for name in ("mesh.py", "jit.py"):
             digest.update((here / name).read_bytes())

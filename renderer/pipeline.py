@@ -531,14 +531,14 @@ def _render(scene, aovs, meshes, progress, effects, drop, reuse, y0, y1, x0, x1,
         vertex_material[packed.faces] = face_material[:, None]
         needed = np.zeros(n_vertices, dtype=np.bool_)
         needed[packed.faces[gouraud_faces]] = True
-        resolve.shade_vertices(shade.shade_points, packed.positions_world,
+        resolve.shade_vertices(_address(shade.shade_points), packed.positions_world,
                                packed.normals_world, packed.tangents_world, vertex_material,
                                needed, lighting, two_sided, vertex_colors)
     if flat:
-        resolve.shade_faces(shade.shade_points, packed.positions_world, packed.faces,
+        resolve.shade_faces(_address(shade.shade_points), packed.positions_world, packed.faces,
                             packed.tangents_world, face_material, packed.face_mode,
                             lighting, two_sided, face_colors)
-    run_workers(resolve.render_bands, shade.shade_points, *band_args)
+    run_workers(resolve.render_bands, _address(shade.shade_points), *band_args)
     if (band_status < 0).any():
         need = int(-band_status.min()) * 16 * threads
         raise ResourceError(f"{scene.path}: materials: the transparent surfaces need "
@@ -608,19 +608,24 @@ def _variant(effects, band_args):
     return variants.load(effects)
 
 
+def _address(entry):
+    """What the kernels called from Python take for a variant's entry point: its address
+    (jit.entry_at); in plain Python (NUMBA_DISABLE_JIT) the entry itself."""
+    from . import jit
+    return entry if jit.PLAIN_PYTHON else entry.address
+
+
 def _band_kernel_ahead(band_args, steps):
     """Compile the band kernel for every variant's entry-point type and the types of
     `band_args`, after `steps` in order: each a kernel it calls, compiled here
     (warmup.compile_callee), or one of warmup.STEPS, waited for."""
     from . import resolve, warmup
-    from .jit import shading_entry_type
     for step in steps:
         if step in warmup.STEPS:
             warmup.wait_for(step)
         else:
             warmup.compile_callee(step, band_args)
-    warmup.compile_with(resolve.render_bands, (0, 1, None) + tuple(band_args),
-                        {2: shading_entry_type})
+    warmup.compile_with(resolve.render_bands, (0, 1, 0) + tuple(band_args))
 
 
 def layer_capacity(threads):

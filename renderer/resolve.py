@@ -23,7 +23,7 @@ import numpy as np
 
 from .lookup import environment_at
 from .jit import (
-    borrowed, called_kernel, inline_kernel, inner_kernel, inner_linked_kernel, kernel,
+    borrowed, called_kernel, entry_at, inline_kernel, inner_kernel, inner_linked_kernel, kernel,
     linked_inline_kernel)
 from .pack import (
     B1, B2, CB, CG, CHUNK, CR, FLAT, M_OPACITY, NX, NY, NZ, PHONG, POINT_COLUMNS, PX, PY, PZ,
@@ -148,10 +148,12 @@ def _aligned(tangents, a, b):
 
 
 @kernel
-def shade_vertices(shade_fn, positions, normals, tangents, vertex_material, needed, lighting,
-                   two_sided, out):
+def shade_vertices(shade_address, positions, normals, tangents, vertex_material, needed,
+                   lighting, two_sided, out):
     """Gouraud: the illumination at each needed vertex; out[v, 0] front, out[v, 1] back.
-    `tangents`: (V, 3), or one row when no vertex needs one."""
+    `tangents`: (V, 3), or one row when no vertex needs one. `shade_address`: the variant's
+    entry point's (jit.entry_at), as for every kernel called from Python."""
+    shade_fn = entry_at(shade_address)
     has_tangents = tangents.shape[0] == positions.shape[0]
     eye = lighting.eye
     f = np.zeros(POINT_COLUMNS * CHUNK, np.float32)
@@ -178,11 +180,12 @@ def shade_vertices(shade_fn, positions, normals, tangents, vertex_material, need
 
 
 @kernel
-def shade_faces(shade_fn, positions, faces, tangents, face_material, face_mode, lighting,
+def shade_faces(shade_address, positions, faces, tangents, face_material, face_mode, lighting,
                 two_sided, out):
     """Flat: the illumination once per triangle at its centroid with its face normal (and
     the mean of its corners' tangents, signs aligned: `tangents` (V, 3), or one row when no
     face needs one)."""
+    shade_fn = entry_at(shade_address)
     has_tangents = tangents.shape[0] == positions.shape[0]
     eye = lighting.eye
     f = np.zeros(POINT_COLUMNS * CHUNK, np.float32)
@@ -701,12 +704,13 @@ def callee_arguments(band_args):
 
 
 @kernel
-def render_bands(worker, workers, shade_fn, setup, glass, surfaces, lighting, image, scratch,
+def render_bands(worker, workers, shade_address, setup, glass, surfaces, lighting, image, scratch,
                  per_axis, background, gain, want_aovs, layer_capacity, band_status):
     """The bands worker, worker + workers, ... of those that hold the rows of `image` (several
     workers run at once on threads of their own, each with its share of `scratch`): the
     opaque triangles of `setup`, the transparent ones of `glass`; band_status gets each
     band's transparent fragments (negative: too many, the band undone)."""
+    shade_fn = entry_at(shade_address)
     # The bundles it reads, borrowed (jit.borrowed: its caller holds them until it returns),
     # so that handing them to the band's kernels and making their views counts no
     # references. (Not the image, which it writes: Numba's dead-code pass may drop a write

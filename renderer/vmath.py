@@ -20,11 +20,8 @@ x^0 = 1 for every x >= 0 (0^0 = 1, the contract's convention).
 import math
 
 import numpy as np
-from llvmlite import ir
-from numba import config, types
-from numba.extending import intrinsic
 
-from .jit import inline_kernel, linked_inline_kernel
+from .jit import bits_float64, float64_bits, inline_kernel, linked_inline_kernel
 
 # log2(1 + t) / t on [sqrt(1/2) - 1, sqrt(2) - 1], lowest degree first.
 LOG2_COEFFICIENTS = (
@@ -63,39 +60,6 @@ def fit_coefficients():
     log2 = fit(lambda t: np.log1p(t) / t / math.log(2), math.sqrt(0.5) - 1, _SQRT2 - 1, 12)
     exp2 = fit(lambda f: np.expm1(f * math.log(2)) / f, -0.5, 0.5, 8)
     return log2, exp2
-
-
-@intrinsic
-def _float64_bits(typingctx, x):
-    """The IEEE 754 bits of a float64, as an int64 (a no-op bit cast)."""
-    if x != types.float64:
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], ir.IntType(64))
-    return types.int64(types.float64), codegen
-
-
-@intrinsic
-def _bits_float64(typingctx, x):
-    """The float64 whose IEEE 754 bits are the int64 x."""
-    if x != types.int64:
-        return None
-
-    def codegen(context, builder, signature, args):
-        return builder.bitcast(args[0], ir.DoubleType())
-    return types.float64(types.int64), codegen
-
-
-if config.DISABLE_JIT:
-    # Plain Python (NUMBA_DISABLE_JIT=1, the suite's twin runs): the same casts by numpy.
-    def float64_bits(x):
-        return np.float64(x).view(np.int64)
-
-    def bits_float64(x):
-        return np.int64(x).view(np.float64)
-else:
-    float64_bits, bits_float64 = _float64_bits, _bits_float64
 
 
 @linked_inline_kernel
