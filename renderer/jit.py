@@ -322,29 +322,9 @@ def _object_symbols(object_code):
     if data[:4] != b"\x7fELF" or data[4:6] != b"\x02\x01":
         return None
     try:
-        return _elf_defined_names(data, struct)
+        return _replay._symbols(data)[0]
     except (struct.error, ValueError, UnicodeDecodeError):   # truncated or damaged
         return None
-
-
-def _elf_defined_names(data, struct):
-    """_object_symbols of an ELF64 little-endian object's bytes: its symbol tables read."""
-    shoff, = struct.unpack_from("<Q", data, 0x28)
-    shentsize, shnum = struct.unpack_from("<HH", data, 0x3A)
-    names = set()
-    for i in range(shnum):
-        base = shoff + i * shentsize
-        sh_type, = struct.unpack_from("<I", data, base + 4)
-        if sh_type != 2:                                   # SHT_SYMTAB
-            continue
-        offset, size, link, _, _, entsize = struct.unpack_from("<QQIIQQ", data, base + 0x18)
-        str_base, = struct.unpack_from("<Q", data, shoff + link * shentsize + 0x18)
-        for at in range(offset, offset + size, entsize):
-            name, info, _, shndx = struct.unpack_from("<IBBH", data, at)
-            if shndx != 0 and info >> 4 in (1, 2) and name:   # defined; STB_GLOBAL, STB_WEAK
-                end = data.index(b"\0", str_base + name)
-                names.add(data[str_base + name:end].decode())
-    return names
 
 
 _SHARED_BITCODE = "_shadeline_shared_bitcode"

@@ -237,7 +237,9 @@ def _check_array(name, array, hw, channels):
         a = a[..., None]
     if a.ndim != 3 or a.shape[2] != channels or (hw is not None and a.shape[:2] != hw):
         raise ValueError(f"{name} must be (H, W, {channels}) matching the image, got {a.shape}")
-    if not np.isfinite(a).all():
+    # (All finite iff the least and the greatest are: a NaN anywhere makes both NaN. Two
+    # reductions instead of a mask of the whole image: 30 ms of a fresh 1080p process.)
+    if a.size and not (np.isfinite(a.min()) and np.isfinite(a.max())):
         raise ValueError(f"{name} holds NaN or infinite values")
     return a
 

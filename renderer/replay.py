@@ -43,7 +43,7 @@ SWITCH = "SHADELINE_REPLAY"
 #: (what it missed): it exports, and does not replay
 MISSED = "SHADELINE_REPLAY_MISSED"
 #: the store's layout; a store of another is not read
-FORMAT = 2
+FORMAT = 3
 
 _engaged = False
 _exporting = False
@@ -267,49 +267,260 @@ def symbol_table(helperlib, dynfunc, nrt, math):
     return table
 
 
+def cpu_key():
+    """The CPU this process runs on, without LLVM: a hash of /proc/cpuinfo's model name and
+    flags (the machine code is specialized for them); None where there is no such file."""
+    try:
+        with open("/proc/cpuinfo", "rb") as f:
+            text = f.read(65536)
+    except OSError:
+        return None
+    lines = [line for line in text.split(b"\n\n")[0].splitlines()
+             if line.startswith((b"model name", b"flags", b"vendor_id"))]
+    return hashlib.sha1(b"\n".join(lines)).hexdigest() if lines else None
+
+
+#: the environment variable that picks how stored objects are linked: "elf" (ElfLinker,
+#: where it can) or "llvm" (llvmlite's MCJIT, as Numba links them)
+LINKER = "SHADELINE_REPLAY_LINKER"
+
+
+class ElfLinker:
+    """Links x86-64 ELF relocatable objects (the ones Numba's JIT makes: code and constants in
+    .text/.ltext/.lrodata/.rodata, environments as common symbols) into memory of this
+    process by itself, as LLVM's runtime linker does: sections copied into an anonymous
+    mapping (code and constants made read-only and executable once relocated, data kept
+    writable), common symbols allocated once, each relocation (absolute and PC-relative,
+    the only kinds these objects hold) applied against the symbols of every object linked
+    so far, then the registered ones, then the process's. Loading llvmlite's LLVM was some
+    25 ms of a replaying process. Objects of another kind, or holding another relocation,
+    are `supported` by none: the caller uses llvmlite's instead."""
+
+    _ALLOC, _WRITE, _EXEC = 0x2, 0x1, 0x4
+    _KINDS = {1: ("<Q", False), 24: ("<Q", True), 2: ("<i", True), 4: ("<i", True),
+              10: ("<I", False), 11: ("<i", False)}
+
+    def __init__(self, table):
+        import ctypes
+        self.ctypes, self.table, self.symbols, self.kept = ctypes, table, {}, []
+        self.process = ctypes.CDLL(None, use_errno=True)
+
+    @classmethod
+    def supported(cls, data):
+        """Whether `data` is an object this linker links."""
+        try:
+            return data[:4] == b"\x7fELF" and data[4:6] == b"\x02\x01" and \
+                struct.unpack_from("<H", data, 0x12)[0] == 62 and all(
+                    rtype in cls._KINDS for _, _, rtype, _ in cls._relocations(
+                        data, cls._sections(data)))
+        except (struct.error, ValueError):
+            return False
+
+    @staticmethod
+    def _sections(data):
+        shoff, = struct.unpack_from("<Q", data, 0x28)
+        shentsize, shnum = struct.unpack_from("<HH", data, 0x3A)
+        return [struct.unpack_from("<IIQQQQIIQQ", data, shoff + i * shentsize)
+                for i in range(shnum)]
+
+    @classmethod
+    def _kept(cls, section):
+        _, sh_type, flags, _, _, _, _, _, _, _ = section
+        # allocated, not unwinding tables (SHT_X86_64_UNWIND: nothing here unwinds)
+        return bool(flags & cls._ALLOC) and sh_type != 0x70000001
+
+    @classmethod
+    def _relocations(cls, data, sections):
+        """(target section, offset, type, (symbol, addend)) of each relocation of a kept
+        section."""
+        for _, sh_type, _, _, offset, size, link, info, _, entsize in sections:
+            if sh_type != 4 or not cls._kept(sections[info]):       # SHT_RELA
+                continue
+            for at in range(offset, offset + size, entsize):
+                r_offset, r_info, addend = struct.unpack_from("<QQq", data, at)
+                yield info, r_offset, r_info & 0xFFFFFFFF, (r_info >> 32, addend)
+
+    @staticmethod
+    def _symbol_table(data, sections):
+        for _, sh_type, _, _, offset, size, link, _, _, entsize in sections:
+            if sh_type == 2:                                           # SHT_SYMTAB
+                names = sections[link][4]
+                out = []
+                for at in range(offset, offset + size, entsize):
+                    name, info, _, shndx, value, sz = struct.unpack_from("<IBBHQQ", data, at)
+                    end = data.index(b"\0", names + name)
+                    out.append((data[names + name:end].decode(), info, shndx, value, sz))
+                return out
+        return []
+
+    def _mapping(self, size, writable):
+        import mmap
+        m = mmap.mmap(-1, max(size, 1), prot=mmap.PROT_READ | mmap.PROT_WRITE)
+        self.kept.append(m)
+        return m, self.ctypes.addressof(self.ctypes.c_char.from_buffer(m))
+
+    def address(self, name):
+        found = self.symbols.get(name) or self.table.get(name)
+        if found is None:
+            try:
+                found = self.ctypes.cast(getattr(self.process, name),
+                                         self.ctypes.c_void_p).value
+            except AttributeError:
+                found = None
+        return found
+
+    def add(self, blobs):
+        """Link these objects (each needing only itself, those linked before, the registered
+        symbols and the process's)."""
+        parsed = [(data, self._sections(data)) for data in blobs]
+        # 1. Where each kept section and each new common symbol goes.
+        place, sizes = {}, [0, 0]
+        commons = {}
+        for n, (data, sections) in enumerate(parsed):
+            for i, sec in enumerate(sections):
+                if self._kept(sec):
+                    writable = bool(sec[2] & self._WRITE) or sec[1] == 8      # SHT_NOBITS
+                    align = max(sec[8], 1)
+                    at = -(-sizes[writable] // align) * align
+                    place[n, i] = (writable, at)
+                    sizes[writable] = at + sec[5]
+            for name, info, shndx, value, size in self._symbol_table(data, sections):
+                if shndx == 0xFFF2 and name not in self.symbols and name not in commons:
+                    align = max(value, 1)                              # SHN_COMMON
+                    at = -(-sizes[1] // align) * align
+                    commons[name] = at
+                    sizes[1] = at + size
+        code, code_at = self._mapping(sizes[0], False)
+        data_map, data_at = self._mapping(sizes[1], True)
+        base = {False: code_at, True: data_at}
+        # 2. The sections' bytes, the symbols they define (the first definition of a name
+        # wins, as in LLVM's linker).
+        for n, (data, sections) in enumerate(parsed):
+            for i, sec in enumerate(sections):
+                if (n, i) in place and sec[1] != 8:
+                    writable, at = place[n, i]
+                    (data_map if writable else code)[at:at + sec[5]] = \
+                        data[sec[4]:sec[4] + sec[5]]
+        for name, at in commons.items():
+            self.symbols[name] = data_at + at
+        local = []
+        for n, (data, sections) in enumerate(parsed):
+            addresses = []
+            for name, info, shndx, value, size in self._symbol_table(data, sections):
+                if shndx == 0xFFF2:
+                    address = self.symbols.get(name)
+                elif shndx == 0xFFF1:                                  # SHN_ABS
+                    address = value
+                elif 0 < shndx < 0xFF00 and (n, shndx) in place:
+                    writable, at = place[n, shndx]
+                    address = base[writable] + at + value
+                else:
+                    address = None
+                if address is not None and name and info >> 4 in (1, 2):
+                    self.symbols.setdefault(name, address)
+                addresses.append((name, info, shndx, address))
+            local.append(addresses)
+        # 3. Relocations.
+        for n, (data, sections) in enumerate(parsed):
+            for target, r_offset, rtype, (index, addend) in self._relocations(data, sections):
+                name, info, shndx, address = local[n][index]
+                if info & 0xF == 3:                                    # STT_SECTION
+                    writable, at = place[n, shndx]
+                    s_value = base[writable] + at
+                elif shndx == 0 or info >> 4 in (1, 2):
+                    s_value = self.address(name)
+                    if s_value is None:
+                        raise Miss(f"symbol {name}")
+                else:
+                    s_value = address
+                writable, at = place[n, target]
+                where = at + r_offset
+                fmt, relative = self._KINDS[rtype]
+                value = s_value + addend - ((base[writable] + where) if relative else 0)
+                if fmt == "<Q":
+                    value &= 0xFFFFFFFFFFFFFFFF
+                elif not (-2 ** 31 <= value < 2 ** 32 if fmt == "<I" else
+                          -2 ** 31 <= value < 2 ** 31):
+                    raise Miss("relocation out of range")
+                struct.pack_into(fmt, data_map if writable else code, where, value)
+        # 4. Code and constants: read-only and executable from now on.
+        mprotect = self.process.mprotect
+        mprotect.argtypes = (self.ctypes.c_void_p, self.ctypes.c_size_t, self.ctypes.c_int)
+        if mprotect(code_at, max(sizes[0], 1), 0x1 | 0x4):              # PROT_READ|PROT_EXEC
+            raise Miss(f"mprotect: errno {self.ctypes.get_errno()}")
+
+    def function_address(self, name):
+        return self.symbols.get(name, 0)
+
+    global_address = function_address
+
+
+class LlvmLinker:
+    """The stored objects linked by llvmlite's MCJIT, as Numba links them."""
+
+    def __init__(self, table, cpu):
+        import llvmlite.binding as ll
+        self.ll, self.table = ll, table
+        ll.initialize_native_target()
+        ll.initialize_native_asmprinter()
+        if (ll.get_host_cpu_name(), ll.get_host_cpu_features().flatten()) != cpu:
+            raise Miss("another CPU")
+        for name, address in table.items():
+            ll.add_symbol(name, address)
+        target = ll.Target.from_triple(ll.get_process_triple())
+        machine = target.create_target_machine(cpu=cpu[0], features=cpu[1],
+                                               reloc="static", codemodel="jitdefault")
+        self.engine = ll.create_mcjit_compiler(ll.parse_assembly(""), machine)
+
+    def address(self, name):
+        return self.table.get(name) or self.ll.address_of_symbol(name)
+
+    def add(self, blobs):
+        for data in blobs:
+            self.engine.add_object_file(self.ll.ObjectFileRef.from_data(data))
+        self.engine.finalize_object()
+
+    def function_address(self, name):
+        return self.engine.get_function_address(name)
+
+    def global_address(self, name):
+        return self.engine.get_global_value_address(name)
+
+
 class _Runtime:
-    """An LLVM JIT with the stored objects a replaying process has called so far."""
+    """The stored objects a replaying process has called so far, linked."""
 
     def __init__(self, data):
-        import llvmlite.binding as ll
-        self.ll, self.data = ll, data
+        self.data = data
         helperlib = _c_module("numba._helperlib", "_helperlib")
         self.dynfunc = _c_module("numba._dynfunc", "_dynfunc")
         nrt = _c_module("numba.core.runtime._nrt_python", "core/runtime/_nrt_python")
         nrt.memsys_use_cpython_allocator()
-        ll.initialize_native_target()
-        ll.initialize_native_asmprinter()
-        if (ll.get_host_cpu_name(), ll.get_host_cpu_features().flatten()) != data["cpu"]:
-            raise Miss("another CPU")
-        self.table = symbol_table(helperlib, self.dynfunc, nrt, data["math"])
-        for name, address in self.table.items():
-            ll.add_symbol(name, address)
-        target = ll.Target.from_triple(ll.get_process_triple())
-        machine = target.create_target_machine(cpu=data["cpu"][0], features=data["cpu"][1],
-                                               reloc="static", codemodel="jitdefault")
-        self.engine = ll.create_mcjit_compiler(ll.parse_assembly(""), machine)
+        table = symbol_table(helperlib, self.dynfunc, nrt, data["math"])
+        choice = os.environ.get(LINKER, "elf")
+        if choice == "elf" and data.get("elf") and cpu_key() and cpu_key() == data["cpu_key"]:
+            self.linker = ElfLinker(table)
+        else:
+            self.linker = LlvmLinker(table, data["cpu"])
         self.loaded, self.envs = set(), {}
 
     def _load(self, entry):
-        """Add the objects `entry` needs that are not loaded yet (its symbols from outside
-        them resolved first), and its environments."""
+        """Link the objects `entry` needs that are not linked yet (its symbols from outside
+        them resolved first), and set its environments."""
         new = [h for h in entry["objects"] if h not in self.loaded]
         if new:
             for name in entry["externals"]:
                 # (LLVM aborts the process on a symbol it cannot resolve: checked first.)
-                if name not in self.table and not self.ll.address_of_symbol(name):
+                if not self.linker.address(name):
                     raise Miss(f"symbol {name}")
-            for h in new:
-                self.engine.add_object_file(self.ll.ObjectFileRef.from_data(
-                    self.data["objects"][h]))
-                self.loaded.add(h)
-            self.engine.finalize_object()
+            self.linker.add([self.data["objects"][h] for h in new])
+            self.loaded.update(new)
         import ctypes
         for env_name, module, consts in entry["envs"]:
             if env_name not in self.envs:
                 env = self.dynfunc.Environment({"__name__": module})
                 env.consts[:] = consts
-                slot = self.engine.get_global_value_address(env_name)
+                slot = self.linker.global_address(env_name)
                 if not slot:
                     raise Miss(f"environment {env_name}")
                 ctypes.c_void_p.from_address(slot).value = id(env)
@@ -324,7 +535,7 @@ class _Runtime:
         if entry is None or entry["source"] != _source_stamp(module):
             raise Miss(f"{module}.{qualname} for these argument types")
         self._load(entry)
-        address = self.engine.get_function_address(entry["symbol"])
+        address = self.linker.function_address(entry["symbol"])
         if not address:
             raise Miss(f"{module}.{qualname}: symbol")
         return self.dynfunc.make_function(sys.modules[module], qualname.split(".")[-1],
@@ -340,7 +551,7 @@ class _Runtime:
         if entry is None or entry["source"] != _source_stamp(module):
             raise Miss(f"{module}.{qualname}")
         self._load(entry)
-        address = self.engine.get_function_address(entry["symbol"])
+        address = self.linker.function_address(entry["symbol"])
         if not address:
             raise Miss(f"{module}.{qualname}: symbol")
         return address
@@ -511,8 +722,9 @@ def export(dispatchers, cfuncs):
     from numba.core.runtime import nrt
     cpu = (ll.get_host_cpu_name(), ll.get_host_cpu_features().flatten())
     math = registered_math(_helperlib)
-    if data["cpu"] != cpu or data["math"] != math:
-        data = dict(format=FORMAT, objects={}, kernels={}, cfuncs={}, cpu=cpu, math=math)
+    if data["cpu"] != cpu or data["math"] != math or data.get("cpu_key") != cpu_key():
+        data = dict(format=FORMAT, objects={}, kernels={}, cfuncs={}, cpu=cpu, math=math,
+                    cpu_key=cpu_key())
     engine = cpu_target.target_context.codegen()._engine
 
     # Every object this process holds: its hash, symbols and code.
@@ -620,6 +832,7 @@ def export(dispatchers, cfuncs):
         entries += list(data["cfuncs"].values())
         used = {h for e in entries for h in e["objects"]}
         data["objects"] = {h: data["objects"].get(h) or objects[h][0] for h in used}
+        data["elf"] = all(ElfLinker.supported(code) for code in data["objects"].values())
         from .cache import store
         store(path, lambda f: pickle.dump(data, f, protocol=4))
         _remove_stale_stores(path)

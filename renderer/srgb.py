@@ -5,7 +5,7 @@ float64 (`output.srgb_encode`), scale 255 or 65535, rounded to nearest even; alp
 linear, clamped and rounded the same way; NaN gives 0. These are the integers numpy gave
 (tests/test_srgb.py checks them against that code at every rounding boundary).
 
-16-bit evaluates the formula per value (`_encoded_level`), in parallel over rows. 8-bit looks
+16-bit evaluates the formula per value (`_encoded_level`), rows shared among the workers. 8-bit looks
 the levels up, 4-5x faster than a `pow` per value: the level only steps up at 255 inputs, so
 `steps[k]` holds the smallest float32 (as its bit pattern) whose level is >= k, and
 `starts[i]` the level of the first float32 of each run of 2^16 bit patterns, both made once
@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from .jit import kernel, parallel_kernel, prange
+from .jit import kernel
 
 _ONE_BITS = 0x3F800000            # 1.0f
 _INF_BITS = 0x7F800000            # +inf: above it (positive NaN) and below 0 (sign) clamp to 0
@@ -74,11 +74,14 @@ def _quantize8(bits, rgba, steps, starts, out):
                     out[y, x, 3] = np.uint8(np.rint(np.float64(a) * 255.0))
 
 
-@parallel_kernel
-def _quantize16(rgba, out):
-    """out (H, W, C) uint16 from rgba (H, W, 4) float32, the formula per value."""
+@kernel
+def _quantize16(worker, workers, rgba, out):
+    """Worker `worker`'s share of the rows of out (H, W, C) uint16 from rgba (H, W, 4)
+    float32, the formula per value (jit.run_workers runs the workers at once; a serial kernel,
+    so that a warm process replays it: renderer/replay.py)."""
     h, w, c = out.shape
-    for y in prange(h):
+    per = (h + workers - 1) // workers
+    for y in range(min(h, worker * per), min(h, (worker + 1) * per)):
         for x in range(w):
             for k in range(3):
                 out[y, x, k] = np.uint16(_encoded_level(_clamped(rgba[y, x, k]), 65535.0))
@@ -130,5 +133,6 @@ def quantize(rgba, bits=8, channels=4):
     if bits == 8:
         _quantize8(rgba.view(np.int32), rgba, *_eight_bit_tables(), out)
     else:
-        _quantize16(rgba, out)
+        from .workers import run_workers
+        run_workers(_quantize16, rgba, out, items=h * w)
     return out

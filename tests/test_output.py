@@ -360,3 +360,18 @@ def test_png_rows_are_unfiltered_and_hold_the_encoded_bytes(tmp_path, rgba):
     filters, pixels = png_rows(tmp_path / "o.png")
     assert (filters == 0).all()                            # filter type 0: None, every row
     assert np.array_equal(pixels, quantize(rgba, 8, 4))
+
+
+@given(st.integers(1, 5), st.integers(1, 5), st.integers(1, 4),
+       st.lists(st.tuples(st.integers(0, 10 ** 6), st.sampled_from(
+           [np.nan, np.inf, -np.inf, 3.0e38, -3.0e38, 0.0, 1.0])), max_size=3))
+def test_an_image_is_refused_exactly_when_it_holds_a_nan_or_an_infinity(h, w, c, put):
+    from renderer.output import _check_array
+    a = np.random.default_rng(h * 31 + w).random((h, w, c)).astype(np.float32)
+    for at, value in put:
+        a.reshape(-1)[at % a.size] = value
+    if np.isfinite(a).all():
+        assert _check_array("rgba", a, (h, w), c) is not None
+    else:
+        with pytest.raises(ValueError, match="NaN or infinite"):
+            _check_array("rgba", a, (h, w), c)

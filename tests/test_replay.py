@@ -6,6 +6,7 @@ import json
 import os
 import pickle
 import re
+import struct
 import subprocess
 import sys
 from pathlib import Path
@@ -151,6 +152,7 @@ from renderer import replay
 with open(report, "w") as f:
     json.dump({"status": status, "numba": "numba" in sys.modules,
                "replayed": replay.engaged(),
+               "linker": type(replay._runtime.linker).__name__ if replay._runtime else None,
                "missed": os.environ.get("SHADELINE_REPLAY_MISSED")}, f)
 """
 
@@ -167,11 +169,13 @@ def place(tmp_path_factory):
     return root, env
 
 
-def shadeline(place, *args, switch=None):
+def shadeline(place, *args, switch=None, linker=None):
     root, env = place
     env = dict(env)
     if switch is not None:
         env[replay.SWITCH] = switch
+    if linker is not None:
+        env[replay.LINKER] = linker
     report = root / "report.json"
     report.unlink(missing_ok=True)
     r = subprocess.run([sys.executable, "-c", PROBE, json.dumps([str(a) for a in args]),
@@ -210,11 +214,33 @@ def test_a_replayed_render_is_numbas_pixel_for_pixel_without_numba(place, shadin
     assert first["numba"] and not first["replayed"]
     # (Exported by a render with Numba: the first, or one rerun after a miss.)
     shadeline(place, *args, "-o", root / f"export-{shading}.png")
-    for threads in ("1", "2"):
-        out = root / f"replay-{shading}-{threads}.png"
-        second = shadeline(place, *args, "--threads", threads, "-o", out)
+    for threads, linker in (("1", "elf"), ("2", "elf"), ("2", "llvm")):
+        out = root / f"replay-{shading}-{threads}-{linker}.png"
+        second = shadeline(place, *args, "--threads", threads, "-o", out, linker=linker)
         assert second["replayed"] and not second["numba"] and second["missed"] is None
+        assert second["linker"] == {"elf": "ElfLinker", "llvm": "LlvmLinker"}[linker]
         assert np.array_equal(pixels(out), pixels(root / f"numba-{shading}.png"))
+
+
+def test_the_elf_linker_takes_only_what_it_can_link(place):
+    root, _ = place
+    shadeline(place, "render", REPO / "scenes" / "default.toml", *SCENE, "-q", "-o",
+              root / "a.png")
+    data = pickle.loads(the_store(place).read_bytes())
+    assert data["elf"] and data["cpu_key"] == replay.cpu_key()
+    code = bytearray(next(iter(data["objects"].values())))
+    assert replay.ElfLinker.supported(bytes(code))
+    # A relocation of another kind (R_X86_64_GOTPCREL, 9) in a kept section: not linked.
+    linker = replay.ElfLinker
+    sections = linker._sections(bytes(code))
+    target, r_offset, rtype, _ = next(iter(linker._relocations(bytes(code), sections)))
+    for _, sh_type, _, _, offset, size, link, info, _, entsize in sections:
+        if sh_type == 4 and info == target:
+            struct.pack_into("<I", code, offset + 8, 9)
+            break
+    assert not replay.ElfLinker.supported(bytes(code))
+    assert not replay.ElfLinker.supported(b"\x7fELF" + b"\0" * 60)
+    assert not replay.ElfLinker.supported(b"not an object")
 
 
 def test_a_miss_reruns_the_command_with_numba_which_stores_what_was_missing(place):
@@ -251,20 +277,38 @@ def test_a_damaged_store_is_a_miss_and_is_made_again(place):
     assert shadeline(place, *args, "-o", root / "c.png")["replayed"]
 
 
-def test_many_images_are_rendered_with_numba(place, tmp_path):
+@pytest.fixture(scope="module")
+def users_place(tmp_path_factory):
+    """The user's own cache folder (its variants warm where the suite rendered the scenes)."""
+    root = tmp_path_factory.mktemp("replay-users")
+    env = {k: v for k, v in os.environ.items()
+           if k not in ("NUMBA_DISABLE_JIT", replay.SWITCH, replay.MISSED)}
+    env["SHADELINE_CACHE_DIR"] = str(cache_dir())
+    env["NUMBA_CACHE_DIR"] = os.environ.get("NUMBA_CACHE_DIR") or str(cache_dir() / "numba")
+    return root, env
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene, extra", [(p.name, []) for p in sorted(
+    (REPO / "scenes").glob("*.toml"))] + [("default.toml", ["--bits", "16"]),
+                                          ("effects.toml", ["--bits", "16"])])
+def test_every_scene_replays_its_second_time(users_place, scene, extra):
+    # Whatever a scene's render calls from Python is stored by its first (through Numba, or
+    # replayed), so that no second render of it ever misses (and reruns every time).
+    root, _ = users_place
+    args = ["render", REPO / "scenes" / scene, "--width", "48", "--height", "36", "--frames",
+            "1", "-q", *extra, "-o", root / "out.png"]
+    shadeline(users_place, *args)
+    again = shadeline(users_place, *args)
+    assert again["missed"] is None and again["replayed"] and not again["numba"]
+
+
+def test_several_images_are_rendered_with_numba(place):
     root, _ = place
-    scene = root / "turn.toml"
-    scene.write_text((REPO / "scenes" / "default.toml").read_text() + TURN)
-    r = shadeline(place, "render", scene, *SCENE, "-q", "-o", root / "f_#.png")
+    other = root / "other.toml"
+    other.write_text((REPO / "scenes" / "default.toml").read_text())
+    scenes = [REPO / "scenes" / "default.toml", other]
+    r = shadeline(place, "render", *scenes, *SCENE, "-q", "-o", root / "{scene}-several.png")
     assert r["numba"] and not r["replayed"]
-    assert sorted(p.name for p in root.glob("f_*.png")) == ["f_1.png", "f_2.png"]
-
-
-TURN = """
-[animation]
-end = 2
-[[animation.tracks]]
-path = "objects[0].rotate"
-frames = [1, 2]
-values = [[0, 0, 0], [0, 10, 0]]
-"""
+    assert sorted(p.name for p in root.glob("*-several.png")) == [
+        "default-several.png", "other-several.png"]
