@@ -37,9 +37,16 @@ def samples_per_axis(scene):
     return int(round(scene.render.samples ** 0.5))
 
 
+_cpus = None
+
+
 def _threads():
-    """An upper bound on the worker threads (without importing numba)."""
-    return os.cpu_count() or 1
+    """An upper bound on the worker threads (without importing numba): the CPUs, counted
+    once (os.cpu_count reads a file of the kernel's at every call)."""
+    global _cpus
+    if _cpus is None:
+        _cpus = os.cpu_count() or 1
+    return _cpus
 
 
 def scratch_bytes(width, per_axis, transparent, want_aovs, threads, columns=None):
@@ -131,16 +138,34 @@ def reflection_bytes(scene):
     return total * REFLECTION_TEXEL_BYTES + image
 
 
+#: seconds a reading of the available memory stands for (frames of a sequence come faster
+#: than memory changes: each read /proc/meminfo, some 3 % of a small frame)
+AVAILABLE_BYTES_SECONDS = 0.5
+_available = (None, 0.0)
+
+
 def available_bytes():
-    """MemAvailable from /proc/meminfo, else physical memory."""
+    """MemAvailable from /proc/meminfo, else physical memory (read again once the last
+    reading is AVAILABLE_BYTES_SECONDS old)."""
+    import time
+    global _available
+    value, when = _available
+    now = time.monotonic()
+    if value is not None and now - when < AVAILABLE_BYTES_SECONDS:
+        return value
+    value = None
     try:
         with open("/proc/meminfo") as f:
             for line in f:
                 if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
+                    value = int(line.split()[1]) * 1024
+                    break
     except OSError:
         pass
-    return os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    if value is None:
+        value = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    _available = (value, now)
+    return value
 
 
 def check_extent(scene):

@@ -170,3 +170,27 @@ def test_triangles_count_those_that_reach_rasterization_covered_or_not():
     assert res.stats["pixels_shaded"] <= 48 and 400 < culled <= 640
     both = render(text.replace('samples = 1', 'samples = 1\ncull_backfaces = false'))
     assert 2 * culled - 20 <= both.stats["triangles"] <= 1280
+
+
+def test_the_available_memory_is_read_again_only_once_its_reading_is_old(monkeypatch):
+    import builtins
+    import os
+    import time
+
+    from renderer import pipeline
+    reads, real_open = [], builtins.open
+
+    def counting_open(path, *args, **kwargs):
+        if path == "/proc/meminfo":
+            reads.append(path)
+        return real_open(path, *args, **kwargs)
+    clock = [1000.0]
+    monkeypatch.setattr(builtins, "open", counting_open)
+    monkeypatch.setattr(time, "monotonic", lambda: clock[0])
+    monkeypatch.setattr(pipeline, "_available", (None, 0.0))
+    first = pipeline.available_bytes()
+    clock[0] += pipeline.AVAILABLE_BYTES_SECONDS / 2
+    assert pipeline.available_bytes() == first and first > 0
+    clock[0] += pipeline.AVAILABLE_BYTES_SECONDS
+    assert pipeline.available_bytes() > 0
+    assert len(reads) == (2 if os.path.exists("/proc/meminfo") else 0)
