@@ -289,15 +289,18 @@ def users_place(tmp_path_factory):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("scene, extra", [(p.name, []) for p in sorted(
-    (REPO / "scenes").glob("*.toml"))] + [("default.toml", ["--bits", "16"]),
-                                          ("effects.toml", ["--bits", "16"])])
-def test_every_scene_replays_its_second_time(users_place, scene, extra):
+@pytest.mark.parametrize("scene, extra, out", [(p.name, [], "out.png") for p in sorted(
+    (REPO / "scenes").glob("*.toml"))] + [
+        ("default.toml", ["--bits", "16"], "out.png"),
+        ("effects.toml", ["--bits", "16"], "out.png"),
+        ("effects.toml", ["--aov", "depth", "--aov", "normal", "--samples", "4"], "out.png"),
+        ("effects.toml", ["--aov", "depth", "--half"], "out.exr")])
+def test_every_scene_replays_its_second_time(users_place, scene, extra, out):
     # Whatever a scene's render calls from Python is stored by its first (through Numba, or
     # replayed), so that no second render of it ever misses (and reruns every time).
     root, _ = users_place
     args = ["render", REPO / "scenes" / scene, "--width", "48", "--height", "36", "--frames",
-            "1", "-q", *extra, "-o", root / "out.png"]
+            "1", "-q", *extra, "-o", root / out]
     shadeline(users_place, *args)
     again = shadeline(users_place, *args)
     assert again["missed"] is None and again["replayed"] and not again["numba"]
