@@ -19,14 +19,14 @@ def _replay():
     return replay
 
 
-def _export_for_replay():
-    """Store what this process's kernels compiled or loaded for the next one (a cache: a
-    failure to store loses nothing)."""
+def _export_for_replay(variants):
+    """Store what this process's kernels compiled or loaded for the next one, and which
+    variant the prediction rendered with (a cache: a failure to store loses nothing)."""
     import sys
     jit = sys.modules.get("renderer.jit")
     if jit is not None and not jit.REPLAYING:
         try:
-            jit.export_for_replay()
+            jit.export_for_replay(variants)
         except Exception:
             pass
 
@@ -76,12 +76,15 @@ def render(ctx, scenes, output, bits, half, width, height, shading, samples, ove
     debug = (ctx.find_root().obj or {}).get("debug", False)
     # One image of a scene file: its kernels may come from the replay store, without Numba.
     single = len(plan.jobs) == 1 and jobs == 1 and not scheduler and "-" not in scenes
-    replaying = single and _replay().engage()
+    predicted = _replay().predicted_variant(plan.jobs[0].scene) if single else None
+    replaying = single and _replay().engage(predicted)
     if single and not replaying:
         _replay().want_exports()
 
+    rendered_with = []
     with Progress(enabled=not quiet, images=len(plan.jobs)) as progress:
         def on_image(image_stats):
+            rendered_with.append(image_stats.get("variant"))
             if stats:
                 click.echo(json.dumps(image_stats))
 
@@ -100,6 +103,6 @@ def render(ctx, scenes, output, bits, half, width, height, shading, samples, ove
             progress.clear()
             _replay().rerun_with_numba(miss)
     if single and not replaying and not failures:
-        _export_for_replay()
+        _export_for_replay({predicted: rendered_with[0]} if rendered_with else None)
     if failures:
         raise batch.failed_summary(failures, plan.images)

@@ -653,14 +653,16 @@ def _exported(decorator, made=_DISPATCHERS):
     return make
 
 
-def export_for_replay():
+def export_for_replay(variants=None):
     """Store the machine code this process's kernels compiled or loaded, for a later process
-    that replays it (renderer/replay.py); returns how many entries it added."""
+    that replays it (renderer/replay.py), and `variants` (replay.predicted_variant's name ->
+    the variant rendered with); returns how many entries it added."""
     from . import replay
     if not KEEPS_OBJECT_CODE:
         return 0
     return replay.export([d for d in _DISPATCHERS if getattr(d, "overloads", None)],
-                         [c for c in _CFUNCS if getattr(c, "_library", None) is not None])
+                         [c for c in _CFUNCS if getattr(c, "_library", None) is not None],
+                         variants)
 
 
 #: a serial kernel or helper (inlined into its callers by LLVM where it pays)

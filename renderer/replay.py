@@ -19,9 +19,11 @@ loaded from their files under their own names, and the symbols Numba would regis
 the object code are registered alike (the exporting process checks each one: an object
 that needs a symbol resolved otherwise is not exported).
 
-A call it cannot serve (argument types never exported, a kernel attribute only Numba has)
-raises `Miss`; the CLI then runs the same command again with Numba (`rerun_with_numba`: it
-has written nothing yet), which exports what was missing. Everything is keyed by `stamp()`:
+A scene whose shading variant is not stored (`predicted_variant`, told from the scene before
+anything is rendered) is rendered with Numba from the start. A call it cannot serve
+(argument types never exported, a kernel attribute only Numba has) raises `Miss`; the CLI
+then runs the same command again with Numba (`rerun_with_numba`: it has written nothing
+yet), which exports what was missing. Everything is keyed by `stamp()`:
 Python's, Numba's, llvmlite's and NumPy's installs, the renderer's sources, Numba's
 settings, the CPU: any change and nothing stored is used (Numba's own cache, not this,
 then serves, and the next export starts the store afresh). SHADELINE_REPLAY=0 turns it off.
@@ -43,7 +45,7 @@ SWITCH = "SHADELINE_REPLAY"
 #: (what it missed): it exports, and does not replay
 MISSED = "SHADELINE_REPLAY_MISSED"
 #: the store's layout; a store of another is not read
-FORMAT = 3
+FORMAT = 4
 
 _engaged = False
 _exporting = False
@@ -558,6 +560,7 @@ class _Runtime:
 
 
 _runtime = None
+_data = None          # the store as engage read it
 
 
 @contextlib.contextmanager
@@ -574,7 +577,7 @@ def runtime():
     global _runtime
     with _lock, _as_miss():
         if _runtime is None:
-            data = _read(store_path())
+            data = _data if _data is not None else _read(store_path())
             if data is None:
                 raise Miss("no store")
             _runtime = _Runtime(data)
@@ -584,17 +587,40 @@ def runtime():
 # --------------------------------------------------------------------------------------------
 # Engaging, and falling back
 
-def engage():
-    """Make this process replay, where renderer.jit is not imported yet and a store for this
-    code exists; returns whether it does. Call before anything imports renderer.jit."""
-    global _engaged
+def predicted_variant(scene):
+    """The name of the shading variant `scene` is likely to render with, told from the scene
+    alone (its effects with every light reaching everything: no mesh is read); None where
+    it cannot be told. `export` keeps which variant each prediction did render with."""
+    try:
+        from .effects import light_reach, scene_effects
+        from .variants import variant_name
+        return variant_name(scene_effects(scene, reach=light_reach(scene, None)))
+    except Exception:
+        return None
+
+
+def engage(variant=None):
+    """Make this process replay, where renderer.jit is not imported yet, a store for this
+    code exists and (given `variant`: predicted_variant's name) holds the variant that
+    prediction rendered with last (a new effect set compiles: it is rendered with Numba
+    from the start, not after a replaying start that misses); returns whether it does.
+    Call before anything imports renderer.jit."""
+    global _engaged, _data
     if _engaged:
         return True
     if not enabled() or os.environ.get(MISSED) or "renderer.jit" in sys.modules \
             or "numba" in sys.modules:
         return False
-    if not store_path().is_file():
+    path = store_path()
+    if not path.is_file():
         return False
+    if variant is not None:
+        _data = _read(path)
+        if _data is None:
+            return False
+        actual = _data.get("variants", {}).get(variant)
+        if actual is None or (f"shadeline_variant_{actual}", "shade_points") not in _data["cfuncs"]:
+            return False
     _engaged = True
     import renderer
     from . import jit_replayed
@@ -702,15 +728,22 @@ def _new_entries(data, dispatchers, cfuncs):
             yield "cfuncs", module, qualname, None, c
 
 
-def export(dispatchers, cfuncs):
+def export(dispatchers, cfuncs, variants=None):
     """Store what this process's `dispatchers` (those renderer.jit made) and `cfuncs` have
-    compiled or loaded, for a replaying process; returns how many entries it added (nothing
-    is written where nothing is new)."""
+    compiled or loaded, for a replaying process, and `variants` (predicted_variant's name
+    -> the variant rendered with); returns how many entries it added (nothing is written
+    where nothing is new)."""
     path = store_path()
     data = _read(path) or dict(format=FORMAT, objects={}, kernels={}, cfuncs={}, cpu=None,
                                math=None)
     new = list(_new_entries(data, dispatchers, cfuncs))
+    known = data.setdefault("variants", {})
+    learned = {k: v for k, v in (variants or {}).items() if k and v and known.get(k) != v}
     if not new:
+        if learned:
+            known.update(learned)
+            from .cache import store
+            store(path, lambda f: pickle.dump(data, f, protocol=4))
         return 0
     import ctypes
 
@@ -724,7 +757,8 @@ def export(dispatchers, cfuncs):
     math = registered_math(_helperlib)
     if data["cpu"] != cpu or data["math"] != math or data.get("cpu_key") != cpu_key():
         data = dict(format=FORMAT, objects={}, kernels={}, cfuncs={}, cpu=cpu, math=math,
-                    cpu_key=cpu_key())
+                    cpu_key=cpu_key(), variants={})
+    data["variants"].update(learned)
     engine = cpu_target.target_context.codegen()._engine
 
     # Every object this process holds: its hash, symbols and code.
@@ -826,7 +860,7 @@ def export(dispatchers, cfuncs):
                 symbol=compiled._wrapper_name, objects=order, envs=envs,
                 externals=externals(order), source=_source_stamp(module))
         added += 1
-    if added:
+    if added or learned:
         # Only the objects some entry needs are kept.
         entries = [e for per in data["kernels"].values() for e in per.values()]
         entries += list(data["cfuncs"].values())

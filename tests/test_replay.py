@@ -264,14 +264,14 @@ def test_a_miss_reruns_the_command_with_numba_which_stores_what_was_missing(plac
     assert np.array_equal(pixels(root / "a.png"), pixels(root / "c.png"))
 
 
-def test_a_damaged_store_is_a_miss_and_is_made_again(place):
+def test_a_damaged_store_is_made_again(place):
     root, _ = place
     args = ["render", REPO / "scenes" / "default.toml", *SCENE, "-q"]
     shadeline(place, *args, "-o", root / "a.png")
     path = the_store(place)
     path.write_bytes(path.read_bytes()[:1000])
     r = shadeline(place, *args, "-o", root / "b.png")
-    assert r["missed"] == "no store" and r["numba"]
+    assert r["missed"] is None and r["numba"] and not r["replayed"]     # Numba from the start
     assert np.array_equal(pixels(root / "a.png"), pixels(root / "b.png"))
     assert replay._read(path) is not None
     assert shadeline(place, *args, "-o", root / "c.png")["replayed"]
@@ -304,6 +304,24 @@ def test_every_scene_replays_its_second_time(users_place, scene, extra, out):
     shadeline(users_place, *args)
     again = shadeline(users_place, *args)
     assert again["missed"] is None and again["replayed"] and not again["numba"]
+
+
+def test_a_new_effect_set_is_rendered_with_numba_from_the_start(place):
+    # Its variant is not stored: no replaying start that would miss it and run again.
+    root, _ = place
+    args = ["render", REPO / "scenes" / "default.toml", *SCENE, "-q"]
+    shadeline(place, *args, "-o", root / "a.png")
+    assert shadeline(place, *args, "-o", root / "b.png")["replayed"]
+    fog = root / "fog.toml"
+    fog.write_text((REPO / "scenes" / "default.toml").read_text()
+                   + '\n[fog]\nmode = "exp"\ndensity = 0.05\n')
+    first = shadeline(place, "render", fog, *SCENE, "-q", "-o", root / "fog1.png")
+    assert first["numba"] and not first["replayed"] and first["missed"] is None
+    second = shadeline(place, "render", fog, *SCENE, "-q", "-o", root / "fog2.png")
+    assert second["replayed"] and not second["numba"] and second["missed"] is None
+    assert np.array_equal(pixels(root / "fog1.png"), pixels(root / "fog2.png"))
+    data = pickle.loads(the_store(place).read_bytes())
+    assert len(data["variants"]) >= 2
 
 
 def test_several_images_are_rendered_with_numba(place):
