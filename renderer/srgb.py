@@ -45,12 +45,15 @@ def _encoded_level(v, scale):
 
 
 @kernel
-def _quantize8(bits, rgba, steps, starts, out):
-    """out (H, W, C) uint8 from rgba (H, W, 4) float32 and its bit patterns `bits` (int32).
-    Serial, in one function: it compiles in a third of the time a parallel loop calling the
-    helpers took (once per machine), and at two threads ran no faster on this machine."""
+def _quantize8(worker, workers, bits, rgba, steps, starts, out):
+    """Worker `worker`'s share of the rows of out (H, W, C) uint8 from rgba (H, W, 4) float32
+    and its bit patterns `bits` (int32). One function, no prange: it compiles in a third of
+    the time a parallel loop calling the helpers took (once per machine); jit.run_workers
+    runs the workers at once (a fresh process's first image pays its pages' faults in it:
+    shared, they cost half)."""
     h, w, c = out.shape
-    for y in range(h):
+    per = (h + workers - 1) // workers
+    for y in range(min(h, worker * per), min(h, (worker + 1) * per)):
         for x in range(w):
             for k in range(3):
                 # Clamp the bit pattern to [0, 1.0f]: negative (-0 too) and NaN -> 0
@@ -130,9 +133,10 @@ def quantize(rgba, bits=8, channels=4):
         raise ValueError(f"bits must be 8 or 16 and channels 3 or 4, got {bits} and {channels}")
     h, w, _ = rgba.shape
     out = np.empty((h, w, channels), dtype=np.uint8 if bits == 8 else np.uint16)
+    from .workers import run_workers
     if bits == 8:
-        _quantize8(rgba.view(np.int32), rgba, *_eight_bit_tables(), out)
+        run_workers(_quantize8, rgba.view(np.int32), rgba, *_eight_bit_tables(), out,
+                    items=h * w)
     else:
-        from .workers import run_workers
         run_workers(_quantize16, rgba, out, items=h * w)
     return out
