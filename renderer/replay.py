@@ -528,35 +528,30 @@ class _Runtime:
                 ctypes.c_void_p.from_address(slot).value = id(env)
                 self.envs[env_name] = env
 
-    def function(self, module, qualname, key):
-        with _lock, _as_miss():
-            return self._function(module, qualname, key)
-
-    def _function(self, module, qualname, key):
-        entry = self.data["kernels"].get((module, qualname), {}).get(key)
-        if entry is None or entry["source"] != _source_stamp(module):
-            raise Miss(f"{module}.{qualname} for these argument types")
+    def _address(self, entry, what):
+        """The address of `entry`'s symbol, its objects linked (Miss where there is none)."""
+        if entry is None or entry["source"] != _source_stamp(what[0]):
+            raise Miss(".".join(what[:2]) + (" for these argument types" if len(what) > 2
+                                              else ""))
         self._load(entry)
         address = self.linker.function_address(entry["symbol"])
         if not address:
-            raise Miss(f"{module}.{qualname}: symbol")
-        return self.dynfunc.make_function(sys.modules[module], qualname.split(".")[-1],
-                                          f"replayed {qualname}", address,
-                                          self.envs[entry["envs"][0][0]], (self,))
+            raise Miss(f"{what[0]}.{what[1]}: symbol")
+        return address
+
+    def function(self, module, qualname, key):
+        """A callable of kernel `qualname` of `module` for arguments of types `key`."""
+        with _lock, _as_miss():
+            entry = self.data["kernels"].get((module, qualname), {}).get(key)
+            address = self._address(entry, (module, qualname, key))
+            return self.dynfunc.make_function(sys.modules[module], qualname.split(".")[-1],
+                                              f"replayed {qualname}", address,
+                                              self.envs[entry["envs"][0][0]], (self,))
 
     def cfunc_address(self, module, qualname):
+        """The address of C entry point `qualname` of `module`."""
         with _lock, _as_miss():
-            return self._cfunc_address(module, qualname)
-
-    def _cfunc_address(self, module, qualname):
-        entry = self.data["cfuncs"].get((module, qualname))
-        if entry is None or entry["source"] != _source_stamp(module):
-            raise Miss(f"{module}.{qualname}")
-        self._load(entry)
-        address = self.linker.function_address(entry["symbol"])
-        if not address:
-            raise Miss(f"{module}.{qualname}: symbol")
-        return address
+            return self._address(self.data["cfuncs"].get((module, qualname)), (module, qualname))
 
 
 _runtime = None
