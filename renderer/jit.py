@@ -323,7 +323,7 @@ def _object_symbols(object_code):
         return None
     try:
         return _replay._symbols(data)[0]
-    except (struct.error, ValueError, UnicodeDecodeError):   # truncated or damaged
+    except (struct.error, ValueError, IndexError, UnicodeDecodeError):   # truncated, damaged
         return None
 
 

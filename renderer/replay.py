@@ -199,22 +199,12 @@ def type_key(nbtype):
 # Object code
 
 def _symbols(data):
-    """(defined, undefined) global names of an ELF64 little-endian relocatable object."""
-    shoff, = struct.unpack_from("<Q", data, 0x28)
-    shentsize, shnum = struct.unpack_from("<HH", data, 0x3A)
+    """(defined, undefined) global names of an ELF64 little-endian relocatable object (read
+    as ElfLinker reads its symbol table)."""
     defined, undefined = set(), set()
-    for i in range(shnum):
-        base = shoff + i * shentsize
-        sh_type, = struct.unpack_from("<I", data, base + 4)
-        if sh_type != 2:                                   # SHT_SYMTAB
-            continue
-        offset, size, link, _, _, entsize = struct.unpack_from("<QQIIQQ", data, base + 0x18)
-        str_base, = struct.unpack_from("<Q", data, shoff + link * shentsize + 0x18)
-        for at in range(offset, offset + size, entsize):
-            name, info, _, shndx = struct.unpack_from("<IBBH", data, at)
-            if name and info >> 4 in (1, 2):               # STB_GLOBAL, STB_WEAK
-                end = data.index(b"\0", str_base + name)
-                (defined if shndx else undefined).add(data[str_base + name:end].decode())
+    for name, info, shndx, _, _ in ElfLinker._symbol_table(data, ElfLinker._sections(data)):
+        if name and info >> 4 in (1, 2):                   # STB_GLOBAL, STB_WEAK
+            (defined if shndx else undefined).add(name)
     return defined, undefined
 
 
